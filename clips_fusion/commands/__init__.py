@@ -1,0 +1,1 @@
+"""Subcommands of ``clips``: one module each (see :mod:`clips_fusion.cli`)."""

@@ -1,0 +1,291 @@
+"""Per-user stride profile: step frequency / speed -> stride length (Section IV-C.1, Tables I-II).
+
+Profile creation mode: the user walks laps of known distance ``D`` at several speeds; each lap
+gives one row with stride ``s = D / n`` (``n`` steps), speed ``v = D / T`` (lap time ``T``) and
+cadence ``f = n / T`` (so ``v = f s``).
+
+Profile usage mode: the stride at the walker's current cadence ``f`` is the piecewise-linear
+interpolation of the rows' ``(f_k, s_k)`` (sorted by cadence), continued beyond the end rows
+along the end segments' slopes by at most ``EXTRAPOLATION_MAX`` (25 %) of the end stride, and
+clipped to ``[STRIDE_MIN_M, STRIDE_MAX_M]``.  With one row the
+stride is constant.
+
+Static fallback (the paper's "statistical" stride, ref. [70]): ``s = k_sex · h`` with
+``k_m = 0.737 / (5.83 ft)`` and ``k_f = 0.673 / (5.5 ft)``, so that a 5.83 ft man gets 0.737 m and
+a 5.5 ft woman 0.673 m exactly, as in Tables I-II.
+
+File format (JSON, UTF-8)::
+
+    {"format": "clips-stride-profile", "version": 1, "name": "ana", "height_m": 1.70, "sex": "f",
+     "rows": [{"distance_m": 100, "steps": 127, "lap_time_s": 74.5,
+               "stride_m": 0.787, "speed_mps": 1.342, "cadence_hz": 1.705}]}
+
+``stride_m``, ``speed_mps`` and ``cadence_hz`` are derived from the other three and checked on load.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .atomic import atomic_write_text
+from .errors import ProfileError
+
+PROFILE_FORMAT = "clips-stride-profile"
+PROFILE_VERSION = 1
+FT_M = 0.3048
+MPH_MPS = 0.44704
+STRIDE_MIN_M = 0.2
+STRIDE_MAX_M = 2.5
+EXTRAPOLATION_MAX = 0.25  # fraction of the end row's stride the curve may extend beyond it
+K_MALE = 0.737 / (5.83 * FT_M)  # stride / height, Table I
+K_FEMALE = 0.673 / (5.5 * FT_M)  # stride / height, Table II
+STATIC_STRIDE_MALE_M = 0.737
+STATIC_STRIDE_FEMALE_M = 0.673
+
+# What a lap can plausibly be: a walker takes 0.3-4.5 steps/s with strides of 0.2-2.5 m.
+_LIMITS = {
+    "distance_m": (1.0, 10_000.0),
+    "steps": (1, 100_000),
+    "lap_time_s": (0.5, 36_000.0),
+    "stride_m": (STRIDE_MIN_M, STRIDE_MAX_M),
+    "cadence_hz": (0.3, 4.5),
+}
+
+
+def _check_range(name: str, value: float, where: str = "") -> None:
+    lo, hi = _LIMITS[name]
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+        raise ProfileError(f"{where}{name} = {value!r} is outside the plausible range [{lo}, {hi}]")
+
+
+@dataclass(frozen=True)
+class StrideRow:
+    """One profiling lap: ``distance_m`` walked in ``steps`` steps in ``lap_time_s`` seconds."""
+
+    distance_m: float
+    steps: int
+    lap_time_s: float
+
+    def __post_init__(self):
+        if isinstance(self.steps, bool) or not float(self.steps).is_integer():
+            raise ProfileError(f"steps = {self.steps!r} must be a whole number of steps")
+        object.__setattr__(self, "steps", int(self.steps))
+        _check_range("distance_m", self.distance_m)
+        _check_range("steps", self.steps)
+        _check_range("lap_time_s", self.lap_time_s)
+        _check_range("stride_m", self.stride_m, f"distance {self.distance_m} m / {self.steps} steps: ")
+        _check_range("cadence_hz", self.cadence_hz, f"{self.steps} steps / {self.lap_time_s} s: ")
+
+    @property
+    def stride_m(self) -> float:
+        """s = D / n."""
+        return self.distance_m / self.steps
+
+    @property
+    def speed_mps(self) -> float:
+        """v = D / T."""
+        return self.distance_m / self.lap_time_s
+
+    @property
+    def cadence_hz(self) -> float:
+        """f = n / T (steps per second)."""
+        return self.steps / self.lap_time_s
+
+    def to_json(self) -> dict:
+        return {
+            "distance_m": self.distance_m,
+            "steps": self.steps,
+            "lap_time_s": self.lap_time_s,
+            "stride_m": round(self.stride_m, 6),
+            "speed_mps": round(self.speed_mps, 6),
+            "cadence_hz": round(self.cadence_hz, 6),
+        }
+
+
+def static_stride_m(height_m: float | None = None, sex: str | None = None) -> float:
+    """The paper's statistical stride ``k_sex · h`` (0.737 m male 5.83 ft, 0.673 m female 5.5 ft).
+
+    With no height, the paper's value for the sex; with neither, the mean of the two.
+    """
+    sex = None if sex is None else _norm_sex(sex)
+    if height_m is None:
+        if sex == "m":
+            return STATIC_STRIDE_MALE_M
+        if sex == "f":
+            return STATIC_STRIDE_FEMALE_M
+        return 0.5 * (STATIC_STRIDE_MALE_M + STATIC_STRIDE_FEMALE_M)
+    if not (math.isfinite(height_m) and 0.5 <= height_m <= 2.5):
+        raise ProfileError(f"height_m = {height_m!r} is outside [0.5, 2.5] m; give the walker's height in metres")
+    k = {"m": K_MALE, "f": K_FEMALE, None: 0.5 * (K_MALE + K_FEMALE)}[sex]
+    return k * height_m
+
+
+def _norm_sex(sex: str) -> str:
+    s = str(sex).strip().lower()
+    if s in ("m", "male", "man"):
+        return "m"
+    if s in ("f", "female", "woman"):
+        return "f"
+    raise ProfileError(f"sex = {sex!r}: use 'm' or 'f'")
+
+
+@dataclass(frozen=True)
+class StrideProfile:
+    """A user's stride profile: a name, optional height/sex, and the profiling laps."""
+
+    name: str = "user"
+    height_m: float | None = None
+    sex: str | None = None
+    rows: tuple[StrideRow, ...] = field(default_factory=tuple)
+
+    def __post_init__(self):
+        object.__setattr__(self, "rows", tuple(self.rows))
+        if self.sex is not None:
+            object.__setattr__(self, "sex", _norm_sex(self.sex))
+        if self.height_m is not None:
+            static_stride_m(self.height_m)  # validates
+
+    # -- usage mode ---------------------------------------------------------------------------
+    def _curve(self) -> tuple[np.ndarray, np.ndarray]:
+        f = np.array([r.cadence_hz for r in self.rows])
+        s = np.array([r.stride_m for r in self.rows])
+        order = np.argsort(f, kind="stable")
+        f, s = f[order], s[order]
+        # average rows at (numerically) equal cadence so interpolation is well defined
+        uf, inv = np.unique(np.round(f, 6), return_inverse=True)
+        us = np.bincount(inv, weights=s) / np.bincount(inv)
+        return uf, us
+
+    def stride_at_cadence(self, cadence_hz) -> np.ndarray | float:
+        """Stride (m) at step frequency ``cadence_hz`` (scalar or array): profile curve, else static."""
+        f = np.asarray(cadence_hz, dtype=float)
+        if not self.rows:
+            out = np.full(f.shape, static_stride_m(self.height_m, self.sex))
+        else:
+            fk, sk = self._curve()
+            if len(fk) == 1:
+                out = np.full(f.shape, sk[0])
+            else:
+                out = np.interp(f, fk, sk)
+                lo_slope = (sk[1] - sk[0]) / (fk[1] - fk[0])
+                hi_slope = (sk[-1] - sk[-2]) / (fk[-1] - fk[-2])
+                lo = np.clip(sk[0] + lo_slope * (f - fk[0]), (1 - EXTRAPOLATION_MAX) * sk[0], sk[0])
+                hi = np.clip(sk[-1] + hi_slope * (f - fk[-1]), sk[-1], (1 + EXTRAPOLATION_MAX) * sk[-1])
+                out = np.where(f < fk[0], lo, out)
+                out = np.where(f > fk[-1], hi, out)
+            out = np.clip(out, STRIDE_MIN_M, STRIDE_MAX_M)
+        out = np.where(np.isfinite(f), out, np.nan)
+        return float(out) if out.ndim == 0 else out
+
+    def stride_at_speed(self, speed_mps) -> np.ndarray | float:
+        """Stride (m) at walking speed ``speed_mps``, interpolating the rows' ``(v_k, s_k)``."""
+        v = np.asarray(speed_mps, dtype=float)
+        if not self.rows:
+            out = np.full(v.shape, static_stride_m(self.height_m, self.sex))
+        else:
+            vk = np.array([r.speed_mps for r in self.rows])
+            sk = np.array([r.stride_m for r in self.rows])
+            o = np.argsort(vk, kind="stable")
+            out = np.clip(np.interp(v, vk[o], sk[o]), STRIDE_MIN_M, STRIDE_MAX_M)
+        return float(out) if out.ndim == 0 else out
+
+    @property
+    def static_stride_m(self) -> float:
+        return static_stride_m(self.height_m, self.sex)
+
+    # -- editing (returns new profiles) -------------------------------------------------------
+    def with_row(self, row: StrideRow) -> "StrideProfile":
+        return replace(self, rows=self.rows + (row,))
+
+    def without_row(self, index: int) -> "StrideProfile":
+        if not 0 <= index < len(self.rows):
+            raise IndexError(f"row {index} does not exist (profile has {len(self.rows)} rows)")
+        return replace(self, rows=self.rows[:index] + self.rows[index + 1 :])
+
+    def replace_row(self, index: int, row: StrideRow) -> "StrideProfile":
+        if not 0 <= index < len(self.rows):
+            raise IndexError(f"row {index} does not exist (profile has {len(self.rows)} rows)")
+        return replace(self, rows=self.rows[:index] + (row,) + self.rows[index + 1 :])
+
+    # -- JSON ---------------------------------------------------------------------------------
+    def to_json(self) -> dict:
+        return {
+            "format": PROFILE_FORMAT,
+            "version": PROFILE_VERSION,
+            "name": self.name,
+            "height_m": self.height_m,
+            "sex": self.sex,
+            "rows": [r.to_json() for r in self.rows],
+        }
+
+
+def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfile:
+    """Validate a decoded JSON object and build a :class:`StrideProfile` (raises ProfileError)."""
+
+    def bad(msg):
+        return ProfileError(msg + "; fix the file or recreate it with `clips profile`", path)
+
+    if not isinstance(obj, dict):
+        raise bad("a stride profile must be a JSON object")
+    if obj.get("format") != PROFILE_FORMAT:
+        raise bad(f"not a stride profile (\"format\" must be \"{PROFILE_FORMAT}\", got {obj.get('format')!r})")
+    version = obj.get("version")
+    if version != PROFILE_VERSION:
+        raise bad(f"unsupported profile version {version!r} (this clips reads version {PROFILE_VERSION})")
+    rows_in = obj.get("rows", [])
+    if not isinstance(rows_in, list):
+        raise bad('"rows" must be a list')
+    height = obj.get("height_m")
+    if height is not None and not isinstance(height, (int, float)):
+        raise bad(f'"height_m" must be a number of metres or null, got {height!r}')
+    rows = []
+    for k, r in enumerate(rows_in):
+        if not isinstance(r, dict):
+            raise bad(f"row {k + 1} must be an object")
+        try:
+            row = StrideRow(float(r["distance_m"]), r["steps"], float(r["lap_time_s"]))
+        except KeyError as e:
+            raise bad(f"row {k + 1} lacks {e.args[0]!r}") from None
+        except (TypeError, ValueError) as e:
+            raise bad(f"row {k + 1}: {getattr(e, 'message', e)}") from None
+        for key, derived in (("stride_m", row.stride_m), ("speed_mps", row.speed_mps), ("cadence_hz", row.cadence_hz)):
+            if key in r and (not isinstance(r[key], (int, float)) or abs(float(r[key]) - derived) > 1e-3 * max(1.0, derived)):
+                raise bad(f"row {k + 1}: {key} = {r[key]!r} disagrees with distance/steps/lap time ({derived:.4f})")
+        rows.append(row)
+    try:
+        return StrideProfile(name=str(obj.get("name", "user")), height_m=height, sex=obj.get("sex"), rows=tuple(rows))
+    except ProfileError as e:
+        raise bad(e.message) from None
+
+
+def load_profile(path: str | os.PathLike) -> StrideProfile:
+    """Read and validate a profile JSON file."""
+    from .errors import InputNotFoundError
+
+    p = Path(path)
+    if not p.exists():
+        raise InputNotFoundError("no such profile file; create one with `clips profile` or `clips calibrate`", p)
+    try:
+        obj = json.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ProfileError("not a text file; a stride profile is JSON", p) from None
+    except json.JSONDecodeError as e:
+        raise ProfileError(f"invalid JSON ({e.msg}); fix the file or recreate it with `clips profile`", p, e.lineno) from None
+    return profile_from_json(obj, p)
+
+
+def save_profile(profile: StrideProfile, path: str | os.PathLike) -> Path:
+    """Write ``profile`` atomically (temp file + rename): an existing file is never half-overwritten."""
+    return atomic_write_text(path, json.dumps(profile.to_json(), indent=2, ensure_ascii=False) + "\n")
+
+
+def fit_profile(laps: Iterable[tuple[float, int, float]], name: str = "user", height_m=None, sex=None) -> StrideProfile:
+    """Profile from ``(distance_m, steps, lap_time_s)`` laps (the profile-creation mode)."""
+    return StrideProfile(name=name, height_m=height_m, sex=sex, rows=tuple(StrideRow(d, n, t) for d, n, t in laps))
