@@ -1,0 +1,570 @@
+"""Shared machinery of the loaders: opening files/folders/zips, sniffing, vectorised parsing,
+row validation and the timing clean-up every real file needs.
+
+Policy (documented once here, used by every loader)
+---------------------------------------------------
+Bad rows
+    A row is *bad* when a field the loader needs is missing (truncated line), not a number,
+    NaN/inf, or has an absurd magnitude (see :data:`MAGNITUDE_LIMITS`).  When at most
+    :data:`BAD_ROW_FRACTION` (1 %) of a sensor's rows are bad they are skipped with one warning
+    naming the count and the first line; otherwise the load fails on the first bad line with a
+    :class:`~pdr.errors.FormatError` (truncated / non-numeric) or
+    :class:`~pdr.errors.DataError` (NaN/inf, absurd magnitude).
+Timing
+    Samples are sorted by time (stable); exact duplicate timestamps keep the first sample.  Both
+    are reported in one warning per sensor with counts.  Each sensor keeps its own times: nothing
+    is resampled here and no rate is assumed.
+Gaps
+    A sensor interval longer than :func:`gap_threshold_s` (0.5 s, or 2.5 median sample intervals
+    for sensors slower than 4 Hz) is a gap: one warning per sensor, and :func:`find_gaps` lists them.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import DataError, FormatError, InputNotFoundError, warn
+from ..recording import (
+    ACCELEROMETER,
+    GRAVITY,
+    GYROSCOPE,
+    LINEAR_ACCELERATION,
+    MAGNETOMETER,
+    PRESSURE,
+    ROTATION_VECTOR,
+    SensorSeries,
+)
+
+G_MPS2 = 9.80665  # standard gravity, m/s² per g
+
+#: Largest fraction of a sensor's rows that may be bad before the load fails.
+BAD_ROW_FRACTION = 0.01
+
+#: Sane limits of each sensor (norm over the axes; pressure is (min, max) hPa).
+#: accelerometers 50 g = 490.3 m/s² (phone IMUs saturate at 8-16 g), gyroscope 50 rad/s
+#: (~2900 °/s; phone gyros saturate at ~35 rad/s), magnetometer 5000 µT (Earth 25-65 µT,
+#: phone sensors range to ~4900 µT), pressure 100-1200 hPa (sea level 1013, Everest 337),
+#: rotation vector quaternion norm <= 1.05.
+MAGNITUDE_LIMITS = {
+    ACCELEROMETER: 50 * G_MPS2,
+    LINEAR_ACCELERATION: 50 * G_MPS2,
+    GRAVITY: 50 * G_MPS2,
+    GYROSCOPE: 50.0,
+    MAGNETOMETER: 5000.0,
+    ROTATION_VECTOR: 1.05,
+}
+PRESSURE_RANGE_HPA = (100.0, 1200.0)
+_UNIT = {
+    ACCELEROMETER: "m/s²",
+    LINEAR_ACCELERATION: "m/s²",
+    GRAVITY: "m/s²",
+    GYROSCOPE: "rad/s",
+    MAGNETOMETER: "µT",
+    ROTATION_VECTOR: "",
+    PRESSURE: "hPa",
+}
+
+MIN_GAP_S = 0.5
+
+
+# --------------------------------------------------------------------------- files
+
+
+def check_exists(path) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise InputNotFoundError("no such file or folder; check the path", p)
+    return p
+
+
+_UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
+
+
+def check_bytes(data: bytes, label) -> None:
+    """Raise for an empty or binary file (UTF-16 text with a byte-order mark is text)."""
+    if data.startswith(_UTF16_BOMS):
+        if not data[2:].replace(b"\x00", b"").strip():
+            raise FormatError("the file is empty; record again or pick the right file", label)
+        return
+    if not data.strip():
+        raise FormatError("the file is empty; record again or pick the right file", label)
+    head = data[:65536]
+    if b"\x00" in head:
+        raise FormatError("this is a binary file, not a text sensor log; export the recording as CSV/text", label)
+    ctrl = sum(1 for b in head if b < 9 or 13 < b < 32)
+    if ctrl > 0.05 * len(head):
+        raise FormatError("this is a binary file, not a text sensor log; export the recording as CSV/text", label)
+
+
+def decode(data: bytes, label) -> str:
+    check_bytes(data, label)
+    if data.startswith(_UTF16_BOMS):
+        text = data.decode("utf-16", errors="replace")
+    else:
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            text = data.decode("latin-1")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+def read_bytes(path, n_bytes: int | None = None) -> bytes:
+    """Bytes of a file; unreadable files are a :class:`FormatError`, not a traceback."""
+    p = check_exists(path)
+    if p.is_dir():
+        raise FormatError("this is a folder, expected a file", p)
+    try:
+        with open(p, "rb") as fh:
+            return fh.read() if n_bytes is None else fh.read(n_bytes)
+    except OSError as e:
+        raise FormatError(f"cannot read the file ({e.strerror or e}); check its permissions", p) from None
+
+
+def read_text(path) -> str:
+    return decode(read_bytes(path), path)
+
+
+def head_text(path, n_bytes: int = 65536) -> str:
+    """First bytes of a file as text (for sniffing); checks empty/binary."""
+    data = read_bytes(path, n_bytes)
+    if data.startswith(_UTF16_BOMS) and len(data) % 2:
+        data = data[:-1]
+    return decode(data, path)
+
+
+def looks_like_zip(path) -> bool:
+    """A file that is (or claims to be) a zip archive: valid zip, ``.zip`` name or ``PK`` magic."""
+    p = Path(path)
+    if not p.is_file():
+        return False
+    if p.suffix.lower() == ".zip" or zipfile.is_zipfile(p):
+        return True
+    with open(p, "rb") as fh:
+        return fh.read(4) == b"PK\x03\x04"
+
+
+class Bundle:
+    """A folder or a zip archive of CSV files, with members found by base name (case-insensitive)."""
+
+    def __init__(self, path):
+        self.path = check_exists(path)
+        self.is_zip = self.path.is_file()
+        if self.is_zip:
+            try:
+                self._zip = zipfile.ZipFile(self.path)
+            except zipfile.BadZipFile:
+                raise FormatError("not a valid zip archive (truncated download?); unzip it or export again", self.path)
+            names = [n for n in self._zip.namelist() if not n.endswith("/") and "__MACOSX" not in n]
+        else:
+            # an export folder: its own files and meta/ (not the recordings of sub-folders);
+            # a folder holding just one sub-folder (an unzipped archive) stands for that sub-folder
+            entries = [q for q in self.path.iterdir() if not q.name.startswith(".")]
+            if len(entries) == 1 and entries[0].is_dir() and entries[0].name != "meta":
+                self.path = entries[0]
+            names = [q.name for q in self.path.iterdir() if q.is_file()]
+            meta = self.path / "meta"
+            if meta.is_dir():
+                names += [f"meta/{q.name}" for q in meta.iterdir() if q.is_file()]
+        # prefer the shallowest copy of a name
+        self.members = sorted(names, key=lambda n: (n.count("/"), n))
+
+    def find(self, name: str, under: str | None = None) -> str | None:
+        """Member whose base name is ``name`` (case-insensitive); ``under`` = parent folder name."""
+        low = name.lower()
+        for m in self.members:
+            parts = m.lower().split("/")
+            parent = parts[-2] if len(parts) > 1 else None
+            if parts[-1] != low:
+                continue
+            if under is None and parent == "meta":
+                continue
+            if under is not None and parent != under.lower():
+                continue
+            return m
+        return None
+
+    def csv_members(self) -> list[str]:
+        return [m for m in self.members if m.lower().endswith(".csv") and "/meta/" not in "/" + m.lower()]
+
+    def label(self, member: str) -> str:
+        return f"{self.path}!{member}" if self.is_zip else str(self.path / member)
+
+    def read_bytes(self, member: str) -> bytes:
+        if self.is_zip:
+            try:
+                return self._zip.read(member)
+            except (zipfile.BadZipFile, OSError, EOFError) as e:
+                raise FormatError(f"cannot read this member of the zip archive ({e}); export again", self.label(member))
+        return read_bytes(self.path / member)
+
+    def read_text(self, member: str) -> str:
+        return decode(self.read_bytes(member), self.label(member))
+
+    def head(self, member: str, n: int = 8192) -> str:
+        if self.is_zip:
+            data = self.read_bytes(member)[:n]
+        else:
+            data = read_bytes(self.path / member, n)
+        if not data.strip():
+            return ""
+        try:
+            return data.decode("utf-8-sig", errors="replace")
+        except Exception:  # pragma: no cover
+            return ""
+
+    def size(self, member: str) -> int:
+        if self.is_zip:
+            return self._zip.getinfo(member).file_size
+        return (self.path / member).stat().st_size
+
+
+# --------------------------------------------------------------------------- CSV parsing
+
+_NUM_COMMA = re.compile(r"\d,\d")
+
+
+def sniff_delimiter(header: str, sample_lines: list[str]) -> tuple[str, str]:
+    """(delimiter, decimal) from a header line and a few data lines.
+
+    The delimiter is the one of ``, ; TAB |`` that splits the header and the data lines into the
+    same, largest number of fields; the decimal mark is ``,`` when the delimiter is not a comma
+    and numbers are written ``1,5``.
+    """
+    best, best_n = ",", 1
+    for d in (",", ";", "\t", "|"):
+        n = header.count(d)
+        if n == 0:
+            continue
+        counts = [ln.count(d) for ln in sample_lines if ln.strip()]
+        ok = sum(1 for c in counts if abs(c - n) <= 1)
+        score = n + 1 if (not counts or ok >= 0.6 * len(counts)) else 0
+        if score > best_n:
+            best, best_n = d, score
+    decimal = "."
+    if best != ",":
+        data = "\n".join(sample_lines)
+        if _NUM_COMMA.search(data) and not re.search(r"\d\.\d", data):
+            decimal = ","
+    return best, decimal
+
+
+def split_header(header: str, sep: str) -> list[str]:
+    import csv
+
+    fields = next(csv.reader([header], delimiter=sep))
+    return [f.strip().strip('"').strip() for f in fields]
+
+
+@dataclass
+class Table:
+    """Rows of a delimited text file: ``df`` (columns by header name), 1-based ``line_no`` per row."""
+
+    df: pd.DataFrame
+    line_no: np.ndarray
+    label: str
+    lines: list[str]  # all lines of the file (for error diagnosis)
+    sep: str
+    n_header_fields: int
+
+    def __len__(self) -> int:
+        return len(self.df)
+
+    def column(self, name: str) -> str | None:
+        return name if name in self.df.columns else None
+
+    def numeric(self, name: str) -> np.ndarray:
+        s = self.df[name]
+        if s.dtype.kind in "fiu":
+            return s.to_numpy(dtype=np.float64)
+        return pd.to_numeric(s, errors="coerce").to_numpy(dtype=np.float64)
+
+
+def parse_table(
+    text: str,
+    label,
+    header_index: int | None,
+    names: list[str] | None = None,
+    sep: str | None = None,
+    decimal: str | None = None,
+    comment_prefixes: tuple[str, ...] = (),
+) -> Table:
+    """Parse delimited numeric text with pandas (vectorised); keeps 1-based line numbers.
+
+    ``header_index`` is the 0-based index of the header line (``None``: no header, ``names``
+    given).  Blank lines and lines starting with ``comment_prefixes`` are skipped; a line equal
+    to the header (a second record appended to the file) is skipped too.
+    """
+    lines = text.split("\n")
+    start = 0 if header_index is None else header_index + 1
+    header = None if header_index is None else lines[header_index]
+    rest = lines[start:]
+    while rest and not rest[-1].strip():
+        rest = rest[:-1]
+    joined = "\n" + "\n".join(rest) + "\n"
+    clean_fast = (
+        not re.search(r"\n[ \t]*\n", joined)
+        and not (comment_prefixes and re.search(r"\n[ \t]*[" + re.escape("".join(comment_prefixes)) + "]", joined))
+        and not (header is not None and ("\n" + header + "\n") in joined)
+    )
+    if clean_fast:  # vectorised path: every remaining line is a data row
+        body_idx = np.arange(start, start + len(rest), dtype=np.int64)
+    else:
+        body_idx = []
+        for i in range(start, len(lines)):
+            ln = lines[i]
+            s = ln.strip()
+            if not s or (comment_prefixes and s.startswith(comment_prefixes)) or (header is not None and ln == header):
+                continue
+            body_idx.append(i)
+    sample = [lines[i] for i in body_idx[:50]]
+    if sep is None or decimal is None:
+        s_sep, s_dec = sniff_delimiter(header if header is not None else (sample[0] if sample else ""), sample)
+        sep = sep or s_sep
+        decimal = decimal or s_dec
+    if header is not None:
+        names = split_header(header, sep)
+    assert names is not None
+    # de-duplicate / fill blank header names (trailing comma -> "")
+    clean, seen = [], {}
+    for k, n in enumerate(names):
+        n = n or f"_unnamed{k}"
+        if n in seen:
+            seen[n] += 1
+            n = f"{n}.{seen[n]}"
+        else:
+            seen[n] = 0
+        clean.append(n)
+    n_fields = len(clean)
+    width = n_fields + 2  # room for a trailing separator or two
+    all_names = clean + [f"_extra{k}" for k in range(width - n_fields)]
+    body = joined[1:] if clean_fast else "\n".join(lines[i] for i in body_idx)
+    if not body.strip():
+        df = pd.DataFrame({n: pd.Series(dtype=np.float64) for n in clean})
+    else:
+        try:
+            df = pd.read_csv(
+                io.StringIO(body),
+                sep=sep,
+                decimal=decimal,
+                header=None,
+                names=all_names,
+                index_col=False,
+                skip_blank_lines=False,
+                engine="c",
+                low_memory=False,
+                on_bad_lines="skip",
+                quotechar='"',
+            )
+        except pd.errors.ParserError as e:  # pragma: no cover - pandas is lenient with names given
+            raise FormatError(f"cannot parse the table ({e}); check the delimiter", label)
+        if len(df) != len(body_idx):  # pandas dropped rows with too many fields
+            raise FormatError("a line has more fields than the header; check the delimiter", label)
+    return Table(df, np.asarray(body_idx, dtype=np.int64).reshape(-1) + 1, str(label), lines, sep, n_fields)
+
+
+def find_column(names, *candidates: str, contains: tuple[str, ...] = ()) -> str | None:
+    """First header name equal (case-insensitive, spaces trimmed) to a candidate, else one that
+    contains all words in ``contains``."""
+    low = {str(n).strip().lower(): n for n in names}
+    for c in candidates:
+        if c.lower() in low:
+            return low[c.lower()]
+    if contains:
+        for n in names:
+            s = str(n).lower()
+            if all(w in s for w in contains):
+                return n
+    return None
+
+
+def require_columns(table: Table, wanted: dict[str, str | None], what: str) -> None:
+    missing = [k for k, v in wanted.items() if v is None]
+    if missing:
+        raise FormatError(
+            f"missing {what} column(s) {', '.join(missing)}; the header has "
+            f"{', '.join(map(str, table.df.columns[: table.n_header_fields]))}",
+            table.label,
+            _header_line(table),
+        )
+
+
+def _header_line(table: Table) -> int | None:
+    if len(table.line_no):
+        return int(table.line_no[0]) - 1 or None
+    return None
+
+
+# --------------------------------------------------------------------------- row checks
+
+
+def _diagnose(line: str, sep: str, n_needed: int, names: list[str], values_row: np.ndarray | None) -> tuple[str, type]:
+    fields = line.rstrip(sep).split(sep) if sep else line.split()
+    if len(fields) < n_needed:
+        return (
+            f"truncated line: {len(fields)} field(s), expected {n_needed}; delete the line or export again",
+            FormatError,
+        )
+    low = line.lower()
+    if re.search(r"(^|[^a-z])(nan|inf|infinity)([^a-z]|$)", low):
+        return ("NaN or infinite value; the sensor gave no reading there, delete the line or export again", DataError)
+    return (f"value that is not a number in '{line.strip()[:60]}'; fix or delete the line", FormatError)
+
+
+def select_good_rows(
+    t: np.ndarray,
+    values: np.ndarray,
+    line_no: np.ndarray,
+    label,
+    sensor: str,
+    lines: list[str] | None = None,
+    sep: str = ",",
+    n_fields_needed: int | None = None,
+    extra_bad: np.ndarray | None = None,
+) -> np.ndarray:
+    """Boolean mask of usable rows; warns for a few bad rows, raises for many (module policy)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 1:
+        values = values[:, None]
+    n = len(t)
+    nonfinite = ~np.isfinite(t) | ~np.all(np.isfinite(values), axis=1)
+    if extra_bad is not None:
+        nonfinite |= extra_bad
+    with np.errstate(invalid="ignore"):
+        absurd = np.zeros(n, dtype=bool)
+        if sensor == PRESSURE:
+            p = values[:, 0]
+            absurd = (p < PRESSURE_RANGE_HPA[0]) | (p > PRESSURE_RANGE_HPA[1])
+        elif sensor in MAGNITUDE_LIMITS:
+            absurd = np.sqrt(np.sum(values**2, axis=1)) > MAGNITUDE_LIMITS[sensor]
+        absurd &= ~nonfinite
+    bad = nonfinite | absurd
+    n_bad = int(bad.sum())
+    if n_bad == 0:
+        return ~bad
+    first = int(np.flatnonzero(bad)[0])
+    first_line = int(line_no[first]) if len(line_no) else None
+    if absurd[first]:
+        mag = float(np.sqrt(np.sum(values[first] ** 2))) if sensor != PRESSURE else float(values[first, 0])
+        if sensor == PRESSURE:
+            msg = (
+                f"absurd pressure {mag:.6g} hPa (sane range {PRESSURE_RANGE_HPA[0]:g}-{PRESSURE_RANGE_HPA[1]:g} hPa); "
+                "check the units (Pa vs hPa)"
+            )
+        else:
+            msg = (
+                f"absurd {sensor} magnitude {mag:.6g} {_UNIT.get(sensor, '')} (limit {MAGNITUDE_LIMITS[sensor]:.6g}); "
+                "check the units (--units) or the column mapping (--columns)"
+            )
+        err = DataError
+    else:
+        line = lines[first_line - 1] if (lines is not None and first_line and first_line <= len(lines)) else ""
+        msg, err = _diagnose(line, sep, n_fields_needed or 0, [], None)
+    if n_bad <= BAD_ROW_FRACTION * n:
+        warn(f"skipped {n_bad} bad {sensor} row(s) of {n} (first: {msg.split(';')[0]})", label, first_line)
+        return ~bad
+    if n_bad > 1:
+        msg += f" ({n_bad} of {n} {sensor} rows are bad)"
+    raise err(msg, label, first_line)
+
+
+def make_series(sensor: str, t_s: np.ndarray, values: np.ndarray, label) -> SensorSeries | None:
+    """Sort by time, drop duplicate timestamps (warn with counts), warn about gaps."""
+    t_s = np.asarray(t_s, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 1:
+        values = values[:, None]
+    if len(t_s) == 0:
+        return None
+    d = np.diff(t_s)
+    n_back = int(np.count_nonzero(d < 0))
+    jump_s = float(-d.min()) if n_back else 0.0
+    if n_back:
+        order = np.argsort(t_s, kind="stable")
+        t_s, values = t_s[order], values[order]
+    dup = np.concatenate([[False], np.diff(t_s) == 0])
+    n_dup = int(dup.sum())
+    if n_dup:
+        t_s, values = t_s[~dup], values[~dup]
+    if n_back or n_dup:
+        parts = []
+        if n_back:
+            parts.append(f"{n_back} out-of-order timestamp(s) (sorted)")
+        if n_dup:
+            parts.append(f"{n_dup} duplicate timestamp(s) (kept the first sample of each)")
+        hint = (
+            f"; the clock jumps back {jump_s:.1f} s: does the file hold several recordings?" if jump_s > 1.0 else ""
+        )
+        warn(f"{sensor}: " + " and ".join(parts) + hint, label)
+    series = SensorSeries(t_s, values)
+    gaps = find_gaps(series)
+    if gaps:
+        longest = max(gaps, key=lambda g: g[1] - g[0])
+        warn(
+            f"{sensor}: {len(gaps)} gap(s) longer than {gap_threshold_s(series):.2g} s, longest "
+            f"{longest[1] - longest[0]:.2f} s at t={longest[0]:.3f} s",
+            label,
+        )
+    return series
+
+
+def gap_threshold_s(series: SensorSeries) -> float:
+    """0.5 s, or 2.5 median sample intervals for a sensor slower than 4 Hz (barometer, 2 Hz logs)."""
+    if len(series) < 3:
+        return MIN_GAP_S
+    med = float(np.median(np.diff(series.t_s)))
+    return max(MIN_GAP_S, 2.5 * med) if med > 0.25 else MIN_GAP_S
+
+
+def find_gaps(series: SensorSeries) -> list[tuple[float, float]]:
+    """Sample intervals of ``series`` longer than :func:`gap_threshold_s`."""
+    return series.gaps(gap_threshold_s(series))
+
+
+def implicit_w(xyz: np.ndarray) -> np.ndarray:
+    """Quaternion (qx, qy, qz, qw) from an Android rotation vector's x, y, z (w = sqrt(1-|xyz|²))."""
+    s = np.sum(xyz**2, axis=1)
+    w = np.sqrt(np.clip(1.0 - s, 0.0, None))
+    return np.column_stack([xyz, w])
+
+
+def normalise_quat(q: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(q, axis=1, keepdims=True)
+    n[n == 0] = 1.0
+    return q / n
+
+
+def sensor_from_table(
+    table: Table,
+    sensor: str,
+    t_s: np.ndarray,
+    cols: list[str],
+    scale: float = 1.0,
+    row_mask: np.ndarray | None = None,
+) -> SensorSeries | None:
+    """Columns ``cols`` of ``table`` -> a cleaned series (bad-row policy + timing clean-up)."""
+    vals = np.column_stack([table.numeric(c) for c in cols]) * scale
+    t = np.asarray(t_s, dtype=np.float64)
+    ln = table.line_no
+    if row_mask is not None:
+        t, vals, ln = t[row_mask], vals[row_mask], ln[row_mask]
+    if len(t) == 0:
+        return None
+    needed = max(table.df.columns.get_loc(c) for c in cols) + 1
+    good = select_good_rows(t, vals, ln, table.label, sensor, table.lines, table.sep, needed)
+    t, vals = t[good], vals[good]
+    if sensor == ROTATION_VECTOR:
+        vals = normalise_quat(vals)
+    return make_series(sensor, t, vals, table.label)
+
+
+def first_bad_time_line(table: Table, t: np.ndarray) -> None:
+    """Raise if the time column is unusable as a whole (no finite value)."""
+    if len(t) and not np.isfinite(t).any():
+        raise FormatError("the time column holds no numbers; check the header and the delimiter", table.label)

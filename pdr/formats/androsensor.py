@@ -1,0 +1,99 @@
+"""AndroSensor (Fiv Asim) CSV exports.
+
+The first line is ``sep=;`` (the delimiter; a decimal comma is sniffed), the second the header;
+one row per logging interval (500 ms by default, so ~2 Hz: too slow for step detection, see
+:mod:`pdr.quality`) with every sensor in its own columns, e.g.
+``ACCELEROMETER X (m/s²)``, ``GRAVITY X (m/s²)``, ``LINEAR ACCELERATION X (m/s²)``,
+``GYROSCOPE X (rad/s)``, ``MAGNETIC FIELD X (μT)``, ``ATMOSPHERIC PRESSURE (hPa)`` and
+``Time since start in ms``.  Units in the header are honoured (g, °/s).  Orientation angles,
+light, sound, location and the rest are skipped.  The clock is seconds since the start; the
+wall-clock start is ``meta["start"]``.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import FormatError
+from ..recording import (
+    ACCELEROMETER,
+    GRAVITY,
+    GYROSCOPE,
+    LINEAR_ACCELERATION,
+    MAGNETOMETER,
+    PRESSURE,
+    Recording,
+)
+from . import _common as C
+
+NAME = "androsensor"
+
+_PREFIX = {
+    "ACCELEROMETER": ACCELEROMETER,
+    "GRAVITY": GRAVITY,
+    "LINEAR ACCELERATION": LINEAR_ACCELERATION,
+    "GYROSCOPE": GYROSCOPE,
+    "MAGNETIC FIELD": MAGNETOMETER,
+}
+_SCALE = {"m/s²": 1.0, "m/s2": 1.0, "m/s^2": 1.0, "g": C.G_MPS2, "rad/s": 1.0, "°/s": np.pi / 180,
+          "deg/s": np.pi / 180, "μt": 1.0, "µt": 1.0, "ut": 1.0, "hpa": 1.0, "mbar": 1.0}
+
+
+def sniff(head: str) -> bool:
+    first = next((ln for ln in head.split("\n") if ln.strip()), "")
+    return first.strip().lower().startswith("sep=") or ("ACCELEROMETER X" in head and "Time since start" in head)
+
+
+def load(path, **_opts) -> Recording:
+    p = C.check_exists(path)
+    text = C.read_text(p)
+    lines = text.split("\n")
+    i = 0
+    while i < len(lines) and not lines[i].strip():
+        i += 1
+    sep = None
+    if i < len(lines) and lines[i].strip().lower().startswith("sep="):
+        sep = lines[i].strip()[4:5] or ";"
+        i += 1
+    while i < len(lines) and not lines[i].strip():
+        i += 1
+    if i >= len(lines):
+        raise FormatError("no header line after 'sep='", p)
+    table = C.parse_table(text, p, i, sep=sep)
+    names = [str(c) for c in table.df.columns[: table.n_header_fields]]
+    tcol = C.find_column(names, contains=("time since start",))
+    if tcol is None:
+        raise FormatError(f"no 'Time since start in ms' column (header: {'; '.join(names[:8])}...)", p, i + 1)
+    t = table.numeric(tcol) / 1000.0
+    C.first_bad_time_line(table, t)
+    groups: dict[str, dict] = {}
+    for n in names:
+        m = re.match(r"^\s*([A-Z ]+?) ([XYZ])\s*\((.*)\)\s*$", n)
+        if m and m.group(1) in _PREFIX:
+            g = groups.setdefault(_PREFIX[m.group(1)], {"axes": {}, "unit": m.group(3).strip().lower()})
+            g["axes"][m.group(2).lower()] = n
+        elif n.upper().startswith("ATMOSPHERIC PRESSURE"):
+            u = re.search(r"\((.*)\)", n)
+            groups[PRESSURE] = {"axes": {"p": n}, "unit": (u.group(1) if u else "hPa").strip().lower()}
+    sensors = {}
+    for sensor, g in groups.items():
+        axes = ("p",) if sensor == PRESSURE else ("x", "y", "z")
+        if not all(a in g["axes"] for a in axes):
+            continue
+        cols = [g["axes"][a] for a in axes]
+        v = np.column_stack([table.numeric(c) for c in cols])
+        present = np.any(np.isfinite(v), axis=1)  # a sensor the phone lacks is an empty column
+        if not present.any():
+            continue
+        s = C.sensor_from_table(table, sensor, t, cols, scale=_SCALE.get(g["unit"], 1.0), row_mask=present)
+        if s is not None:
+            sensors[sensor] = s
+    if not sensors:
+        raise FormatError("no accelerometer, gyroscope, magnetometer or pressure columns found", p, i + 1)
+    meta = {}
+    dcol = C.find_column(names, contains=("yyyy",))
+    if dcol is not None and len(table):
+        meta["start"] = str(table.df[dcol].iloc[0])
+    return Recording(sensors, format=NAME, source=str(p), meta=meta)

@@ -1,0 +1,210 @@
+"""phyphox (RWTH Aachen) CSV exports: a folder or ``.zip``, or one of its CSVs.
+
+An export holds ``Raw Data.csv`` (single-sensor experiments) or one CSV per sensor
+(``Accelerometer.csv``, ``Linear Acceleration.csv``, ``Gyroscope.csv``, ``Magnetometer.csv``,
+``Pressure.csv``...), and ``meta/time.csv`` / ``meta/device.csv``.  Headers look like
+``"Time (s)","Linear Acceleration x (m/s^2)",...`` or, in "simple" exports,
+``"Time (s)","X (m/s^2)",...`` (the sensor then comes from the file name).  The delimiter
+(comma, tab, semicolon) and decimal comma are sniffed.
+
+Sensors: "Acceleration" / "Accelerometer" (with g) -> ``accelerometer``; "Linear Acceleration",
+"Acceleration without g", "Linear Accelerometer" -> ``linear_acceleration``; "Gyroscope" ->
+``gyroscope``; "Magnetic field" / "Magnetometer" -> ``magnetometer``; "Pressure" / "Barometer" ->
+``pressure``.  Each time column serves the sensor columns after it.
+
+Clock: phyphox's "experiment time" stops while an experiment is paused.  ``meta/time.csv`` lists
+the START/PAUSE events with experiment and system (unix) times; each sample is mapped to unix
+seconds through the START segment it belongs to, ``t = system_start + (t_exp - exp_start)``, so
+every pause becomes a gap on the one clock (warned, and listed in ``meta["pauses_s"]``).  Without
+``meta/time.csv`` the clock is the experiment time.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FormatError, warn
+from ..recording import ACCELEROMETER, GYROSCOPE, LINEAR_ACCELERATION, MAGNETOMETER, PRESSURE, Recording
+from . import _common as C
+
+NAME = "phyphox"
+
+_COL = re.compile(r"^(.*?)\s*\b([xyzXYZ])\s*(\((.*)\))?$")
+
+
+def _sensor_of(label: str) -> str | None:
+    s = label.lower().strip()
+    s = re.sub(r"\.csv$", "", s)
+    if not s:
+        return None
+    if "linear" in s or "without g" in s:
+        return LINEAR_ACCELERATION
+    if s.startswith("acceleration") or s.startswith("accelerometer"):
+        return ACCELEROMETER
+    if "gyro" in s or "angular velocity" in s:
+        return GYROSCOPE
+    if "magnet" in s:
+        return MAGNETOMETER
+    if "pressure" in s or "barometer" in s:
+        return PRESSURE
+    return None
+
+
+def _is_time(name: str) -> bool:
+    return bool(re.match(r"^\s*time\b", name, re.I))
+
+
+def sniff(head: str) -> bool:
+    first = next((ln for ln in head.split("\n") if ln.strip()), "")
+    return bool(re.match(r'^\s*"?Time \(s\)"?\s*[,;\t]', first))
+
+
+def sniff_bundle(b: C.Bundle) -> bool:
+    t = b.find("time.csv", under="meta")
+    if t is not None and "event" in b.head(t, 200).lower():
+        return True
+    return any(sniff(b.head(m, 512)) for m in b.csv_members())
+
+
+_SCALE = {
+    "m/s^2": 1.0, "m/s²": 1.0, "m/s2": 1.0, "g": C.G_MPS2,
+    "rad/s": 1.0, "deg/s": np.pi / 180, "°/s": np.pi / 180,
+    "µt": 1.0, "μt": 1.0, "ut": 1.0,
+    "hpa": 1.0, "mbar": 1.0, "pa": 0.01,
+}
+
+
+def _groups(names: list[str], file_sensor: str | None):
+    """[(time column, sensor, [axis columns], scale)] in header order."""
+    out = []
+    time_col = None
+    cur: dict[str, dict] = {}
+    for n in names:
+        if _is_time(n):
+            time_col = n
+            continue
+        if time_col is None:
+            continue
+        m = _COL.match(n)
+        if m and not n.lower().startswith("absolute"):
+            prefix, axis, unit = m.group(1), m.group(2).lower(), (m.group(4) or "").strip().lower()
+            sensor = _sensor_of(prefix) if prefix else file_sensor
+            if sensor is None or sensor == PRESSURE:
+                continue
+            g = cur.setdefault((time_col, sensor), {"axes": {}, "unit": unit})
+            g["axes"][axis] = n
+            continue
+        low = n.lower()
+        if low.startswith("pressure") or (file_sensor == PRESSURE and not low.startswith("absolute")):
+            unit = (re.search(r"\((.*)\)", n) or [None, "hpa"])[1].strip().lower()
+            cur.setdefault((time_col, PRESSURE), {"axes": {"p": n}, "unit": unit})
+    for (tc, sensor), g in cur.items():
+        axes = ("p",) if sensor == PRESSURE else ("x", "y", "z")
+        if all(a in g["axes"] for a in axes):
+            out.append((tc, sensor, [g["axes"][a] for a in axes], _SCALE.get(g["unit"], 1.0)))
+    return out
+
+
+def _time_map(text: str | None, label):
+    """START segments [(exp_start, sys_start)] and pauses [(sys_pause, sys_resume)] from meta/time.csv."""
+    if not text:
+        return None, []
+    table = C.parse_table(text, label, 0)
+    names = list(table.df.columns)
+    ev = C.find_column(names, "event")
+    ex = C.find_column(names, "experiment time")
+    sy = C.find_column(names, "system time")
+    if ev is None or ex is None or sy is None:
+        warn("meta/time.csv lacks event/experiment time/system time columns; using experiment time", label)
+        return None, []
+    events = [str(x).strip().strip('"').upper() for x in table.df[ev]]
+    e, s = table.numeric(ex), table.numeric(sy)
+    starts, pauses, last_pause = [], [], None
+    for k, name in enumerate(events):
+        if not (np.isfinite(e[k]) and np.isfinite(s[k])):
+            continue
+        if name == "START":
+            starts.append((e[k], s[k]))
+            if last_pause is not None:
+                pauses.append((last_pause, s[k]))
+                last_pause = None
+        elif name == "PAUSE":
+            last_pause = s[k]
+    return (starts or None), pauses
+
+
+def _to_clock(t_exp: np.ndarray, starts) -> np.ndarray:
+    if not starts:
+        return t_exp
+    e0 = np.array([a for a, _ in starts])
+    s0 = np.array([b for _, b in starts])
+    order = np.argsort(e0, kind="stable")
+    e0, s0 = e0[order], s0[order]
+    idx = np.clip(np.searchsorted(e0, t_exp, side="right") - 1, 0, len(e0) - 1)
+    return s0[idx] + (t_exp - e0[idx])
+
+
+def _load_csv(text: str, label, file_sensor: str | None, starts, sensors: dict) -> bool:
+    table = C.parse_table(text, label, 0)
+    names = [str(c) for c in table.df.columns[: table.n_header_fields]]
+    groups = _groups(names, file_sensor)
+    for tc, sensor, cols, scale in groups:
+        if sensor in sensors:
+            continue
+        t = table.numeric(tc)
+        mask = np.isfinite(t) | np.any(np.isfinite(np.column_stack([table.numeric(c) for c in cols])), axis=1)
+        s = C.sensor_from_table(table, sensor, _to_clock(t, starts), cols, scale=scale, row_mask=mask)
+        if s is not None:
+            sensors[sensor] = s
+    return bool(groups)
+
+
+def load(path, **_opts) -> Recording:
+    p = C.check_exists(path)
+    sensors: dict = {}
+    meta: dict = {}
+    if p.is_file() and not C.looks_like_zip(p):
+        tm = p.parent / "meta" / "time.csv"
+        starts, pauses = _time_map(C.read_text(tm) if tm.is_file() else None, tm)
+        text = C.read_text(p)
+        if not _load_csv(text, p, _sensor_of(p.name), starts, sensors):
+            raise FormatError(
+                "no sensor columns recognised in this phyphox CSV (expected e.g. 'Acceleration x (m/s^2)')", p, 1
+            )
+        source = p
+    else:
+        b = C.Bundle(p)
+        tm = b.find("time.csv", under="meta")
+        starts, pauses = _time_map(b.read_text(tm) if tm else None, b.label(tm) if tm else None)
+        members = b.csv_members()
+        raw = [m for m in members if m.split("/")[-1].lower() == "raw data.csv"]
+        for m in raw + [m for m in members if m not in raw]:
+            if b.size(m) == 0:
+                continue
+            head = b.head(m, 512)
+            if not sniff(head):
+                continue
+            _load_csv(b.read_text(m), b.label(m), _sensor_of(Path(m).name), starts, sensors)
+        dev = b.find("device.csv", under="meta")
+        if dev:
+            for ln in b.read_text(dev).split("\n")[1:]:
+                f = [x.strip().strip('"') for x in re.split(r"[,;\t]", ln, maxsplit=1)]
+                if len(f) == 2 and f[0] in ("version", "deviceModel", "deviceBrand", "deviceRelease", "model"):
+                    meta[f[0]] = f[1]
+        source = p
+        if not sensors:
+            raise FormatError(
+                "no phyphox sensor CSV found (expected 'Raw Data.csv' or per-sensor CSVs with a 'Time (s)' column)", p
+            )
+    if pauses:
+        total = sum(b - a for a, b in pauses)
+        warn(
+            f"the experiment was paused {len(pauses)} time(s) ({total:.1f} s in all); the pauses are gaps on the clock",
+            source,
+        )
+        meta["pauses_s"] = ";".join(f"{a:.3f}-{b:.3f}" for a, b in pauses)
+    meta["clock"] = "unix (meta/time.csv)" if starts else "experiment time"
+    return Recording(sensors, format=NAME, source=str(source), meta=meta)
