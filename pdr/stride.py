@@ -62,7 +62,8 @@ _LIMITS = {
 def _check_range(name: str, value: float, where: str = "") -> None:
     lo, hi = _LIMITS[name]
     if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-        raise ProfileError(f"{where}{name} = {value!r} is outside the plausible range [{lo}, {hi}]")
+        shown = f"{value:.4g}" if isinstance(value, (int, float)) else repr(value)
+        raise ProfileError(f"{where}{name} = {shown} is outside the plausible range [{lo:g}, {hi:g}]")
 
 
 @dataclass(frozen=True)
@@ -195,6 +196,41 @@ class StrideProfile:
             o = np.argsort(vk, kind="stable")
             out = np.clip(np.interp(v, vk[o], sk[o]), STRIDE_MIN_M, STRIDE_MAX_M)
         return float(out) if out.ndim == 0 else out
+
+    def cadence_for_speed(self, speed_mps) -> np.ndarray | float:
+        """Cadence f (Hz) at which the usage-mode curve walks at ``speed_mps``: solves ``f · s(f) = v``.
+
+        ``s(f)`` is :meth:`stride_at_cadence`; ``f · s(f)`` is increasing wherever ``s`` does not fall
+        faster than ``s / f``, so the root is found by bisection on [0.1, 5] Hz.  This is the inverse the
+        synthetic walker uses, so that a walk generated from a profile is consistent with usage mode.
+        """
+        v = np.asarray(speed_mps, dtype=float)
+        lo = np.full(v.shape, 0.1)
+        hi = np.full(v.shape, 5.0)
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            fast = mid * np.asarray(self.stride_at_cadence(mid)) > v
+            hi = np.where(fast, mid, hi)
+            lo = np.where(fast, lo, mid)
+        out = np.where(np.isfinite(v) & (v > 0), 0.5 * (lo + hi), np.nan)
+        return float(out) if out.ndim == 0 else out
+
+    def curve(self, n: int = 60, cadence_hz: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The usage-mode curve sampled for drawing: ``(cadence_hz, speed_mps, stride_m)`` arrays of ``n``.
+
+        Spans the rows' cadences widened by 15 % (or ``cadence_hz = (lo, hi)``); speed v = f · s(f).
+        """
+        if n < 2:
+            raise ValueError(f"n = {n} must be >= 2")
+        if cadence_hz is None:
+            if self.rows:
+                f = [r.cadence_hz for r in self.rows]
+                cadence_hz = (0.85 * min(f), 1.15 * max(f))
+            else:
+                cadence_hz = (1.0, 2.5)
+        f = np.linspace(cadence_hz[0], cadence_hz[1], n)
+        s = np.asarray(self.stride_at_cadence(f))
+        return f, f * s, s
 
     @property
     def static_stride_m(self) -> float:
