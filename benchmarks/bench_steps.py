@@ -1,0 +1,141 @@
+"""Step-counter accuracy on the Oxford step-counter recordings, against baselines run side by side.
+
+For every Oxford recording (optimisation folders with foot-switch truth, validation CSVs with the
+true cumulative count in column 6) this prints the true step total and, as
+accuracy = 1 - |est - truth| / truth:
+
+* ``pdr.steps``   — this project's detector (:func:`pdr.steps.detect_steps_in`, default params);
+* ``lp3+peaks``   — a common baseline run in this script: |a| on a 100 Hz grid, 4th-order 3 Hz
+  Butterworth low-pass (zero phase), ``scipy.signal.find_peaks`` with a height above the
+  recording's mean, 0.3 s minimum distance and 0.5 m/s² prominence;
+* ``hardware``    — the phone's own step counter (validation column 7; user2 files only).
+
+then mean / median / worst of each column and the detector's speed (real-time ratio).
+``--sweep`` also reruns the detector with each main parameter moved off its default (how much
+the figures depend on the defaults: they were not fitted to these files).
+
+Target (issue 3): mean >= 99 %, worst >= 95 %.  Peers on the full 48-recording set: Oxford
+windowed peak detection 93.7 % mean, the ILC baseline 97.8 % mean / 89.3 % worst, hardware 99.0 %.
+
+Usage::
+
+    python benchmarks/bench_steps.py [--data ../shared/data/oxford-steps] [--sweep]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy import signal as sps
+
+from pdr.formats import load_recording
+from pdr.formats.oxford import hardware_step_times
+from pdr.resample import uniform_grid
+from pdr.steps import StepParams, detect_steps_in
+
+SWEEP = [
+    {},
+    {"fs_hz": 25.0}, {"fs_hz": 100.0},
+    {"signal": "vertical"},
+    {"band_hz": (0.3, 3.0)}, {"band_hz": (0.5, 4.0)}, {"filter_order": 4},
+    {"window_s": 3.0}, {"window_s": 6.0},
+    {"min_periodicity": 0.5}, {"min_periodicity": 0.7},
+    {"threshold_factor": 0.15}, {"threshold_factor": 0.5},
+    {"interval_fraction": 0.5}, {"interval_fraction": 0.7},
+    {"stride_fold_min": -0.5}, {"stride_fold_min": -0.1},
+]
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = ROOT.parent / "shared" / "data" / "oxford-steps"
+
+
+def baseline_lowpass_peaks(t_s: np.ndarray, accel_mps2: np.ndarray, fs_hz: float = 100.0) -> int:
+    """3 Hz low-pass + find_peaks on |a| (the usual textbook step counter)."""
+    keep = ~np.all(accel_mps2 == 0, axis=1)
+    t, a = t_s[keep], accel_mps2[keep]
+    grid = uniform_grid(t[0], t[-1], fs_hz)
+    mag = np.interp(grid, t, np.linalg.norm(a, axis=1))
+    sos = sps.butter(4, 3.0, btype="lowpass", fs=fs_hz, output="sos")
+    x = sps.sosfiltfilt(sos, mag)
+    peaks, _ = sps.find_peaks(x, height=x.mean(), distance=int(0.3 * fs_hz), prominence=0.5)
+    return int(len(peaks))
+
+
+def accuracy(est: int | None, truth: int) -> float | None:
+    return None if est is None else 1.0 - abs(est - truth) / truth
+
+
+def recordings(data: Path) -> list[Path]:
+    opt = sorted(p for p in (data / "optimisation" / "data").glob("*") if (p / "accelerometer.csv").is_file())
+    val = sorted((data / "validation").glob("*.csv"))
+    return opt + val
+
+
+def _fmt(a: float | None) -> str:
+    return "     —" if a is None else f"{100 * a:6.1f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="oxford-steps folder")
+    ap.add_argument("--sweep", action="store_true", help="also rerun with each main parameter moved off its default")
+    args = ap.parse_args(argv)
+    paths = recordings(args.data)
+    if not paths:
+        print(f"no Oxford recordings under {args.data}", file=sys.stderr)
+        return 2
+
+    cols = {"pdr.steps": [], "lp3+peaks": [], "hardware": []}
+    loaded = []
+    total_s = 0.0
+    total_run_s = 0.0
+    heads = ("fs_Hz", "truth", "ours", "acc%", "lp3pk", "acc%", "hw", "acc%")
+    print(f"{'recording':40s} " + " ".join(f"{h:>6s}" for h in heads))
+    for p in paths:
+        rec = load_recording(p)
+        truth = int(rec.truth.step_count)
+        loaded.append((rec, truth))
+        acc = rec.specific_force()
+        t0 = time.perf_counter()
+        steps = detect_steps_in(rec)
+        total_run_s += time.perf_counter() - t0
+        total_s += rec.duration_s
+        ours = steps.count
+        base = baseline_lowpass_peaks(acc.t_s, acc.values)
+        hw_t = hardware_step_times(rec)
+        hw = None if hw_t is None or len(hw_t) == 0 else int(len(hw_t))
+        a_ours, a_base, a_hw = accuracy(ours, truth), accuracy(base, truth), accuracy(hw, truth)
+        cols["pdr.steps"].append(a_ours)
+        cols["lp3+peaks"].append(a_base)
+        if a_hw is not None:
+            cols["hardware"].append(a_hw)
+        name = p.name if p.is_dir() else p.stem
+        print(f"{name[:40]:40s} {acc.mean_rate_hz:6.0f} {truth:6d} {ours:6d} {_fmt(a_ours)} {base:6d} {_fmt(a_base)} "
+              f"{'—' if hw is None else hw:>6} {_fmt(a_hw)}")
+
+    print()
+    title = f"accuracy over {len(paths)} recordings"
+    print(f"{title:34s} {'mean%':>7s} {'median%':>8s} {'worst%':>7s} {'n':>4s}")
+    for name, v in cols.items():
+        if not v:
+            continue
+        a = np.array(v)
+        print(f"{name:34s} {100 * a.mean():7.2f} {100 * np.median(a):8.2f} {100 * a.min():7.2f} {len(a):4d}")
+    print(f"\ntarget: mean >= 99 %, worst >= 95 %   "
+          f"speed: {total_s:.0f} s of recordings in {total_run_s:.2f} s = {total_s / total_run_s:,.0f}x real time")
+    if args.sweep:
+        print(f"\n{'parameter change (pdr.steps)':34s} {'mean%':>7s} {'median%':>8s} {'worst%':>7s}")
+        for change in SWEEP:
+            params = StepParams(**change)
+            a = np.array([accuracy(detect_steps_in(rec, params).count, truth) for rec, truth in loaded])
+            label = ", ".join(f"{k}={v}" for k, v in change.items()) or "(defaults)"
+            print(f"{label:34s} {100 * a.mean():7.2f} {100 * np.median(a):8.2f} {100 * a.min():7.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,735 @@
+"""Step counter: accelerometer -> step times and cadence (Section IV-C, "step count").
+
+The paper counts steps from the accelerometer "while it filters out the noise" and infers an
+increment in step count from changes in the readings.  This module does that in a way that does
+not depend on the sample rate, the phone's placement or its orientation:
+
+1. **Uniform grid.**  The specific force ``a(t)`` (n, 3) is averaged onto a grid of rate
+   ``f_s = fs_hz`` (default 50 Hz) with a box filter of width ``1/f_s`` (exact integral of the
+   piecewise-linear signal, so a 405 Hz recording is anti-aliased and a jittered 50 Hz one is not
+   distorted).  Grid points farther than ``max_gap_s`` from any sample are *invalid*; leading
+   all-zero rows (some loggers write them) and non-finite rows are dropped.
+2. **Gait signal** ``x[k]``: either the magnitude ``‖a‖`` (orientation-free, the default) or the
+   vertical component ``a · ĝ`` with ``ĝ`` the unit low-passed (``gravity_hz``) specific force.
+   Input without gravity (median norm of the 2 s moving mean < 3 m/s²) is projected on its
+   local principal axis (the vertical while walking) instead.  Either way the signal is band-limited by a zero-phase Butterworth band-pass
+   ``band_hz = (f_lo, f_hi)`` (``scipy.signal.sosfiltfilt``), which removes gravity and
+   heel-strike harmonics.
+3. **Gait periodicity.**  In windows of ``window_s`` every ``hop_s`` the unbiased normalised
+   autocorrelation
+
+   .. math:: r(\\tau) = \\frac{N}{N-\\tau}\\,\\frac{\\sum_k x_k x_{k+\\tau}}{\\sum_k x_k^2}
+
+   is searched for its highest peak ``r*`` inside the step-period range ``[1/f_max, 1/f_min]``
+   (``cadence_range_hz``); the period ``τ*`` is the shortest peak lag reaching
+   ``multiple_ratio · r*`` (two steps can correlate as well as one).  ``τ*`` may still be a
+   *stride* (one cycle of both feet: with the phone on one leg the two steps differ).  With the
+   window's harmonic powers ``P_k`` of period ``τ*``, ``r(τ*/2) ∝ Σ (-1)^k P_k`` is near -1 for
+   one event per period and near or above 0 when the second harmonic (the other foot) is as
+   strong, so ``τ*`` is halved when ``r(τ*/2) ≥ stride_fold_min``.
+   A window is *walking* when ``r* ≥ min_periodicity``, its RMS amplitude is within
+   ``[min_rms_mps2, max_rms_mps2]`` (standing still is too weak) and at least
+   ``min_band_fraction`` of the dynamic RMS of the unfiltered signal lies in the band (a phone
+   shaken at 3–6 Hz puts nearly all of it above: its in-band residue is periodic too).
+   Its step period is ``T = τ*`` (parabolic refinement).  A grid point is walking when any walking
+   window covers it.
+4. **Peak picking.**  Candidate steps are the local maxima of ``x`` above the adaptive threshold
+   ``θ[k] = threshold_factor · max(RMS_walk[k], RMS_w[k])``: ``RMS_walk`` is the RMS of the
+   walking windows interpolated between their centres (so the noise of a still phone next to a
+   walking bout stays below it), ``RMS_w`` the RMS in a centred window of ``window_s``.  They are
+   accepted greedily, highest first, when no accepted step lies closer than
+   ``max(min_interval_s, interval_fraction · T[k])`` (the minimum step interval, relative to the
+   local step period).  Steps outside walking regions or in invalid data are dropped, and so are
+   bouts of fewer than ``min_bout_steps`` steps.
+5. **Cadence** at each step is ``1 / T`` with ``T`` the step period of the walking windows around
+   it (linear interpolation between window centres).
+
+Everything is vectorised except the greedy spacing pass, a loop over candidate peaks; an hour at
+100 Hz runs in well under a second.
+
+References
+----------
+.. [1] D. Salvi et al., "An optimised algorithm for accurate steps counting from smart-phone
+   accelerometry", IEEE EMBC 2018 (the Oxford step-counter data set).
+.. [2] A. Rai et al., "Zee: zero-effort crowdsourcing for indoor localization", MobiCom 2012
+   (normalised autocorrelation for gait periodicity).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import fft as sp_fft
+from scipy import signal as sps
+
+from .errors import DataError, warn
+from .recording import Recording
+from .resample import uniform_grid
+
+__all__ = [
+    "StepParams",
+    "Steps",
+    "detect_steps",
+    "detect_steps_in",
+    "box_resample",
+    "box_resample_reference",
+    "window_periodicity",
+    "window_periodicity_reference",
+]
+
+
+@dataclass(frozen=True)
+class StepParams:
+    """Settings of the step counter (units in the names; see the module docstring for each step).
+
+    Attributes
+    ----------
+    fs_hz : float
+        Rate of the uniform grid the signal is resampled to (10–400 Hz).
+    signal : {"magnitude", "vertical"}
+        Gait signal: ``‖a‖`` or the gravity-projected ``a · ĝ``.
+    band_hz : (float, float)
+        Band-pass corner frequencies ``(f_lo, f_hi)`` in Hz, ``0 < f_lo < f_hi < fs_hz / 2``.
+    filter_order : int
+        Butterworth order of each band edge (1–8); zero-phase, so the effective order doubles.
+    gravity_hz : float
+        Low-pass corner of the gravity estimate for ``signal="vertical"``.
+    cadence_range_hz : (float, float)
+        Human step frequencies accepted as walking (default 0.5–3.5 Hz).
+    window_s, hop_s : float
+        Periodicity / threshold window length and its hop.
+    min_periodicity : float
+        Lowest normalised autocorrelation ``r*`` of a walking window (0–1).
+    min_rms_mps2, max_rms_mps2 : float
+        RMS amplitude range of the band-passed signal in a walking window.
+    min_band_fraction : float
+        Lowest share of a walking window's dynamic RMS inside ``band_hz`` (0–1): walking puts
+        about half or more of it there (0.4–0.95 on the Oxford recordings), a shaken phone ~0.1.
+    threshold_factor : float
+        Adaptive peak threshold ``θ = threshold_factor · RMS`` (≥ 0).
+    min_interval_s : float
+        Absolute minimum step interval.
+    interval_fraction : float
+        Minimum step interval relative to the local step period ``T`` (0–1).
+    max_gap_s : float
+        Grid points farther than this from a sample are invalid (no steps there).
+    min_bout_steps : int
+        Walking bouts with fewer steps are discarded (≥ 1).
+    bout_gap_periods : float
+        A step interval longer than this many local step periods ends a bout (1.5–20).
+    multiple_ratio : float
+        The shortest autocorrelation peak reaching ``multiple_ratio · r*`` is the period (0–1].
+    stride_fold_min : float
+        A period ``T`` is halved (a stride folded to a step) when ``r(T/2) ≥ stride_fold_min``
+        (-1–1).
+    """
+
+    fs_hz: float = 50.0
+    signal: str = "magnitude"
+    band_hz: tuple[float, float] = (0.5, 3.0)
+    filter_order: int = 2
+    gravity_hz: float = 0.3
+    cadence_range_hz: tuple[float, float] = (0.5, 3.5)
+    window_s: float = 4.0
+    hop_s: float = 0.5
+    min_periodicity: float = 0.6
+    min_rms_mps2: float = 0.25
+    max_rms_mps2: float = 12.0
+    min_band_fraction: float = 0.25
+    threshold_factor: float = 0.3
+    min_interval_s: float = 0.25
+    interval_fraction: float = 0.6
+    max_gap_s: float = 0.5
+    min_bout_steps: int = 4
+    bout_gap_periods: float = 2.5
+    multiple_ratio: float = 0.8
+    stride_fold_min: float = -0.3
+
+    def __post_init__(self):
+        object.__setattr__(self, "band_hz", tuple(float(v) for v in self.band_hz))
+        object.__setattr__(self, "cadence_range_hz", tuple(float(v) for v in self.cadence_range_hz))
+
+        def rng(name, value, lo, hi, lo_open=False):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
+            if not ok:
+                br = "(" if lo_open else "["
+                raise ValueError(f"StepParams.{name} = {value!r} is outside the allowed range {br}{lo}, {hi}]")
+
+        rng("fs_hz", self.fs_hz, 10.0, 400.0)
+        if self.signal not in ("magnitude", "vertical"):
+            raise ValueError(f"StepParams.signal = {self.signal!r}; use 'magnitude' or 'vertical'")
+        if len(self.band_hz) != 2:
+            raise ValueError(f"StepParams.band_hz = {self.band_hz!r} must be a pair (f_lo, f_hi)")
+        f_lo, f_hi = self.band_hz
+        if not (0 < f_lo < f_hi < self.fs_hz / 2):
+            raise ValueError(
+                f"StepParams.band_hz = {self.band_hz!r} must satisfy 0 < f_lo < f_hi < fs_hz / 2 = {self.fs_hz / 2}"
+            )
+        fo = self.filter_order
+        if isinstance(fo, bool) or not isinstance(fo, int) or not 1 <= fo <= 8:
+            raise ValueError(f"StepParams.filter_order = {self.filter_order!r} is outside the allowed range [1, 8]")
+        rng("gravity_hz", self.gravity_hz, 0.0, 5.0, lo_open=True)
+        if len(self.cadence_range_hz) != 2:
+            raise ValueError(f"StepParams.cadence_range_hz = {self.cadence_range_hz!r} must be a pair (f_min, f_max)")
+        c_lo, c_hi = self.cadence_range_hz
+        if not (0.2 <= c_lo < c_hi <= 6.0):
+            raise ValueError(
+                f"StepParams.cadence_range_hz = {self.cadence_range_hz!r} must satisfy 0.2 <= f_min < f_max <= 6.0 Hz"
+            )
+        rng("window_s", self.window_s, 1.0, 30.0)
+        if not self.window_s * c_lo >= 1.0:
+            raise ValueError(
+                f"StepParams.window_s = {self.window_s!r} must hold at least one slowest step period "
+                f"(>= 1 / cadence_range_hz[0] = {1 / c_lo:.3g} s)"
+            )
+        rng("hop_s", self.hop_s, 0.0, self.window_s, lo_open=True)
+        rng("min_periodicity", self.min_periodicity, 0.0, 1.0)
+        rng("min_rms_mps2", self.min_rms_mps2, 0.0, 100.0)
+        rng("max_rms_mps2", self.max_rms_mps2, self.min_rms_mps2, 1000.0, lo_open=True)
+        rng("min_band_fraction", self.min_band_fraction, 0.0, 1.0)
+        rng("threshold_factor", self.threshold_factor, 0.0, 10.0)
+        rng("min_interval_s", self.min_interval_s, 0.0, 5.0)
+        rng("interval_fraction", self.interval_fraction, 0.0, 1.0)
+        rng("max_gap_s", self.max_gap_s, 0.0, 60.0, lo_open=True)
+        rng("multiple_ratio", self.multiple_ratio, 0.0, 1.0, lo_open=True)
+        rng("bout_gap_periods", self.bout_gap_periods, 1.5, 20.0)
+        rng("stride_fold_min", self.stride_fold_min, -1.0, 1.0)
+        if isinstance(self.min_bout_steps, bool) or not isinstance(self.min_bout_steps, int) or self.min_bout_steps < 1:
+            raise ValueError(f"StepParams.min_bout_steps = {self.min_bout_steps!r} must be an integer >= 1")
+
+
+@dataclass(frozen=True)
+class Steps:
+    """Detected steps and the diagnostics of the detector (read-only arrays).
+
+    Attributes
+    ----------
+    t_s : ndarray (n,)
+        Step times on the input clock (the peak of the gait signal, heel strike).
+    cadence_hz : ndarray (n,)
+        Step frequency at each step, ``1 / T`` with ``T`` the local step period.
+    grid_t_s : ndarray (m,)
+        Uniform grid of the diagnostics (rate ``fs_hz``).
+    gait_mps2 : ndarray (m,)
+        Band-passed gait signal ``x`` on the grid.
+    threshold_mps2 : ndarray (m,)
+        Adaptive peak threshold ``θ`` on the grid.
+    walking : ndarray (m,) of bool
+        Grid points classified as walking.
+    window_t_s, window_periodicity, window_cadence_hz, window_rms_mps2 : ndarray (w,)
+        Centre, ``r*``, ``1/τ*`` and RMS of each periodicity window.
+    window_band_fraction : ndarray (w,)
+        Share of each window's dynamic RMS that lies in the gait band.
+    fs_hz : float
+        Grid rate.
+    """
+
+    t_s: np.ndarray
+    cadence_hz: np.ndarray
+    grid_t_s: np.ndarray
+    gait_mps2: np.ndarray
+    threshold_mps2: np.ndarray
+    walking: np.ndarray
+    window_t_s: np.ndarray
+    window_periodicity: np.ndarray
+    window_cadence_hz: np.ndarray
+    window_rms_mps2: np.ndarray
+    window_band_fraction: np.ndarray
+    fs_hz: float
+
+    def __post_init__(self):
+        for name in ("t_s", "cadence_hz", "grid_t_s", "gait_mps2", "threshold_mps2", "walking", "window_t_s",
+                     "window_periodicity", "window_cadence_hz", "window_rms_mps2", "window_band_fraction"):
+            a = np.array(getattr(self, name))
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @property
+    def count(self) -> int:
+        """Number of steps."""
+        return int(self.t_s.shape[0])
+
+    def __len__(self) -> int:
+        return self.count
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. box-average resampling
+
+
+def box_resample(t_s: np.ndarray, values: np.ndarray, grid_t_s: np.ndarray) -> np.ndarray:
+    """Average the piecewise-linear signal ``(t_s, values)`` over ``[t_k - Δ/2, t_k + Δ/2]``.
+
+    ``Δ`` is the grid spacing.  With the cumulative trapezoid integral ``C(t)`` (linearly
+    interpolated between samples), ``y_k = (C(t_k + Δ/2) - C(t_k - Δ/2)) / Δ``.  Outside the
+    span of ``t_s`` the end values are held.  ``values`` is (n,) or (n, k); returns (m, k) or (m,).
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    one = v.ndim == 1
+    v2 = v[:, None] if one else v
+    g = np.asarray(grid_t_s, dtype=np.float64)
+    if len(g) < 2:
+        out = np.zeros((len(g), v2.shape[1]))
+        for j in range(v2.shape[1]):
+            out[:, j] = np.interp(g, t, v2[:, j])
+        return out[:, 0] if one else out
+    dt = (g[-1] - g[0]) / (len(g) - 1)
+    # pad with the end values held for one grid step so the edge bins integrate a constant
+    tp = np.concatenate([[t[0] - dt], t, [t[-1] + dt]])
+    vp = np.vstack([v2[:1], v2, v2[-1:]])
+    h = np.diff(tp)
+    c = np.vstack([np.zeros((1, v2.shape[1])), np.cumsum(0.5 * (vp[1:] + vp[:-1]) * h[:, None], axis=0)])
+    edges = np.concatenate([g - dt / 2, [g[-1] + dt / 2]])
+    e = np.clip(edges, tp[0], tp[-1])
+    # exact integral of the piecewise-linear signal up to each edge:
+    # C(e) = C_j + v_j δ + (v_{j+1} - v_j) δ² / (2 h_j),  δ = e - t_j
+    j = np.clip(np.searchsorted(tp, e, side="right") - 1, 0, len(tp) - 2)
+    d = (e - tp[j])[:, None]
+    slope = (vp[j + 1] - vp[j]) / h[j][:, None]
+    ce = c[j] + vp[j] * d + 0.5 * slope * d * d
+    width = np.diff(e)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.diff(ce, axis=0) / width[:, None]
+    hold = width < 1e-12 * max(dt, 1e-300)
+    if hold.any():
+        out[hold] = np.column_stack([np.interp(g[hold], t, v2[:, k]) for k in range(v2.shape[1])])
+    return out[:, 0] if one else out
+
+
+def box_resample_reference(t_s, values, grid_t_s) -> np.ndarray:
+    """Plain reference of :func:`box_resample`: trapezoid integral of each bin, bin by bin."""
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    one = v.ndim == 1
+    v2 = v[:, None] if one else v
+    g = np.asarray(grid_t_s, dtype=np.float64)
+    dt = (g[-1] - g[0]) / (len(g) - 1)
+    out = np.empty((len(g), v2.shape[1]))
+    for i, tk in enumerate(g):
+        a, b = tk - dt / 2, tk + dt / 2
+        inner = t[(t > a) & (t < b)]
+        knots = np.concatenate([[a], inner, [b]])
+        for j in range(v2.shape[1]):
+            y = np.interp(knots, t, v2[:, j])
+            out[i, j] = np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(knots)) / (b - a)
+    return out[:, 0] if one else out
+
+
+# ---------------------------------------------------------------------------------------------
+# 3. windowed periodicity
+
+
+def _window_starts(n: int, win: int, hop: int) -> np.ndarray:
+    if n <= win:
+        return np.array([0])
+    starts = np.arange(0, n - win + 1, hop)
+    if starts[-1] != n - win:
+        starts = np.append(starts, n - win)
+    return starts
+
+
+def _local_max(r: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """Lags k in [lo, hi] where r has a local maximum (r[k-1] <= r[k] > r[k+1])."""
+    hi = min(hi, len(r) - 2)
+    lo = max(lo, 1)
+    if hi < lo:
+        return np.zeros(0, dtype=int)
+    seg = r[lo - 1 : hi + 2]
+    inner = seg[1:-1]
+    return np.flatnonzero((inner >= seg[:-2]) & (inner > seg[2:])) + lo
+
+
+def _pick_period(r: np.ndarray, lag_lo: int, lag_hi: int, *, multiple_ratio: float = 0.8,
+                 fold_min: float = -0.3) -> tuple[float, float]:
+    """Step period in one window from its normalised autocorrelation ``r``; ``(r*, lag)`` or ``(0, nan)``.
+
+    The highest local maximum ``r*`` in ``[lag_lo, lag_hi]`` measures periodicity.  Its lag can
+    be a multiple of the step period, so the shortest lag whose peak reaches
+    ``multiple_ratio · r*`` is taken.  That lag can still be a *stride* (one cycle of both feet:
+    with the phone on one leg the two steps differ).  Writing the window as harmonics of the
+    candidate period ``T`` with powers ``P_k``, ``r(T/2) ∝ Σ (-1)^k P_k``: close to -1 for a
+    one-event-per-period signal (``P_1`` dominant) and near or above 0 when the second harmonic —
+    the other foot — is as strong.  The lag is halved when ``r(T/2) ≥ fold_min`` and ``T/2`` is
+    still a human step period (then the local maximum near ``T/2`` gives the refined lag).
+    """
+    pk = _local_max(r, lag_lo, lag_hi)
+    if len(pk) == 0:
+        return 0.0, math.nan
+    r_best = float(np.max(r[pk]))
+    best = int(pk[np.argmax(r[pk] >= multiple_ratio * r_best)])
+    y0, y1, y2 = r[best - 1], r[best], r[best + 1]
+    den = y0 - 2 * y1 + y2
+    lag = best + (float(np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5)) if den < 0 else 0.0)
+    half = lag / 2.0
+    if half >= lag_lo and np.interp(half, np.arange(len(r)), r) >= fold_min:
+        tol = max(1.5, 0.15 * half)
+        near = _local_max(r, int(math.floor(half - tol)), int(math.ceil(half + tol)))
+        near = near[np.abs(near - half) <= tol]
+        if len(near):
+            h = int(near[np.argmax(r[near])])
+            y0, y1, y2 = r[h - 1], r[h], r[h + 1]
+            den = y0 - 2 * y1 + y2
+            half = h + (float(np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5)) if den < 0 else 0.0)
+        lag = half
+    return r_best, float(lag)
+
+
+def _norm_autocorr(w: np.ndarray, max_lag: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Unbiased normalised autocorrelation of each row of ``w`` (mean removed) for lags
+    ``0 … max_lag`` (default all), and the rows' RMS."""
+    win = w.shape[1]
+    n_lag = win if max_lag is None else min(win, max_lag + 1)
+    w = w - w.mean(axis=1, keepdims=True)
+    nfft = sp_fft.next_fast_len(win + n_lag, real=True)  # no circular wrap for lags < n_lag
+    spec = sp_fft.rfft(w, nfft, axis=1)
+    ac = sp_fft.irfft(spec * np.conj(spec), nfft, axis=1)[:, :n_lag]
+    e0 = ac[:, :1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = ac / e0 * (win / (win - np.arange(n_lag)))[None, :]
+    r[~np.isfinite(r)] = 0.0
+    return r, np.sqrt(np.maximum(e0[:, 0], 0.0) / win)
+
+
+def _pick_periods(r: np.ndarray, lag_lo: int, lag_hi: int, *, multiple_ratio: float = 0.8,
+                  fold_min: float = -0.3) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_pick_period` for every row of ``r`` (w, L) at once; returns ``(r_star, lag)``."""
+    w, L = r.shape
+    r_star = np.zeros(w)
+    lag = np.full(w, np.nan)
+    if L < 3:
+        return r_star, lag
+    k = np.arange(L)
+    lm = np.zeros((w, L), dtype=bool)
+    lm[:, 1:-1] = (r[:, 1:-1] >= r[:, :-2]) & (r[:, 1:-1] > r[:, 2:])
+    hi = min(lag_hi, L - 2)
+    lo = max(lag_lo, 1)
+    if hi < lo:
+        return r_star, lag
+    band = lm & (k >= lo)[None, :] & (k <= hi)[None, :]
+    has = band.any(axis=1)
+    rb = np.where(band, r, -np.inf).max(axis=1)
+    rows = np.flatnonzero(has)
+    if len(rows) == 0:
+        return r_star, lag
+    rr, band, lm, rb = r[rows], band[rows], lm[rows], rb[rows]
+    ii = np.arange(len(rows))
+
+    def refine(idx):
+        y0, y1, y2 = rr[ii, idx - 1], rr[ii, idx], rr[ii, idx + 1]
+        den = y0 - 2 * y1 + y2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            off = np.where(den < 0, np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5), 0.0)
+        return idx + off
+
+    best = np.argmax(band & (rr >= multiple_ratio * rb[:, None]), axis=1)
+    lg = refine(best)
+    half = lg / 2.0
+    i0 = np.clip(np.floor(half).astype(int), 0, L - 2)
+    fr = half - i0
+    r_half = rr[ii, i0] * (1 - fr) + rr[ii, i0 + 1] * fr
+    fold = (half >= lag_lo) & (r_half >= fold_min)
+    tol = np.maximum(1.5, 0.15 * half)
+    near = lm & (np.abs(k[None, :] - half[:, None]) <= tol[:, None])
+    has_near = near.any(axis=1)
+    h = np.argmax(np.where(near, rr, -np.inf), axis=1)
+    h_ref = refine(np.clip(h, 1, L - 2))
+    lg = np.where(fold, np.where(has_near, h_ref, half), lg)
+    r_star[rows] = rb
+    lag[rows] = lg
+    return r_star, lag
+
+
+def window_periodicity(x: np.ndarray, win: int, hop: int, lag_lo: int, lag_hi: int, **pick):
+    """Normalised unbiased autocorrelation peak per window (vectorised: FFT and array picking).
+
+    Returns ``(starts, r_star, lag_star, rms)``, one entry per window of ``win`` samples every
+    ``hop`` (the last window ends at the last sample); ``pick`` goes to the period picker.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    n = len(x)
+    win = min(win, n)
+    starts = _window_starts(n, win, hop)
+    idx = starts[:, None] + np.arange(win)[None, :]
+    # only lags up to lag_hi + 2 matter to the picker (the fold looks at half of them)
+    r, rms = _norm_autocorr(x[idx], lag_hi + 2)
+    r_star, lag = _pick_periods(r, lag_lo, lag_hi, **pick)
+    return starts, r_star, lag, rms
+
+
+def window_periodicity_reference(x, win, hop, lag_lo, lag_hi, **pick):
+    """Plain reference of :func:`window_periodicity`: direct sums lag by lag."""
+    x = np.asarray(x, dtype=np.float64)
+    n = len(x)
+    win = min(win, n)
+    starts = _window_starts(n, win, hop)
+
+    def acf(seg):
+        w = seg - seg.mean()
+        e0 = float(np.dot(w, w))
+        r = np.zeros(win)
+        if e0 > 0:
+            for tau in range(win):
+                r[tau] = np.dot(w[: win - tau], w[tau:]) / e0 * win / (win - tau)
+        return r, math.sqrt(e0 / win)
+
+    r_star, lag, rms = [], [], []
+    for s in starts:
+        r, e = acf(x[s : s + win])
+        a, b = _pick_period(r, lag_lo, lag_hi, **pick)
+        r_star.append(a)
+        lag.append(b)
+        rms.append(e)
+    return starts, np.array(r_star), np.array(lag), np.array(rms)
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. peak picking
+
+
+def _greedy_spacing(cand: np.ndarray, height: np.ndarray, spacing: np.ndarray) -> np.ndarray:
+    """Accept candidates highest first unless an accepted one is closer than its spacing (samples)."""
+    order = np.argsort(-height, kind="stable")
+    accepted = np.zeros(len(cand), dtype=bool)
+    acc_pos: list[int] = []
+    for i in order:
+        p = cand[i]
+        d = spacing[i]
+        j = bisect.bisect_left(acc_pos, p)
+        if j < len(acc_pos) and acc_pos[j] - p < d:
+            continue
+        if j > 0 and p - acc_pos[j - 1] < d:
+            continue
+        acc_pos.insert(j, p)
+        accepted[i] = True
+    return np.flatnonzero(accepted)
+
+
+def _moving_rms(x: np.ndarray, n: int) -> np.ndarray:
+    n = max(1, int(n))
+    c = np.concatenate([[0.0], np.cumsum(x * x)])
+    k = np.arange(len(x))
+    lo = np.clip(k - n // 2, 0, len(x))
+    hi = np.clip(k + n // 2 + 1, 0, len(x))
+    return np.sqrt(np.maximum(c[hi] - c[lo], 0.0) / np.maximum(hi - lo, 1))
+
+
+# ---------------------------------------------------------------------------------------------
+# public API
+
+
+GRAVITY_FREE_MPS2 = 3.0  # median |2 s mean of a| below this: the input has no gravity
+
+
+def _principal_component(a: np.ndarray, fs_hz: float, window_s: float) -> np.ndarray:
+    """Gravity-free input: project on the local axis of largest variance (the vertical while walking).
+
+    The 3x3 covariance is smoothed over ``window_s``; its principal eigenvector (a few vectorised
+    power iterations) is kept sign-continuous from sample to sample.
+    """
+    n = max(1, int(round(window_s * fs_hz)))
+    a = a - a.mean(axis=0)
+    k = np.ones(n) / n
+    cov = np.empty((len(a), 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            c = np.convolve(a[:, i] * a[:, j], k, mode="same")
+            cov[:, i, j] = cov[:, j, i] = c
+    e = np.tile(np.array([0.577, 0.577, 0.577]), (len(a), 1))
+    for _ in range(12):
+        e = np.einsum("nij,nj->ni", cov, e)
+        e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)
+    flip = np.concatenate([[1.0], np.sign(np.sum(e[1:] * e[:-1], axis=1))])
+    flip[flip == 0] = 1.0
+    e *= np.cumprod(flip)[:, None]
+    return np.sum(a * e, axis=1)
+
+
+def _clean(t_s, accel_mps2):
+    t = np.asarray(t_s, dtype=np.float64).reshape(-1)
+    a = np.asarray(accel_mps2, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2 or a.shape[0] != t.shape[0] or a.shape[1] not in (1, 3):
+        raise ValueError(
+            f"accel_mps2 must be (n, 3) (or (n,) magnitude) with n = len(t_s) = {t.shape[0]}, got {a.shape}"
+        )
+    ok = np.isfinite(t) & np.all(np.isfinite(a), axis=1) & ~np.all(a == 0.0, axis=1)
+    t, a = t[ok], a[ok]
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        order = np.argsort(t, kind="stable")
+        t, a = t[order], a[order]
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        t, a = t[keep], a[keep]
+    return t, a
+
+
+def _empty(fs_hz: float) -> Steps:
+    z = np.zeros(0)
+    return Steps(z, z, z, z, z, np.zeros(0, bool), z, z, z, z, z, fs_hz)
+
+
+def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
+    """Detect steps in a tri-axial accelerometer stream (any rate, placement, orientation).
+
+    Parameters
+    ----------
+    t_s : array_like (n,)
+        Sample times, seconds (need not be uniform or sorted; duplicates are dropped).
+    accel_mps2 : array_like (n, 3)
+        Acceleration in the device frame, m/s², with or without gravity (the band-pass removes
+        it).  A 1-D array is taken as a ready-made scalar gait signal.
+    params : StepParams, optional
+        Detector settings; defaults when omitted.
+
+    Returns
+    -------
+    Steps
+        Step times, cadence at each step and diagnostics.  Empty when the stream is shorter than
+        one periodicity window or no walking is found.
+
+    Notes
+    -----
+    See the module docstring for the five stages and their equations.
+    """
+    p = params or StepParams()
+    t, a = _clean(t_s, accel_mps2)
+    fs = float(p.fs_hz)
+    win = int(round(p.window_s * fs))
+    if len(t) < 4 or (t[-1] - t[0]) * fs < win / 2:
+        return _empty(fs)
+    src_hz = 1.0 / float(np.median(np.diff(t)))
+    if src_hz < 2.0 * p.band_hz[1]:
+        warn(f"accelerometer sampled at {src_hz:.3g} Hz, too slowly to see steps (needs >= {2 * p.band_hz[1]:g} Hz); "
+             "no steps detected")
+        return _empty(fs)
+    grid = uniform_grid(t[0], t[-1], fs)
+    if len(grid) < 16:
+        return _empty(fs)
+    # validity: a grid point needs a sample within max_gap_s and no gap over 2 max_gap_s around it
+    j = np.searchsorted(t, grid)
+    prev = t[np.clip(j - 1, 0, len(t) - 1)]
+    nxt = t[np.clip(j, 0, len(t) - 1)]
+    gap = np.minimum(np.abs(grid - prev), np.abs(nxt - grid))
+    span = nxt - prev
+    valid = (gap <= p.max_gap_s) & (span <= 2 * p.max_gap_s)
+
+    ag = box_resample(t, a, grid)
+    gravity_free = False
+    if ag.shape[1] == 3:  # the slow part of the specific force is gravity, ~9.8 m/s², unless removed
+        kw = max(1, int(round(2.0 * fs)))
+        slow = np.column_stack([np.convolve(ag[:, k], np.ones(kw) / kw, mode="same") for k in range(3)])
+        gravity_free = float(np.median(np.linalg.norm(slow, axis=1))) < GRAVITY_FREE_MPS2
+    if ag.shape[1] == 1:
+        raw = ag[:, 0]
+    elif gravity_free:
+        raw = _principal_component(ag, fs, p.window_s)
+    elif p.signal == "magnitude":
+        raw = np.sqrt(np.sum(ag * ag, axis=1))
+    else:
+        sos_g = sps.butter(2, p.gravity_hz, btype="lowpass", fs=fs, output="sos")
+        gl = sps.sosfiltfilt(sos_g, ag, axis=0, padtype="even")
+        gn = gl / np.maximum(np.linalg.norm(gl, axis=1, keepdims=True), 1e-9)
+        raw = np.sum(ag * gn, axis=1)
+    sos = sps.butter(p.filter_order, p.band_hz, btype="bandpass", fs=fs, output="sos")
+    pad = min(len(raw) - 1, int(3 * fs / p.band_hz[0]))
+    x = sps.sosfiltfilt(sos, raw - np.median(raw), padtype="even", padlen=pad)
+    x = np.where(valid, x, 0.0)
+
+    # 3. periodicity windows
+    hop = max(1, int(round(p.hop_s * fs)))
+    lag_lo = max(2, int(math.floor(fs / p.cadence_range_hz[1])))
+    lag_hi = int(math.ceil(fs / p.cadence_range_hz[0]))
+    starts, r_star, lag, rms = window_periodicity(
+        x, win, hop, lag_lo, lag_hi, multiple_ratio=p.multiple_ratio, fold_min=p.stride_fold_min
+    )
+    wlen = min(win, len(x))
+    cv = np.concatenate([[0], np.cumsum(valid)])
+    win_valid = (cv[starts + wlen] - cv[starts]) >= 0.9 * wlen
+    cad = fs / lag
+    # share of the signal's dynamic power inside the gait band (shaking puts it above the band)
+    c1 = np.concatenate([[0.0], np.cumsum(raw - raw.mean())])
+    c2 = np.concatenate([[0.0], np.cumsum((raw - raw.mean()) ** 2)])
+    m1 = (c1[starts + wlen] - c1[starts]) / wlen
+    var_total = np.maximum((c2[starts + wlen] - c2[starts]) / wlen - m1 * m1, 1e-12)
+    band_fraction = np.minimum(rms / np.sqrt(var_total), 1.0)
+    walk_w = (
+        win_valid
+        & (r_star >= p.min_periodicity)
+        & (rms >= p.min_rms_mps2)
+        & (rms <= p.max_rms_mps2)
+        & (band_fraction >= p.min_band_fraction)
+        & np.isfinite(cad)
+        & (cad >= p.cadence_range_hz[0])
+        & (cad <= p.cadence_range_hz[1])
+    )
+    centres = starts + wlen / 2.0
+    # walking mask: union of walking windows (difference array)
+    d = np.zeros(len(x) + 1)
+    np.add.at(d, starts[walk_w], 1)
+    np.add.at(d, np.minimum(starts[walk_w] + wlen, len(x)), -1)
+    walking = (np.cumsum(d)[:-1] > 0) & valid
+
+    # local step period (samples) from the walking windows (0.5 s when there are none)
+    if walk_w.any():
+        period = np.interp(np.arange(len(x)), centres[walk_w], lag[walk_w])
+    else:
+        period = np.full(len(x), fs / 2.0)
+
+    # 4. candidate peaks above the adaptive threshold: a fraction of the gait amplitude of the
+    # walking windows around (the noise of a still phone next to a walking bout stays below it)
+    if walk_w.any():
+        walk_rms = np.interp(np.arange(len(x)), centres[walk_w], rms[walk_w])
+    else:
+        walk_rms = _moving_rms(x, win)
+    thr = p.threshold_factor * np.maximum(walk_rms, _moving_rms(x, win))
+    is_pk = np.zeros(len(x), dtype=bool)
+    is_pk[1:-1] = (x[1:-1] > x[:-2]) & (x[1:-1] >= x[2:])
+    cand = np.flatnonzero(is_pk & walking & (x > thr))
+    if len(cand) == 0:
+        return Steps(np.zeros(0), np.zeros(0), grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms,
+                     band_fraction, fs)
+    spacing = np.maximum(p.min_interval_s * fs, p.interval_fraction * period[cand])
+    keep = cand[_greedy_spacing(cand, x[cand], spacing)]
+    keep.sort()
+
+    # bouts: split where an interval exceeds bout_gap_periods local step periods
+    if len(keep):
+        brk = np.diff(keep) > p.bout_gap_periods * np.maximum(period[keep[1:]], period[keep[:-1]])
+        seg = np.concatenate([[0], np.cumsum(brk)])
+        sizes = np.bincount(seg)
+        keep = keep[sizes[seg] >= p.min_bout_steps]
+
+    # sub-sample peak refinement (parabola through the three samples)
+    y0, y1, y2 = x[keep - 1], x[keep], x[keep + 1]
+    den = y0 - 2 * y1 + y2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        off = np.where(den < 0, 0.5 * (y0 - y2) / den, 0.0)
+    t_steps = grid[0] + (keep + np.clip(off, -0.5, 0.5)) / fs
+    cadence = fs / period[keep]
+    return Steps(t_steps, cadence, grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms, band_fraction, fs)
+
+
+def detect_steps_in(recording: Recording, params: StepParams | None = None) -> Steps:
+    """:func:`detect_steps` on a recording's specific force (else its linear acceleration).
+
+    Raises
+    ------
+    DataError
+        When the recording has no accelerometer, linear acceleration or gravity stream.
+    """
+    from .recording import LINEAR_ACCELERATION
+
+    sf = recording.specific_force()
+    if sf is None and recording.has(LINEAR_ACCELERATION):
+        sf = recording.sensors[LINEAR_ACCELERATION]
+    if sf is None:
+        raise DataError(
+            "the recording has no accelerometer (nor linear acceleration) data; steps need one",
+            recording.source or None,
+        )
+    return detect_steps(sf.t_s, sf.values, params)

@@ -1,0 +1,267 @@
+"""Step counter: synthetic gait with exact truth, rejection of non-walking, fast vs reference, real data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pdr.errors import DataError
+from pdr.recording import ACCELEROMETER, GRAVITY, LINEAR_ACCELERATION, Recording, SensorSeries
+from pdr.steps import (
+    StepParams,
+    Steps,
+    box_resample,
+    box_resample_reference,
+    detect_steps,
+    detect_steps_in,
+    window_periodicity,
+    window_periodicity_reference,
+)
+from pdr.synth import synthesize_shaking, synthesize_standing, synthesize_walk
+from conftest import shared_path
+
+ROUTE = [(0, 0), (0, 50), (40, 50), (40, 10), (10, 10)]  # 160 m, three turns
+
+
+def _count_ok(est: int, truth: int) -> bool:
+    """Within ±1 % of the truth (at least ±1 step)."""
+    return abs(est - truth) <= max(1, int(0.01 * truth))
+
+
+@pytest.mark.parametrize("placement", ["hand", "pocket", "bag", "armband", "swinging"])
+@pytest.mark.parametrize("speed_mps", [0.8, 1.3, 1.9])
+def test_counts_for_placements_and_speeds(placement, speed_mps):
+    w = synthesize_walk(ROUTE, speed_mps, placement=placement, seed=11, pause_s=3.0)
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+    # cadence at each step matches the truth
+    assert np.median(np.abs(s.cadence_hz / np.median(w.cadence_hz) - 1)) < 0.03
+
+
+@pytest.mark.parametrize("fs_hz", [25.0, 50.0, 100.0, 200.0])
+@pytest.mark.parametrize("placement", ["hand", "pocket"])
+def test_counts_at_any_sample_rate_with_jitter(fs_hz, placement):
+    w = synthesize_walk(ROUTE, 1.3, placement=placement, fs_hz=fs_hz, jitter_s=0.25 / fs_hz, seed=int(fs_hz))
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+
+
+def test_step_times_match_heel_strikes_and_stay_inside_the_walk():
+    w = synthesize_walk(ROUTE, 1.3, seed=5, pause_s=8.0, t0_s=500.0)
+    s = detect_steps_in(w.recording)
+    # every detected step is next to a true one (one-to-one within 0.1 s)
+    d = np.abs(s.t_s[:, None] - w.step_times_s[None, :]).min(axis=1)
+    assert np.all(d < 0.1)
+    assert len(np.unique(np.abs(s.t_s[:, None] - w.step_times_s[None, :]).argmin(axis=1))) == s.count
+    t_wp = w.recording.truth.waypoints_t_s
+    assert s.t_s.min() > t_wp[0] and s.t_s.max() < t_wp[-1] + 0.5
+    assert isinstance(s, Steps) and len(s) == s.count
+    assert s.grid_t_s.shape == s.gait_mps2.shape == s.threshold_mps2.shape == s.walking.shape
+    assert not s.walking[s.grid_t_s < t_wp[0] - 4.5].any()  # the still phone is not walking
+
+
+def test_varying_speed_and_stop_and_go():
+    w = synthesize_walk([(0, 0), (0, 120)], lambda t: 1.3 + 0.5 * np.sin(2 * np.pi * t / 40.0), seed=3)
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count)
+    # two walks separated by standing
+    a = synthesize_walk([(0, 0), (0, 40)], 1.2, seed=1, pause_s=5.0)
+    b = synthesize_walk([(0, 40), (30, 40)], 1.6, seed=2, pause_s=5.0, t0_s=a.recording.t_end_s + 0.01)
+    acc = [r.recording.sensors[ACCELEROMETER] for r in (a, b)]
+    t = np.concatenate([x.t_s for x in acc])
+    v = np.concatenate([x.values for x in acc])
+    s = detect_steps(t, v)
+    assert _count_ok(s.count, a.step_count + b.step_count)
+
+
+@pytest.mark.parametrize("placement", ["hand", "bag", "armband"])
+def test_gravity_free_input_and_linear_acceleration_recordings(placement):
+    """Gravity removed: the local principal axis is the vertical (not so in a pocket, where the leg
+    swing dominates; phones there report the accelerometer with gravity anyway)."""
+    w = synthesize_walk(ROUTE, 1.3, placement=placement, seed=4)
+    acc = w.recording.sensors[ACCELEROMETER]
+    q = w.recording.sensors["rotation_vector"].values
+    # gravity in the device frame: Rᵀ (0, 0, g)
+    u, qw = q[:, :3], q[:, 3:4]
+    gw = np.tile([0.0, 0.0, 9.80665], (len(q), 1))
+    t2 = 2 * np.cross(-u, gw)
+    g_dev = gw + qw * t2 + np.cross(-u, t2)
+    lin = acc.values - g_dev
+    s = detect_steps(acc.t_s, lin)
+    assert _count_ok(s.count, w.step_count)
+    rec = Recording({LINEAR_ACCELERATION: SensorSeries(acc.t_s, lin)}, format="test")
+    assert _count_ok(detect_steps_in(rec).count, w.step_count)
+    rec2 = Recording({LINEAR_ACCELERATION: SensorSeries(acc.t_s, lin), GRAVITY: SensorSeries(acc.t_s, g_dev)})
+    assert _count_ok(detect_steps_in(rec2).count, w.step_count)
+
+
+@pytest.mark.parametrize("signal", ["magnitude", "vertical"])
+def test_both_gait_signals(signal):
+    w = synthesize_walk(ROUTE, 1.1, placement="bag", seed=9)
+    assert _count_ok(detect_steps_in(w.recording, StepParams(signal=signal)).count, w.step_count)
+
+
+def test_gaps_lose_only_the_steps_inside_them():
+    w = synthesize_walk([(0, 0), (0, 150)], 1.3, fs_hz=50.0, seed=6)
+    acc = w.recording.sensors[ACCELEROMETER]
+    gap = (acc.t_s > 40.0) & (acc.t_s < 46.0)
+    s = detect_steps(acc.t_s[~gap], acc.values[~gap])
+    assert not np.any((s.t_s > 40.2) & (s.t_s < 45.8))
+    outside = np.sum((w.step_times_s < 40.0) | (w.step_times_s > 46.0))
+    assert abs(s.count - outside) <= max(2, int(0.01 * outside))
+
+
+def test_leading_zero_rows_and_unsorted_duplicates_are_cleaned():
+    w = synthesize_walk(ROUTE, 1.3, seed=8)
+    acc = w.recording.sensors[ACCELEROMETER]
+    t = np.concatenate([acc.t_s[:1] - 0.5 + np.arange(20) * 0.01, acc.t_s, acc.t_s[100:110]])
+    v = np.concatenate([np.zeros((20, 3)), acc.values, acc.values[100:110]])
+    order = np.random.default_rng(0).permutation(len(t))
+    s = detect_steps(t[order], v[order])
+    assert _count_ok(s.count, w.step_count)
+
+
+@pytest.mark.parametrize("placement", ["hand", "pocket", "bag", "armband"])
+def test_standing_still_has_no_steps(placement):
+    rec = synthesize_standing(60.0, placement=placement, seed=1)
+    assert detect_steps_in(rec).count == 0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_shaking_has_no_steps(seed):
+    """Shaken at a random 3–6 Hz, 5–10 cm: rejected (its power lies above the gait band)."""
+    assert detect_steps_in(synthesize_shaking(20.0, seed=seed)).count == 0
+
+
+@pytest.mark.parametrize("shake_hz", [3.6, 4.5, 6.0])
+def test_shaking_above_the_cadence_range_has_no_steps(shake_hz):
+    for seed in (0, 1):
+        rec = synthesize_shaking(20.0, seed=seed, shake_hz=shake_hz, displacement_m=0.04)
+        assert detect_steps_in(rec).count == 0
+
+
+def test_short_or_empty_input():
+    s = detect_steps(np.arange(10) / 50.0, np.ones((10, 3)))
+    assert s.count == 0 and s.cadence_hz.shape == (0,)
+    with pytest.raises(ValueError, match="accel_mps2 must be"):
+        detect_steps(np.arange(10), np.ones((9, 3)))
+    with pytest.raises(DataError, match="no accelerometer"):
+        detect_steps_in(Recording({"gyroscope": SensorSeries(np.arange(5.0), np.zeros((5, 3)))}))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(fs_hz=5.0), r"fs_hz = 5.0 is outside the allowed range \[10.0, 400.0\]"),
+        (dict(signal="norm"), "signal"),
+        (dict(band_hz=(3.0, 1.0)), "band_hz"),
+        (dict(band_hz=(0.5, 30.0)), "fs_hz / 2"),
+        (dict(filter_order=0), "filter_order"),
+        (dict(cadence_range_hz=(0.1, 3.5)), "cadence_range_hz"),
+        (dict(window_s=1.5), "window_s"),
+        (dict(min_periodicity=1.5), "min_periodicity"),
+        (dict(min_rms_mps2=2.0, max_rms_mps2=1.0), "max_rms_mps2"),
+        (dict(interval_fraction=-0.1), "interval_fraction"),
+        (dict(min_bout_steps=0), "min_bout_steps"),
+        (dict(stride_fold_min=2.0), "stride_fold_min"),
+    ],
+)
+def test_params_are_validated(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        StepParams(**kwargs)
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    st.integers(20, 300),
+    st.floats(0.002, 0.05),
+    st.floats(10.0, 200.0),
+    st.integers(0, 2**31 - 1),
+)
+def test_box_resample_matches_reference(n, dt_mean, fs_hz, seed):
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.2, 1.8, n) * dt_mean)
+    v = rng.normal(size=(n, 2))
+    g = t[0] + np.arange(max(2, int((t[-1] - t[0]) * fs_hz))) / fs_hz
+    np.testing.assert_allclose(box_resample(t, v, g), box_resample_reference(t, v, g), atol=1e-9)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.floats(0.6, 3.2), st.floats(0.0, 0.8), st.floats(0.0, 2.0), st.integers(0, 2**31 - 1))
+def test_window_periodicity_matches_reference(cadence_hz, asym, noise, seed):
+    rng = np.random.default_rng(seed)
+    fs = 50.0
+    t = np.arange(600) / fs
+    ph = 2 * np.pi * cadence_hz * t
+    x = np.cos(ph) + asym * np.cos(ph / 2) + noise * rng.normal(size=len(t))
+    a = window_periodicity(x, 200, 25, 14, 100)
+    b = window_periodicity_reference(x, 200, 25, 14, 100)
+    for u, v in zip(a, b):
+        np.testing.assert_allclose(u, v, atol=1e-9, equal_nan=True)
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    st.sampled_from(["hand", "pocket", "bag", "armband", "swinging"]),
+    st.floats(0.8, 1.9),
+    st.sampled_from([25.0, 50.0, 100.0]),
+    st.integers(0, 10_000),
+)
+def test_property_counts_within_one_percent(placement, speed_mps, fs_hz, seed):
+    w = synthesize_walk([(0, 0), (0, 60), (30, 60)], speed_mps, placement=placement, fs_hz=fs_hz, seed=seed,
+                        pause_s=2.0, jitter_s=0.2 / fs_hz)
+    assert _count_ok(detect_steps_in(w.recording).count, w.step_count)
+
+
+# --- real recordings (looser than the benchmark's targets) -----------------------------------
+
+
+@pytest.mark.parametrize(
+    "parts",
+    [
+        ("oxford-steps", "validation", "user2_backpocket_1506422483834.csv"),
+        ("oxford-steps", "optimisation", "data", "Pixel_Jamie_Hard_InHand_1"),
+    ],
+)
+def test_oxford_recordings(parts):
+    from pdr.formats import load_recording
+
+    rec = load_recording(shared_path(*parts))
+    truth = rec.truth.step_count
+    s = detect_steps_in(rec)
+    assert abs(s.count - truth) / truth < 0.03
+    assert 1.4 < np.median(s.cadence_hz) < 2.2
+
+
+def test_ilc_walk_cadence():
+    from pdr.formats import load_recording
+
+    folder = shared_path("ilc20", "data", "site2", "F4", "path_data_files")
+    path = sorted(folder.glob("*.txt"))[0]
+    rec = load_recording(path)
+    s = detect_steps_in(rec)
+    assert s.count > 10
+    assert 1.4 < np.median(s.cadence_hz) < 2.2
+
+
+def test_scalar_gait_signal_and_read_only_results():
+    w = synthesize_walk(ROUTE, 1.3, seed=12)
+    acc = w.recording.sensors[ACCELEROMETER]
+    s = detect_steps(acc.t_s, np.linalg.norm(acc.values, axis=1))  # a ready-made magnitude
+    assert _count_ok(s.count, w.step_count)
+    with pytest.raises(ValueError):
+        s.t_s[0] = 0.0  # read-only
+    p = StepParams()
+    with pytest.raises(AttributeError):
+        p.fs_hz = 100.0  # frozen
+
+
+def test_too_slow_sampling_warns_and_finds_nothing():
+    from pdr.errors import ClipsWarning
+
+    w = synthesize_walk(ROUTE, 1.3, fs_hz=5.0, seed=1)  # AndroSensor-like rates cannot show steps
+    with pytest.warns(ClipsWarning, match="too slowly to see steps"):
+        s = detect_steps_in(w.recording)
+    assert s.count == 0
