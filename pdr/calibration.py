@@ -1,0 +1,183 @@
+"""Automatic stride-profile calibration from recordings with ground truth (Section IV-C.1).
+
+The paper's profile-creation mode has the walker cover laps of known distance ``D`` at several
+speeds; each lap gives a row ``s = D / n``.  Any walk whose length is known gives such rows, so a
+profile can be fitted from recordings that already carry ground truth:
+
+* **Waypoints** (ILC ``TYPE_WAYPOINT``, GetSensorData ``POSI``): every straight segment between
+  consecutive waypoints is a lap of length ``D_k = |P_{k+1} − P_k|`` walked in the ``n_k`` steps
+  detected between the two waypoint times, at the mean detected cadence ``f_k`` of those steps;
+  its walking time is ``T_k = n_k / f_k`` (standing time is not walking time).
+  A segment is used when ``D_k ≥ min_segment_m``, ``n_k ≥ min_steps`` and the walker went straight
+  (the circular std of the step headings ≤ ``max_heading_std_deg``; a curved walk is longer than
+  its chord).
+* **A walk of known length** (``distance_m``): the whole recording is one lap.
+
+Laps are then pooled by cadence into at most ``max_rows`` rows (3, like the paper's three speeds)
+of about equal distance, each at least ``min_row_m`` long, summing ``D``, ``n`` and ``T``: one
+short segment is ±1 step (±15 % for 5 m), a pool of them is not.
+
+The waypoint polyline is a lower bound of the distance walked, so a profile fitted from it is
+slightly short if the walker wandered between waypoints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from .errors import DataError, ProfileError
+from .recording import Recording
+from .stride import StrideProfile, StrideRow
+
+
+@dataclass(frozen=True)
+class Lap:
+    """One calibration lap before pooling: ``distance_m`` in ``steps`` at ``cadence_hz``."""
+
+    distance_m: float
+    steps: int
+    cadence_hz: float
+    source: str = ""
+
+    @property
+    def walking_time_s(self) -> float:
+        return self.steps / self.cadence_hz
+
+
+@dataclass(frozen=True)
+class CalibrationReport:
+    """What the calibration used and skipped."""
+
+    laps: tuple[Lap, ...]
+    skipped_short: int = 0
+    skipped_curved: int = 0
+    skipped_few_steps: int = 0
+
+
+def laps_from_waypoints(step_t_s, cadence_hz, waypoints_t_s, waypoints_xy_m, step_heading_rad=None, *,
+                        min_segment_m: float = 3.0, min_steps: int = 3, max_heading_std_deg: float = 20.0,
+                        source: str = "") -> tuple[list[Lap], dict]:
+    """Laps from the segments between consecutive waypoints (see the module notes).
+
+    Returns the laps and counts of skipped segments (``short``, ``curved``, ``few_steps``).
+    """
+    t = np.asarray(step_t_s, float)
+    f = np.asarray(cadence_hz, float)
+    wt = np.asarray(waypoints_t_s, float)
+    wxy = np.asarray(waypoints_xy_m, float).reshape(-1, 2)
+    h = None if step_heading_rad is None else np.asarray(step_heading_rad, float)
+    skipped = {"short": 0, "curved": 0, "few_steps": 0}
+    laps = []
+    for k in range(len(wt) - 1):
+        d = float(np.hypot(*(wxy[k + 1] - wxy[k])))
+        if d < min_segment_m:
+            skipped["short"] += 1
+            continue
+        m = (t >= wt[k]) & (t < wt[k + 1])
+        n = int(m.sum())
+        if n < min_steps or not np.isfinite(f[m]).any():
+            skipped["few_steps"] += 1
+            continue
+        if h is not None:
+            r = np.hypot(np.sin(h[m]).mean(), np.cos(h[m]).mean())
+            if math.degrees(math.sqrt(-2 * math.log(max(min(r, 1.0), 1e-12)))) > max_heading_std_deg:
+                skipped["curved"] += 1
+                continue
+        laps.append(Lap(d, n, float(np.nanmean(f[m])), source))
+    return laps, skipped
+
+
+def pool_laps(laps, max_rows: int = 3, min_row_m: float = 20.0) -> list[StrideRow]:
+    """Pool laps into at most ``max_rows`` profile rows of increasing cadence.
+
+    The laps, sorted by cadence, are cut into groups of about equal total distance (so each row
+    rests on as much walking as the others); a group shorter than ``min_row_m`` is merged into its
+    neighbour.  A row is (Σ distance, Σ steps, Σ walking time).
+    """
+    if not (isinstance(max_rows, int) and 1 <= max_rows <= 20):
+        raise ValueError(f"max_rows must be an integer in [1, 20], got {max_rows!r}")
+    if not (math.isfinite(min_row_m) and min_row_m >= 0):
+        raise ValueError(f"min_row_m must be >= 0, got {min_row_m!r}")
+    laps = sorted(laps, key=lambda lp: lp.cadence_hz)
+    if not laps:
+        return []
+    total = sum(lp.distance_m for lp in laps)
+    n_rows = max(1, min(max_rows, int(total // max(min_row_m, 1e-9)) if min_row_m > 0 else max_rows, len(laps)))
+    groups: list[list[Lap]] = [[] for _ in range(n_rows)]
+    acc = 0.0
+    for lp in laps:
+        k = min(int((acc + 0.5 * lp.distance_m) / total * n_rows), n_rows - 1)
+        groups[k].append(lp)
+        acc += lp.distance_m
+    groups = [g for g in groups if g]
+    # merge short groups into a neighbour
+    merged = True
+    while merged and len(groups) > 1:
+        merged = False
+        for i, g in enumerate(groups):
+            if sum(lp.distance_m for lp in g) < min_row_m:
+                j = i - 1 if i == len(groups) - 1 else i + 1
+                groups[j] = sorted(groups[j] + g, key=lambda lp: lp.cadence_hz)
+                del groups[i]
+                merged = True
+                break
+    return [StrideRow(round(sum(lp.distance_m for lp in g), 4), sum(lp.steps for lp in g),
+                      round(sum(lp.walking_time_s for lp in g), 4)) for g in groups]
+
+
+def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | None = None, name: str = "user", height_m=None, sex=None,
+                      min_segment_m: float = 3.0, max_rows: int = 3, min_row_m: float = 20.0,
+                      max_heading_std_deg: float = 20.0, step_params=None) -> tuple[StrideProfile, CalibrationReport]:
+    """Fit a :class:`StrideProfile` from recordings (waypoint truth, or a known ``distance_m`` each).
+
+    Raises
+    ------
+    DataError
+        A recording has neither waypoints nor a given distance, or no usable segment was found.
+    ProfileError
+        A pooled row is implausible (e.g. a stride beyond 2.5 m).
+    """
+    from .heading import estimate_heading
+    from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR
+    from .steps import detect_steps_in
+
+    all_laps: list[Lap] = []
+    skipped = {"short": 0, "curved": 0, "few_steps": 0}
+    for rec in recordings:
+        src = rec.source or None
+        steps = detect_steps_in(rec, step_params)
+        if len(steps.t_s) == 0:
+            raise DataError("no steps detected; calibration needs a walk", src)
+        if distance_m is not None:
+            if not (math.isfinite(distance_m) and distance_m > 0):
+                raise ValueError(f"distance_m must be > 0, got {distance_m!r}")
+            cad = float(np.nanmedian(steps.cadence_hz))
+            all_laps.append(Lap(float(distance_m), len(steps.t_s), cad, rec.source))
+            continue
+        tr = rec.truth
+        if tr.waypoints_t_s is None or len(tr.waypoints_t_s) < 2:
+            raise DataError("the recording has no waypoint ground truth; give the walked distance with "
+                            "--distance-m D", src)
+        h = None
+        if any(rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
+            h = estimate_heading(rec).at(steps.t_s)
+        laps, sk = laps_from_waypoints(steps.t_s, steps.cadence_hz, tr.waypoints_t_s, tr.waypoints_xy_m, h,
+                                       min_segment_m=min_segment_m, max_heading_std_deg=max_heading_std_deg,
+                                       source=rec.source)
+        all_laps.extend(laps)
+        for k in skipped:
+            skipped[k] += sk[k]
+    if not all_laps:
+        raise DataError(f"no usable straight segment of ≥ {min_segment_m:g} m between waypoints "
+                        f"({skipped['short']} short, {skipped['curved']} curved, {skipped['few_steps']} with "
+                        "too few steps); record longer straight walks or use --distance-m")
+    try:
+        rows = pool_laps(all_laps, max_rows, min_row_m)
+    except ProfileError as e:
+        raise ProfileError(f"the calibration gives an implausible profile row: {e.message}") from None
+    profile = StrideProfile(name=name, height_m=height_m, sex=sex, rows=tuple(rows))
+    return profile, CalibrationReport(tuple(all_laps), skipped["short"], skipped["curved"], skipped["few_steps"])

@@ -1,0 +1,591 @@
+"""Walking heading from a phone's inertial sensors (Section IV-C; the paper's Fig. 11 failure).
+
+Sources, all as headings **clockwise from (magnetic) north**, radians, of a device axis
+("the forward axis", device ``y`` by default: the top edge of a phone held flat in front):
+
+* **compass** — tilt-compensated magnetometer.  Gravity ``g`` is the low-passed accelerometer
+  (specific force; it points *up*), ``up = g / |g|``; east ``E = B × up`` and north
+  ``N = up × E`` (both normalised) are expressed in the device frame, and the heading of the
+  forward axis ``f`` is ``h = atan2(E·f, N·f)`` (Android's ``getRotationMatrix`` construction).
+* **rotation vector** — Android's fused orientation, a unit quaternion ``q`` device -> ENU;
+  ``v = R(q) f`` and ``h = atan2(v_E, v_N)``.
+* **gyroscope** — the yaw rate is the angular rate about gravity, ``ω·up`` (counter-clockwise
+  about up), so ``dh/dt = −ω·up``; integrated from the first absolute heading.
+* **fused** — a 2-state Kalman filter, gyroscope as the process and compass (or rotation vector)
+  as the measurement, with magnetic-disturbance rejection (below).  This is the answer to the
+  paper's compass errors: the gyroscope carries the heading through disturbances and turns, the
+  compass removes the gyroscope's drift.
+
+Kalman filter glossary (filterpy's symbols)::
+
+    x = [h, b]      heading (rad, unwrapped) and gyroscope yaw-rate bias (rad/s)
+    u               measured clockwise yaw rate integrated over one fusion step (rad)
+    F = [[1, -dt],  x' = F x + [u, 0]:  h' = h + u − b·dt,  b' = b
+         [0,   1]]
+    Q = diag(q_h dt, q_b dt)   q_h = gyro angle random walk² (rad²/s), q_b = bias walk² (rad²/s³)
+    z = compass h,  H = [1, 0],  R = compass_sigma²
+    y = wrap(z − H x)          the innovation, wrapped to (−π, π]: nothing jumps at 0/360°
+
+A compass measurement is **skipped** when the field is disturbed:
+
+* ``| |B| − B_ref | > norm_tol · B_ref`` or ``|dip − dip_ref| > dip_tol``, with ``B_ref`` and
+  ``dip_ref`` the medians over the recording (the local Earth field; a running median would
+  follow a long disturbance);
+* or the compass turned by more than ``consistency_tol_deg`` relative to the gyroscope within
+  ``consistency_window_s`` (:func:`gyro_inconsistent`: a disturbance that keeps |B| and the dip,
+  e.g. the fading edge of a steel column).
+
+Any measurement (compass or rotation vector) is skipped when its innovation fails the gate
+``y² > gate² S``.  After ``reacquire_s`` of consecutive gate rejections the next measurement is
+accepted again with ``P[0,0]`` widened by ``y²`` (the filter may be the one that is wrong, e.g.
+after a gyroscope saturation).
+
+The filter runs on a decimated grid (``fusion_hz``, 10 Hz by default): the yaw rate is integrated
+at the full grid rate and summed per block; compass vectors are block-averaged.  An hour is then
+36,000 scalar updates, written out as plain float arithmetic (:func:`fuse_heading`);
+:func:`fuse_heading_filterpy` is the same filter with ``filterpy.kalman.KalmanFilter``, kept as the
+reference the tests compare against.
+
+Placement.  The heading is that of the forward axis plus ``placement_offset_deg``.  For a phone
+held flat in front (the ILC data) the device ``y`` axis is the walking direction and the offset
+is 0.  In a trouser pocket or a bag the walking direction is a fixed but unknown angle from any
+device axis.  ``forward_axis="auto"`` (the default) keeps device ``y`` while it is within ~45° of
+horizontal on average, else takes the more horizontal of ``x`` and ``z``; give the offset if
+known.  Turns and the shape of a trajectory do not depend on it.
+The magnetic declination is a further constant (``declination_deg``, east positive) between
+magnetic north and a map's true north.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from .errors import DataError
+from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
+from .resample import resample_linear, uniform_grid
+
+TWO_PI = 2.0 * math.pi
+AUTO_Y_MAX_UP = 0.7  # forward_axis="auto" keeps device y while |mean up·y| is below this (tilt < ~45°)
+SOURCES = ("auto", "fused", "compass", "rotation_vector", "gyro")
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
+         "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
+
+
+# --- circular helpers ------------------------------------------------------------------------
+def wrap_pi(angle_rad):
+    """Wrap to (−π, π]."""
+    a = np.asarray(angle_rad, dtype=float)
+    w = np.mod(a + math.pi, TWO_PI) - math.pi
+    w = np.where(w == -math.pi, math.pi, w)
+    return float(w) if w.ndim == 0 else w
+
+
+def wrap_2pi(angle_rad):
+    """Wrap to [0, 2π)."""
+    w = np.mod(np.asarray(angle_rad, dtype=float), TWO_PI)
+    w = np.where(w >= TWO_PI, 0.0, w)
+    return float(w) if w.ndim == 0 else w
+
+
+def circular_mean(angle_rad, axis=None):
+    """Circular mean ``atan2(Σ sin, Σ cos)`` (radians, (−π, π])."""
+    a = np.asarray(angle_rad, dtype=float)
+    return np.arctan2(np.sin(a).mean(axis=axis), np.cos(a).mean(axis=axis))
+
+
+def circular_std(angle_rad, axis=None):
+    """Circular standard deviation ``sqrt(−2 ln R)``, ``R`` the mean resultant length (radians)."""
+    a = np.asarray(angle_rad, dtype=float)
+    r = np.hypot(np.sin(a).mean(axis=axis), np.cos(a).mean(axis=axis))
+    return np.sqrt(-2.0 * np.log(np.clip(r, 1e-12, 1.0)))
+
+
+def interp_heading(t_s, t_grid_s, heading_rad):
+    """Heading at times ``t_s`` by linear interpolation of the unwrapped ``heading_rad`` (wrapped
+    to [0, 2π) on return; no jump at 0/360°)."""
+    return wrap_2pi(np.interp(np.asarray(t_s, float), t_grid_s, np.unwrap(np.asarray(heading_rad, float))))
+
+
+# --- result ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Heading:
+    """A heading time series.
+
+    Attributes
+    ----------
+    t_s : ndarray (n,)
+        Times, recording clock.
+    heading_rad : ndarray (n,)
+        Walking heading, clockwise from north, wrapped to [0, 2π).
+    sigma_rad : ndarray (n,)
+        1-σ uncertainty (the filter's ``sqrt(P[0,0])`` for ``fused``; the assumed sensor σ otherwise).
+    source : str
+        ``"fused"``, ``"compass"``, ``"rotation_vector"`` or ``"gyro"``.
+    disturbed : ndarray of bool (n,) or None
+        Samples where the magnetic field was flagged as disturbed.
+    accepted : ndarray of bool (n,) or None
+        Samples where the fusion used the measurement.
+    """
+
+    t_s: np.ndarray
+    heading_rad: np.ndarray
+    sigma_rad: np.ndarray
+    source: str
+    disturbed: np.ndarray | None = None
+    accepted: np.ndarray | None = None
+
+    @property
+    def heading_deg(self) -> np.ndarray:
+        return np.degrees(self.heading_rad)
+
+    def at(self, t_s) -> np.ndarray:
+        """Heading (rad, [0, 2π)) at times ``t_s``, interpolated without a jump at 0/360°."""
+        return interp_heading(t_s, self.t_s, self.heading_rad)
+
+    def sigma_at(self, t_s) -> np.ndarray:
+        return np.interp(np.asarray(t_s, float), self.t_s, self.sigma_rad)
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    """Settings of the heading Kalman filter (all with units; ``None`` disables a check).
+
+    Attributes
+    ----------
+    compass_sigma_deg : float
+        Measurement σ of one fused-rate compass heading (sway, residual tilt, local fields), degrees.
+    gyro_arw_deg_per_sqrt_s : float
+        Process noise on the heading, degrees/√s (gyroscope angle random walk + model error).
+    bias_walk_deg_per_s_sqrt_s : float
+        Random walk of the gyroscope bias, (degrees/s)/√s.
+    initial_bias_sigma_deg_s : float
+        Prior σ of the gyroscope bias, degrees/s.
+    norm_tol : float or None
+        Relative tolerance of |B| about its median before the compass is ignored.
+    dip_tol_deg : float or None
+        Tolerance of the dip (inclination) angle about its median, degrees.
+    gate_sigma : float or None
+        Innovation gate in σ of the innovation.
+    reacquire_s : float
+        After this long rejecting by the gate, accept the next undisturbed measurement.
+    consistency_tol_deg : float or None
+        Skip compass measurements that turned by more than this relative to the gyroscope
+        within ``consistency_window_s`` (see :func:`gyro_inconsistent`).
+    consistency_window_s : float
+    """
+
+    compass_sigma_deg: float = 12.0
+    gyro_arw_deg_per_sqrt_s: float = 2.0
+    bias_walk_deg_per_s_sqrt_s: float = 0.01
+    initial_bias_sigma_deg_s: float = 0.5
+    norm_tol: float | None = 0.25
+    dip_tol_deg: float | None = 12.0
+    gate_sigma: float | None = 3.0
+    reacquire_s: float = 5.0
+    consistency_tol_deg: float | None = 15.0
+    consistency_window_s: float = 2.0
+
+    def __post_init__(self):
+        for name in ("compass_sigma_deg", "gyro_arw_deg_per_sqrt_s", "bias_walk_deg_per_s_sqrt_s",
+                     "initial_bias_sigma_deg_s", "reacquire_s", "consistency_window_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        for name in ("norm_tol", "dip_tol_deg", "gate_sigma", "consistency_tol_deg"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be None or a finite number > 0, got {v!r}")
+
+
+# --- per-source pure functions ---------------------------------------------------------------
+def gravity_up(t_s: np.ndarray, accel_mps2: np.ndarray, cutoff_hz: float = 0.5) -> np.ndarray:
+    """Unit "up" vector in the device frame: the accelerometer low-passed (2nd-order Butterworth,
+    zero phase) at ``cutoff_hz`` and normalised.  ``t_s`` must be a uniform grid."""
+    t_s = np.asarray(t_s, float)
+    a = np.asarray(accel_mps2, float)
+    if len(t_s) < 2:
+        g = a
+    else:
+        fs = (len(t_s) - 1) / (t_s[-1] - t_s[0])
+        if not 0 < cutoff_hz < fs / 2:
+            raise ValueError(f"cutoff_hz must be in (0, {fs / 2:g}) for this {fs:g} Hz grid, got {cutoff_hz!r}")
+        sos = signal.butter(2, cutoff_hz, fs=fs, output="sos")
+        g = signal.sosfiltfilt(sos, a, axis=0) if len(t_s) > 15 else np.repeat(a.mean(0, keepdims=True), len(a), 0)
+    n = np.linalg.norm(g, axis=1, keepdims=True)
+    return g / np.where(n > 0, n, 1.0)
+
+
+def compass_heading(up: np.ndarray, mag_ut: np.ndarray, forward=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """Tilt-compensated compass heading of the device axis ``forward`` (rad, clockwise from
+    magnetic north, [0, 2π)).  ``E = B × up``, ``N = up × E``, ``h = atan2(E·f, N·f)``."""
+    up = np.asarray(up, float)
+    b = np.asarray(mag_ut, float)
+    f = np.asarray(forward, float)
+    east = np.cross(b, up)
+    east /= np.maximum(np.linalg.norm(east, axis=-1, keepdims=True), 1e-12)
+    north = np.cross(up, east)
+    return wrap_2pi(np.arctan2(east @ f, north @ f))
+
+
+def magnetic_norm_dip(up: np.ndarray, mag_ut: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """|B| (µT) and dip angle (rad, positive when B points below the horizon)."""
+    b = np.asarray(mag_ut, float)
+    vert = np.einsum("ij,ij->i", b, up)
+    horiz = np.linalg.norm(b - vert[:, None] * up, axis=1)
+    return np.linalg.norm(b, axis=1), np.arctan2(-vert, horiz)
+
+
+def rotation_vector_heading(quat_xyzw: np.ndarray, forward=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """Heading (rad, [0, 2π)) of device axis ``forward`` under the quaternion device -> ENU."""
+    q = np.asarray(quat_xyzw, float)
+    q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
+    qv, w = q[:, :3], q[:, 3:4]
+    f = np.broadcast_to(np.asarray(forward, float), qv.shape)
+    t = 2.0 * np.cross(qv, f)
+    v = f + w * t + np.cross(qv, t)  # v = R(q) f
+    return wrap_2pi(np.arctan2(v[:, 0], v[:, 1]))
+
+
+def rotation_vector_up(quat_xyzw: np.ndarray) -> np.ndarray:
+    """ENU up (0, 0, 1) expressed in the device frame: ``R(q)ᵀ e_z``."""
+    q = np.asarray(quat_xyzw, float)
+    q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
+    x, y, z, w = q.T
+    return np.column_stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+
+
+def gyro_yaw_rate(up: np.ndarray, gyro_rad_s: np.ndarray) -> np.ndarray:
+    """Clockwise yaw rate (rad/s): ``−ω·up``."""
+    return -np.einsum("ij,ij->i", np.asarray(gyro_rad_s, float), np.asarray(up, float))
+
+
+# --- fusion ----------------------------------------------------------------------------------
+def gyro_inconsistent(z_rad: np.ndarray, gyro_cum_rad: np.ndarray, fs_hz: float, tol_deg: float = 15.0,
+                      window_s: float = 2.0) -> np.ndarray:
+    """Samples where the compass turned differently from the gyroscope (a field disturbance that
+    keeps |B| and the dip, e.g. the fading edge of a steel column).
+
+    ``d = unwrap(z − ψ_gyro)`` is constant up to the slow gyro drift while the field is clean; it
+    is smoothed over ``window_s / 2`` and a sample is flagged when ``d`` changed by more than
+    ``tol_deg`` over the ``window_s`` before or after it (flags are then widened by ``window_s / 2``
+    on each side to cover the ramps).  NaN measurements are never flagged.
+    """
+    z = np.asarray(z_rad, float)
+    n = z.size
+    ok = np.isfinite(z)
+    out = np.zeros(n, bool)
+    if ok.sum() < 3:
+        return out
+    idx = np.flatnonzero(ok)
+    d = np.unwrap(z[idx] - gyro_cum_rad[idx])
+    d = np.interp(np.arange(n), idx, d)
+    m = max(1, int(round(0.5 * window_s * fs_hz)))
+    ker = np.ones(m) / m
+    pad = np.pad(d, (m // 2, m - 1 - m // 2), mode="edge")
+    ds = np.convolve(pad, ker, mode="valid")
+    w = max(1, int(round(window_s * fs_hz)))
+    tol = math.radians(tol_deg)
+    back = np.zeros(n, bool)
+    back[w:] = np.abs(ds[w:] - ds[:-w]) > tol
+    fwd = np.zeros(n, bool)
+    fwd[:-w] = back[w:]
+    flag = back | fwd
+    if flag.any():
+        c = np.convolve(flag.astype(float), np.ones(2 * m + 1), mode="same") > 0
+        flag = c
+    return flag & ok
+
+
+def _prep(params: FusionParams, dt: float):
+    qh = math.radians(params.gyro_arw_deg_per_sqrt_s) ** 2 * dt
+    qb = math.radians(params.bias_walk_deg_per_s_sqrt_s) ** 2 * dt
+    r = math.radians(params.compass_sigma_deg) ** 2
+    pb0 = math.radians(params.initial_bias_sigma_deg_s) ** 2
+    return qh, qb, r, pb0
+
+
+def fuse_heading(dt_s: float, dpsi_rad: np.ndarray, z_rad: np.ndarray, usable: np.ndarray,
+                 params: FusionParams | None = None, h0_rad: float | None = None,
+                 h0_sigma_rad: float = math.pi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gyro + compass Kalman filter on a uniform grid, scalar equations (fast path).
+
+    Parameters
+    ----------
+    dt_s : float
+        Grid step.
+    dpsi_rad : ndarray (n,)
+        Measured clockwise yaw increment over the step *ending* at sample k (``dpsi[0]`` unused).
+    z_rad : ndarray (n,)
+        Absolute heading measurement at k (NaN where absent).
+    usable : ndarray of bool (n,)
+        False where the field is disturbed (measurement skipped).
+    params : FusionParams
+    h0_rad, h0_sigma_rad : float
+        Prior heading and its σ; default the first usable measurement with σ = π.
+
+    Returns
+    -------
+    heading_rad (n,) unwrapped, sigma_rad (n,), accepted (n,) bool.
+    """
+    p = params or FusionParams()
+    qh, qb, r, pb0 = _prep(p, dt_s)
+    n = len(dpsi_rad)
+    out_h = np.empty(n)
+    out_s = np.empty(n)
+    acc = np.zeros(n, dtype=bool)
+    zs = np.asarray(z_rad, float).tolist()
+    ok = (np.asarray(usable, bool) & np.isfinite(z_rad)).tolist()
+    du = np.asarray(dpsi_rad, float).tolist()
+    if h0_rad is None:
+        first = next((zs[k] for k in range(n) if ok[k]), 0.0)
+        h0_rad = first
+    h, b = float(h0_rad), 0.0
+    p00, p01, p11 = float(h0_sigma_rad) ** 2, 0.0, pb0
+    gate2 = None if p.gate_sigma is None else p.gate_sigma ** 2
+    reacq = int(round(p.reacquire_s / dt_s))
+    rejected = 0
+    pi, tau = math.pi, TWO_PI
+    for k in range(n):
+        if k:
+            # x = F x + u ;  P = F P F' + Q
+            h = h + du[k] - b * dt_s
+            p00 = p00 - dt_s * 2.0 * p01 + dt_s * dt_s * p11 + qh
+            p01 = p01 - dt_s * p11
+            p11 = p11 + qb
+        if ok[k]:
+            y = (zs[k] - h + pi) % tau - pi  # y = wrap(z - Hx)
+            s = p00 + r  # S = HPH' + R
+            if gate2 is not None and y * y > gate2 * s and rejected < reacq:
+                rejected += 1
+            else:
+                if gate2 is not None and y * y > gate2 * s:  # reacquire: widen P to cover the innovation
+                    p00 += y * y
+                    s = p00 + r
+                rejected = 0
+                k0, k1 = p00 / s, p01 / s  # K = PH'S^-1
+                h += k0 * y
+                b += k1 * y
+                # P = (I - KH) P
+                p11 = p11 - k1 * p01
+                p01 = (1.0 - k0) * p01
+                p00 = (1.0 - k0) * p00
+                acc[k] = True
+        out_h[k] = h
+        out_s[k] = p00
+    return out_h, np.sqrt(out_s), acc
+
+
+def fuse_heading_filterpy(dt_s: float, dpsi_rad: np.ndarray, z_rad: np.ndarray, usable: np.ndarray,
+                          params: FusionParams | None = None, h0_rad: float | None = None,
+                          h0_sigma_rad: float = math.pi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reference implementation of :func:`fuse_heading` with ``filterpy.kalman.KalmanFilter``."""
+    from filterpy.kalman import KalmanFilter
+
+    p = params or FusionParams()
+    qh, qb, r, pb0 = _prep(p, dt_s)
+    n = len(dpsi_rad)
+    ok = np.asarray(usable, bool) & np.isfinite(z_rad)
+    if h0_rad is None:
+        idx = np.flatnonzero(ok)
+        h0_rad = float(z_rad[idx[0]]) if len(idx) else 0.0
+    kf = KalmanFilter(dim_x=2, dim_z=1, dim_u=1)
+    kf.x = np.array([[h0_rad], [0.0]])
+    kf.P = np.diag([h0_sigma_rad ** 2, pb0])
+    kf.F = np.array([[1.0, -dt_s], [0.0, 1.0]])
+    kf.B = np.array([[1.0], [0.0]])
+    kf.Q = np.diag([qh, qb])
+    kf.H = np.array([[1.0, 0.0]])
+    kf.R = np.array([[r]])
+    reacq = int(round(p.reacquire_s / dt_s))
+    rejected = 0
+    out_h, out_s, acc = np.empty(n), np.empty(n), np.zeros(n, bool)
+    for k in range(n):
+        if k:
+            kf.predict(u=np.array([[dpsi_rad[k]]]))
+        if ok[k]:
+            y = wrap_pi(z_rad[k] - kf.x[0, 0])
+            s = kf.P[0, 0] + r
+            if p.gate_sigma is not None and y * y > p.gate_sigma ** 2 * s and rejected < reacq:
+                rejected += 1
+            else:
+                if p.gate_sigma is not None and y * y > p.gate_sigma ** 2 * s:
+                    kf.P[0, 0] += y * y
+                rejected = 0
+                # feed a z whose innovation is the wrapped one
+                kf.update(np.array([[kf.x[0, 0] + y]]))
+                acc[k] = True
+        out_h[k] = kf.x[0, 0]
+        out_s[k] = kf.P[0, 0]
+    return out_h, np.sqrt(out_s), acc
+
+
+# --- composition over a recording ------------------------------------------------------------
+def _block_mean(a: np.ndarray, m: int) -> np.ndarray:
+    n = (len(a) // m) * m
+    return a[:n].reshape(len(a) // m, m, *a.shape[1:]).mean(axis=1)
+
+
+def _pick_axis(up: np.ndarray, forward_axis: str) -> np.ndarray:
+    if forward_axis != "auto":
+        return np.asarray(_AXES[forward_axis])
+    mean_up = np.abs(up.mean(axis=0))
+    if mean_up[1] < AUTO_Y_MAX_UP:  # the top edge is within ~45° of horizontal: hand-held, arm band
+        return np.asarray(_AXES["y"])
+    return np.asarray(_AXES["x" if mean_up[0] <= mean_up[2] else "z"])
+
+
+def estimate_heading(recording: Recording, source: str = "auto", *, measurement: str = "auto",
+                     forward_axis: str = "auto", placement_offset_deg: float = 0.0,
+                     declination_deg: float = 0.0, fs_hz: float = 50.0, fusion_hz: float = 10.0,
+                     gravity_cutoff_hz: float = 0.5, params: FusionParams | None = None) -> Heading:
+    """Walking heading of a recording (clockwise from north).
+
+    Parameters
+    ----------
+    recording : Recording
+    source : {"auto", "fused", "compass", "rotation_vector", "gyro"}
+        ``auto``: fused when a gyroscope and an absolute source exist, else the absolute source
+        (rotation vector before compass), else the gyroscope alone from heading 0.
+    measurement : {"auto", "compass", "rotation_vector"}
+        The absolute heading the fusion corrects the gyroscope with; ``auto`` = the rotation vector
+        when the recording has one (Android's own calibrated gyro/magnetometer fusion; on the ILC
+        walks it beats the raw compass by ~1° per segment), else the tilt-compensated compass.
+        The field checks (norm, dip) gate the compass; the innovation gate gates both.
+    forward_axis : {"auto", "y", "x", "z", "-x", "-y", "-z"}
+        Device axis taken as the walking direction (see the module notes on placement).
+    placement_offset_deg : float
+        Walking heading minus the forward axis' heading, degrees clockwise.
+    declination_deg : float
+        Magnetic declination (east positive) added to magnetic headings to give true north.
+    fs_hz, fusion_hz : float
+        Resampling grid and the (integer-divisor) rate of the output and of the filter.
+    gravity_cutoff_hz : float
+        Low-pass cut-off of the accelerometer for gravity.
+    params : FusionParams, optional
+
+    Returns
+    -------
+    Heading on a ``fusion_hz`` grid.
+
+    Raises
+    ------
+    DataError
+        Without an accelerometer (for gravity), or with no heading sensor at all.
+    ValueError
+        For parameters outside their range.
+    """
+    if source not in SOURCES:
+        raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
+    if measurement not in ("auto", "compass", "rotation_vector"):
+        raise ValueError(f"measurement must be 'auto', 'compass' or 'rotation_vector', got {measurement!r}")
+    if forward_axis not in _AXES and forward_axis != "auto":
+        raise ValueError(f"forward_axis must be one of {sorted(_AXES) + ['auto']}, got {forward_axis!r}")
+    for name, v in (("fs_hz", fs_hz), ("fusion_hz", fusion_hz)):
+        if not (math.isfinite(v) and 0 < v <= 1000):
+            raise ValueError(f"{name} must be in (0, 1000] Hz, got {v!r}")
+    block = int(round(fs_hz / fusion_hz))
+    if block < 1 or abs(block * fusion_hz - fs_hz) > 1e-6 * fs_hz:
+        raise ValueError(f"fusion_hz must divide fs_hz = {fs_hz:g} by an integer, got {fusion_hz!r}")
+    p = params or FusionParams()
+
+    acc = recording.specific_force()
+    has_gyro = recording.has(GYROSCOPE)
+    has_mag = recording.has(MAGNETOMETER) and acc is not None
+    has_rv = recording.has(ROTATION_VECTOR)
+    if acc is None and not has_rv:
+        raise DataError("no accelerometer: gravity (and so the compass and the gyro yaw axis) is unknown",
+                        recording.source or None)
+    if not (has_gyro or has_mag or has_rv):
+        raise DataError("no gyroscope, magnetometer or rotation vector: the heading cannot be estimated",
+                        recording.source or None)
+    if source == "auto":
+        absolute = has_mag or has_rv
+        source = "fused" if has_gyro and absolute else ("rotation_vector" if has_rv else ("compass" if has_mag else "gyro"))
+    need = {"fused": has_gyro and (has_mag or has_rv), "compass": has_mag, "rotation_vector": has_rv,
+            "gyro": has_gyro and (acc is not None or has_rv)}[source]
+    if not need:
+        raise DataError(f"heading source {source!r} needs sensors this recording lacks", recording.source or None)
+
+    used = [s for s in (acc, recording.get(GYROSCOPE), recording.get(MAGNETOMETER), recording.get(ROTATION_VECTOR))
+            if s is not None and len(s)]
+    t0 = max(float(s.t_s[0]) for s in used)
+    t1 = min(float(s.t_s[-1]) for s in used)
+    if not t1 > t0:
+        raise DataError("the sensors' time spans do not overlap", recording.source or None)
+    grid = uniform_grid(t0, t1, fs_hz)
+    if len(grid) < 2 * block:
+        raise DataError(f"only {t1 - t0:.2f} s of overlapping sensor data; the heading needs at least "
+                        f"{2 / fusion_hz:g} s", recording.source or None)
+    if acc is not None:
+        up = gravity_up(grid, resample_linear(acc, grid), gravity_cutoff_hz)
+    else:
+        up = rotation_vector_up(resample_linear(recording.sensors[ROTATION_VECTOR], grid))
+    fwd = _pick_axis(up, forward_axis)
+    offset = math.radians(placement_offset_deg)
+    decl = math.radians(declination_deg)
+    t_out = _block_mean(grid, block)
+    up_b = _block_mean(up, block)
+    n_out = len(t_out)
+
+    z = np.full(n_out, np.nan)
+    usable = np.ones(n_out, bool)
+    disturbed = np.zeros(n_out, bool)
+    sigma_abs = math.radians(p.compass_sigma_deg)
+    if has_mag:
+        mag_b = _block_mean(resample_linear(recording.sensors[MAGNETOMETER], grid), block)
+        norm, dip = magnetic_norm_dip(up_b, mag_b)
+        if p.norm_tol is not None:
+            ref = float(np.median(norm))
+            disturbed |= np.abs(norm - ref) > p.norm_tol * ref
+        if p.dip_tol_deg is not None:
+            disturbed |= np.abs(dip - float(np.median(dip))) > math.radians(p.dip_tol_deg)
+    meas = measurement
+    if meas == "auto":
+        meas = "rotation_vector" if has_rv else "compass"
+    if source in ("fused", "compass", "rotation_vector"):
+        kind = source if source != "fused" else meas
+        if kind == "compass":
+            if not has_mag:
+                raise DataError("measurement 'compass' needs a magnetometer", recording.source or None)
+            z = compass_heading(up_b, mag_b, fwd) + decl
+        else:
+            if not has_rv:
+                raise DataError("measurement 'rotation_vector' needs a rotation vector", recording.source or None)
+            q = resample_linear(recording.sensors[ROTATION_VECTOR], grid)
+            hv = rotation_vector_heading(q, fwd)
+            z = np.arctan2(_block_mean(np.sin(hv), block), _block_mean(np.cos(hv), block)) + decl
+        # Android's rotation vector rejects disturbances itself; the field checks gate the raw compass
+        usable = ~disturbed if kind == "compass" else np.ones(n_out, bool)
+    if source in ("compass", "rotation_vector"):
+        return Heading(t_out, wrap_2pi(z + offset), np.full(n_out, sigma_abs), source, disturbed, None)
+
+    rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
+    dpsi_fine = np.concatenate([[0.0], 0.5 * (rate[1:] + rate[:-1]) / fs_hz])  # trapezoid per fine step
+    # cumulative yaw averaged per block, like the block-mean times and compass vectors; the
+    # filter's increment u_k is the difference between consecutive blocks
+    cum_b = _block_mean(np.cumsum(dpsi_fine), block)
+    cum_b = cum_b - cum_b[0]
+    dpsi = np.concatenate([[0.0], np.diff(cum_b)])
+    dt = block / fs_hz
+    if source == "gyro":
+        h0 = 0.0
+        if has_mag or has_rv:  # start from the absolute heading of the first 2 s
+            if has_mag:
+                za = compass_heading(up_b, mag_b, fwd) + decl
+            else:
+                za = rotation_vector_heading(resample_linear(recording.sensors[ROTATION_VECTOR], t_out), fwd) + decl
+            first = t_out < t_out[0] + 2.0
+            h0 = float(circular_mean(za[first] - cum_b[first]))
+        h = h0 + cum_b + offset
+        arw = math.radians(p.gyro_arw_deg_per_sqrt_s)
+        return Heading(t_out, wrap_2pi(h), arw * np.sqrt(t_out - t_out[0]), "gyro", None, None)
+    if meas == "compass" and p.consistency_tol_deg is not None:
+        inconsistent = gyro_inconsistent(z, cum_b, fusion_hz, p.consistency_tol_deg, p.consistency_window_s)
+        disturbed = disturbed | inconsistent
+        usable = usable & ~inconsistent
+    h, s, accepted = fuse_heading(dt, dpsi, z, usable, p)
+    return Heading(t_out, wrap_2pi(h + offset), s, "fused", disturbed, accepted)

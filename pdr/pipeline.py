@@ -1,0 +1,174 @@
+"""Dead reckoning of one recording, composed from the stages (Section IV-C); composition only.
+
+    recording -> check_step_detectable -> steps (pdr.steps) -> stride per step (pdr.stride)
+              -> heading (pdr.heading) -> turns (pdr.turns, Eq. 4) -> track + displacement
+                 events every cell_m (pdr.tracker)
+
+Conventions: x east, y north, metres, from (0, 0) at the recording's first sample; headings
+clockwise from north; times on the recording's own clock.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import warn
+from .heading import Heading, estimate_heading
+from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
+from .steps import StepParams, Steps, detect_steps_in
+from .stride import StrideProfile, static_stride_m
+from .tracker import Track, track_steps
+from .turns import TurnParams, Turns, detect_turns, snap_heading
+
+
+@dataclass(frozen=True)
+class PdrResult:
+    """Everything the dead reckoning of one recording produced.
+
+    Attributes
+    ----------
+    steps : Steps
+    stride_m, speed_mps : ndarray (n,)
+        Stride and walking speed (stride × cadence) of each step.
+    step_heading_rad : ndarray (n,)
+        Walking heading used for each step (snapped when corridor directions were given).
+    heading : Heading or None
+        The heading series (``None`` when the recording has no heading sensor; then every step
+        points north and only the distance is meaningful).
+    turns : Turns
+    track : Track
+    displacements : list[pdr.displacement.Displacement]
+    distance_m : float
+        Path length walked, Σ stride.
+    cadence_hz : float or None
+        Median step frequency (``None`` without steps).
+    stride_source : str
+        ``"profile"`` or ``"static"``.
+    """
+
+    steps: Steps
+    stride_m: np.ndarray
+    speed_mps: np.ndarray
+    step_heading_rad: np.ndarray
+    heading: Heading | None
+    turns: Turns
+    track: Track
+    displacements: list = field(default_factory=list)
+    distance_m: float = 0.0
+    cadence_hz: float | None = None
+    stride_source: str = "static"
+
+
+def smooth_cadence(cadence_hz: np.ndarray, n_steps: int = 9) -> np.ndarray:
+    """Running median of the step cadence over ``n_steps`` steps (edges held; NaNs ignored)."""
+    c = np.asarray(cadence_hz, float)
+    if n_steps <= 1 or c.size < 3:
+        return c
+    half = n_steps // 2
+    win = np.lib.stride_tricks.sliding_window_view(np.pad(c, half, mode="edge"), 2 * half + 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN window stays NaN
+        return np.nanmedian(win, axis=1)
+
+
+def stride_per_step(cadence_hz: np.ndarray, profile: StrideProfile | None, height_m=None, sex=None, *,
+                    smooth_steps: int = 9) -> tuple[np.ndarray, str]:
+    """Stride of each step: the profile at the step's cadence (a running median over
+    ``smooth_steps`` steps, since a steep profile would amplify step-to-step rhythm noise), else
+    the static stride."""
+    cadence_hz = np.asarray(cadence_hz, float)
+    if profile is not None and profile.rows:
+        f = smooth_cadence(cadence_hz, smooth_steps)
+        s = np.asarray(profile.stride_at_cadence(f), float).reshape(cadence_hz.shape)
+        # a step whose cadence is unknown gets the profile's stride at the median cadence
+        bad = ~np.isfinite(s)
+        if bad.any():
+            med = np.nanmedian(cadence_hz) if np.isfinite(cadence_hz).any() else 1.8
+            s[bad] = float(profile.stride_at_cadence(med))
+        return s, "profile"
+    if profile is not None:
+        height_m = profile.height_m if height_m is None else height_m
+        sex = profile.sex if sex is None else sex
+    return np.full(cadence_hz.shape, static_stride_m(height_m, sex)), "static"
+
+
+def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, height_m: float | None = None,
+            sex: str | None = None, cell_m: float = 2.0, step_params: StepParams | None = None,
+            heading_source: str = "auto", heading_options: dict | None = None,
+            turn_params: TurnParams | None = None, corridor_dirs_deg=None, max_snap_deg: float = 20.0,
+            stride_sigma_frac: float = 0.05) -> PdrResult:
+    """Dead-reckon a recording.
+
+    Parameters
+    ----------
+    recording : Recording
+    profile : StrideProfile, optional
+        The walker's stride profile; without rows (or without a profile) the static stride of
+        ``height_m``/``sex`` (the paper's statistical stride) is used.
+    height_m, sex : optional
+        For the static stride.
+    cell_m : float
+        Path length between displacement events (the grid spacing, 2 m in the paper).
+    step_params : StepParams, optional
+    heading_source : str
+        See :func:`pdr.heading.estimate_heading`.
+    heading_options : dict, optional
+        Further keyword arguments of :func:`pdr.heading.estimate_heading` (``forward_axis``,
+        ``placement_offset_deg``, ``declination_deg``, ``params`` ...).
+    turn_params : TurnParams, optional
+        Eq. (4) window, guard ...
+    corridor_dirs_deg : sequence of float, optional
+        Snap step headings within ``max_snap_deg`` of these corridor directions.
+    stride_sigma_frac : float
+        Stride 1-σ for the tracker covariance.
+
+    Raises
+    ------
+    DataError
+        When steps cannot be detected from this recording (too short, too slow, no accelerometer).
+    """
+    try:
+        from .quality import check_step_detectable
+    except ImportError:  # pragma: no cover - quality is part of the package
+        check_step_detectable = None
+    if check_step_detectable is not None:
+        check_step_detectable(recording)
+    steps = detect_steps_in(recording, step_params)
+    stride, stride_source = stride_per_step(steps.cadence_hz, profile, height_m, sex)
+    speed = stride * np.asarray(steps.cadence_hz, float)
+
+    heading: Heading | None = None
+    if any(recording.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
+        heading = estimate_heading(recording, heading_source, **(heading_options or {}))
+    else:
+        warn("no gyroscope, magnetometer or rotation vector: every step is drawn due north; "
+             "the distance is still valid", recording.source or None)
+    t0 = recording.t_start_s
+    if heading is not None:
+        step_h = heading.at(steps.t_s)
+        step_sigma = heading.sigma_at(steps.t_s)
+        h0 = float(heading.heading_rad[0])
+        tp = turn_params or TurnParams()
+        turns = detect_turns(heading.t_s, heading.heading_rad, tp.window_s, tp.guard,
+                             std_floor_deg=tp.std_floor_deg, min_turn_deg=tp.min_turn_deg)
+    else:
+        step_h = np.zeros(len(steps.t_s))
+        step_sigma = np.full(len(steps.t_s), math.pi)
+        h0 = 0.0
+        turns = Turns(np.zeros(0), np.zeros(0))
+    if corridor_dirs_deg is not None and len(step_h):
+        step_h = snap_heading(step_h, corridor_dirs_deg, max_snap_deg)
+    track, events = track_steps(steps.t_s, stride, step_h, step_sigma, t0_s=t0, h0_rad=h0,
+                                stride_sigma_frac=stride_sigma_frac, cell_m=cell_m)
+    cad = np.asarray(steps.cadence_hz, float)
+    cadence = float(np.nanmedian(cad)) if len(cad) and np.isfinite(cad).any() else None
+    return PdrResult(steps=steps, stride_m=stride, speed_mps=speed, step_heading_rad=step_h, heading=heading,
+                     turns=turns, track=track, displacements=events, distance_m=float(np.sum(stride)),
+                     cadence_hz=cadence, stride_source=stride_source)
+
+
+__all__ = ["PdrResult", "run_pdr", "stride_per_step"]

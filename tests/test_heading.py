@@ -1,0 +1,180 @@
+"""Heading sources and the gyro/compass Kalman fusion on synthetic signals with exact answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pdr.errors import DataError
+from pdr.heading import (
+    FusionParams,
+    Heading,
+    circular_mean,
+    circular_std,
+    compass_heading,
+    estimate_heading,
+    fuse_heading,
+    fuse_heading_filterpy,
+    interp_heading,
+    rotation_vector_heading,
+    wrap_2pi,
+    wrap_pi,
+)
+from pdr.recording import ACCELEROMETER, GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording, SensorSeries
+
+B_H, B_V = 30.0, 40.0  # µT, horizontal (north) and vertical (down) Earth field
+
+
+def flat_phone(heading_fn, rate_fn, duration_s=60.0, fs=100.0, seed=0, mag_noise=1.0, gyro_bias=0.0,
+               disturbance=None):
+    """A phone held flat, device y axis at heading_fn(t) (rad clockwise from north)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, duration_s, 1 / fs) + 1000.0
+    h = heading_fn(t - t[0])
+    acc = np.column_stack([np.zeros_like(t), np.zeros_like(t), np.full_like(t, 9.81)]) + rng.normal(0, 0.3, (len(t), 3))
+    mag = np.column_stack([-B_H * np.sin(h), B_H * np.cos(h), np.full_like(t, -B_V)]) + rng.normal(0, mag_noise, (len(t), 3))
+    if disturbance is not None:
+        mag = mag + disturbance(t - t[0])
+    gyro = np.column_stack([rng.normal(0, 0.01, len(t)), rng.normal(0, 0.01, len(t)),
+                            -rate_fn(t - t[0]) + gyro_bias + rng.normal(0, 0.005, len(t))])
+    # quaternion device -> ENU for a rotation about up by -h (clockwise h)
+    quat = np.column_stack([np.zeros_like(t), np.zeros_like(t), np.sin(-h / 2), np.cos(-h / 2)])
+    return Recording({ACCELEROMETER: SensorSeries(t, acc), MAGNETOMETER: SensorSeries(t, mag),
+                      GYROSCOPE: SensorSeries(t, gyro), ROTATION_VECTOR: SensorSeries(t, quat)}, format="synthetic"), t, h
+
+
+def ang_err_deg(a, b):
+    return np.degrees(np.abs(wrap_pi(np.asarray(a) - np.asarray(b))))
+
+
+def test_wrap_and_circular_stats():
+    assert wrap_pi(3 * math.pi) == pytest.approx(math.pi)
+    assert wrap_pi(-math.pi) == pytest.approx(math.pi)
+    assert wrap_2pi(-0.1) == pytest.approx(2 * math.pi - 0.1)
+    a = np.radians([359.0, 1.0, 358.0, 2.0])
+    assert float(np.degrees(wrap_2pi(circular_mean(a)))) % 360 == pytest.approx(0.0, abs=1e-9)
+    assert np.degrees(circular_std(a)) == pytest.approx(1.58, abs=0.05)
+
+
+def test_interp_heading_crosses_north_without_jump():
+    h = interp_heading([0.5], [0.0, 1.0], np.radians([350.0, 10.0]))
+    assert np.degrees(h[0]) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("deg", [0.0, 45.0, 90.0, 179.0, 271.0, 359.5])
+def test_compass_exact_flat_and_tilted(deg):
+    h = math.radians(deg)
+    b = np.array([[-B_H * math.sin(h), B_H * math.cos(h), -B_V]])
+    up = np.array([[0.0, 0.0, 1.0]])
+    assert ang_err_deg(compass_heading(up, b), h)[0] < 1e-9
+    # tilt the phone by 30° about its y axis: heading of y must not change
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # device vectors rotate
+    assert ang_err_deg(compass_heading(up @ rot.T, b @ rot.T), h)[0] < 1e-9
+
+
+@pytest.mark.parametrize("deg", [0.0, 30.0, 200.0, 355.0])
+def test_rotation_vector_heading(deg):
+    h = math.radians(deg)
+    q = np.array([[0.0, 0.0, math.sin(-h / 2), math.cos(-h / 2)]])
+    assert ang_err_deg(rotation_vector_heading(q), h)[0] < 1e-9
+
+
+def square_heading(t):
+    """Straight for 10 s, then a 90° right turn over 1.5 s, repeated: crosses 0/360 each lap."""
+    k = np.floor(t / 11.5)
+    r = np.clip((t - 11.5 * k - 10.0) / 1.5, 0, 1)
+    return np.radians(300.0) + (k + r) * (math.pi / 2)
+
+
+def square_rate(t):
+    ph = t - 11.5 * np.floor(t / 11.5)
+    return np.where(ph >= 10.0, (math.pi / 2) / 1.5, 0.0)
+
+
+@pytest.mark.parametrize("source", ["fused", "compass", "rotation_vector", "gyro"])
+def test_sources_track_a_square_walk(source):
+    rec, t, h = flat_phone(square_heading, square_rate, duration_s=46.0)
+    est = estimate_heading(rec, source)
+    assert est.source == source
+    truth = np.interp(est.t_s, t, np.unwrap(h))
+    err = ang_err_deg(est.heading_rad, truth)
+    assert np.median(err) < 2.0
+    assert np.all((est.heading_rad >= 0) & (est.heading_rad < 2 * math.pi))
+
+
+def test_fusion_rejects_magnetic_disturbance_and_learns_bias():
+    def dist(t):
+        on = ((t > 30) & (t < 40)).astype(float)[:, None]
+        return on * np.array([40.0, -25.0, 10.0])  # a steel column: |B| and the direction change
+
+    rec, t, h = flat_phone(lambda t: np.radians(10.0) + 0 * t, lambda t: 0 * t, duration_s=60.0,
+                           gyro_bias=math.radians(0.5), disturbance=dist)
+    comp = estimate_heading(rec, "compass")
+    # filter noise matched to this simulated gyro (white 0.005 rad/s at 100 Hz ≈ 0.3°/√s)
+    fused = estimate_heading(rec, "fused", measurement="compass", params=FusionParams(gyro_arw_deg_per_sqrt_s=0.5))
+    win = (fused.t_s - fused.t_s[0] > 30) & (fused.t_s - fused.t_s[0] < 40)
+    assert np.max(ang_err_deg(comp.heading_rad[win], h[0])) > 20.0  # the compass is fooled
+    assert np.max(ang_err_deg(fused.heading_rad[win], h[0])) < 3.0
+    assert fused.disturbed[win].mean() > 0.8  # the field checks flag most of it, the gate the rest
+    assert not fused.accepted[win].any()
+
+
+def test_fusion_innovation_gate_rejects_undetected_spike():
+    n = 400
+    dt = 0.1
+    z = np.full(n, 1.0)
+    z[200:210] = 1.0 + math.radians(60)  # a disturbance that keeps |B| and dip
+    h, s, acc = fuse_heading(dt, np.zeros(n), z, np.ones(n, bool), FusionParams())
+    assert np.max(np.abs(h[195:215] - 1.0)) < math.radians(1.0)
+    assert not acc[200:210].any()
+    assert s[-1] < math.radians(5)
+
+
+def test_fusion_reacquires_after_persistent_offset():
+    n = 600
+    z = np.full(n, 1.0)
+    z[100:] = 2.0  # the filter was wrong; after reacquire_s the measurements are accepted again
+    h, _, _ = fuse_heading(0.1, np.zeros(n), z, np.ones(n, bool), FusionParams(reacquire_s=3.0))
+    assert abs(h[-1] - 2.0) < math.radians(2.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(5, 120), start_deg=st.floats(0, 359.9))
+def test_scalar_fusion_agrees_with_filterpy(seed, n, start_deg):
+    rng = np.random.default_rng(seed)
+    dpsi = rng.normal(0, 0.05, n)
+    z = math.radians(start_deg) + np.cumsum(dpsi) + rng.normal(0, 0.2, n)
+    z = np.mod(z, 2 * math.pi)
+    z[rng.random(n) < 0.1] = np.nan
+    usable = rng.random(n) > 0.1
+    a = fuse_heading(0.1, dpsi, z, usable, FusionParams(gate_sigma=2.0))
+    b = fuse_heading_filterpy(0.1, dpsi, z, usable, FusionParams(gate_sigma=2.0))
+    np.testing.assert_allclose(a[0], b[0], atol=1e-9)
+    np.testing.assert_allclose(a[1], b[1], atol=1e-9)
+    np.testing.assert_array_equal(a[2], b[2])
+
+
+def test_placement_offset_and_declination():
+    rec, t, h = flat_phone(lambda t: np.radians(100.0) + 0 * t, lambda t: 0 * t, duration_s=10.0)
+    est = estimate_heading(rec, "compass", placement_offset_deg=-20.0, declination_deg=5.0)
+    assert np.median(np.degrees(est.heading_rad)) == pytest.approx(85.0, abs=1.0)
+
+
+def test_missing_sensors_and_bad_parameters():
+    t = np.arange(0, 5, 0.01)
+    acc_only = Recording({ACCELEROMETER: SensorSeries(t, np.tile([0, 0, 9.81], (len(t), 1)))})
+    with pytest.raises(DataError, match="no gyroscope, magnetometer or rotation vector"):
+        estimate_heading(acc_only)
+    rec, _, _ = flat_phone(lambda t: 0 * t, lambda t: 0 * t, duration_s=5.0)
+    with pytest.raises(ValueError, match="source must be one of"):
+        estimate_heading(rec, "sun")
+    with pytest.raises(ValueError, match="fusion_hz must divide"):
+        estimate_heading(rec, fusion_hz=7.0)
+    with pytest.raises(ValueError, match="compass_sigma_deg must be"):
+        FusionParams(compass_sigma_deg=0)
+    assert isinstance(estimate_heading(rec), Heading)
