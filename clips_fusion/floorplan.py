@@ -152,3 +152,117 @@ def parse_text_grid(text: str, cell_m: float = 2.0, name: str = "", path=None) -
     if fp.n_accessible == 0:
         raise FloorplanError("the floor plan has no accessible (1) cell", path)
     return fp
+
+
+def load_floorplan(path, cell_m: float = 2.0, **options) -> FloorPlan:
+    """Read a floor plan: the paper's text grid, a floor-plan image or an ILC GeoJSON map.
+
+    ``.txt`` / ``.grid`` (text, Fig. 4), ``.png`` / ``.jpg`` / ``.jpeg`` / ``.bmp`` / ``.gif``
+    (dark lines are walls), ``.json`` / ``.geojson`` (ILC GeoJSON + ``floor_info.json`` beside it).
+    ``options`` go to the format's loader (see :mod:`clips_fusion.floorplan_files`).  Bad files
+    raise :class:`~pdr.errors.FloorplanError` (or ``InputNotFoundError``) naming the path.
+    """
+    from .floorplan_files import load_floorplan as _load
+
+    return _load(path, cell_m=cell_m, **options)
+
+
+def rooms_and_corridors(
+    n_rows: int,
+    n_cols: int,
+    room_cells: int = 4,
+    corridor_cells: int = 2,
+    door_every: int = 1,
+    seed: int = 0,
+    cell_m: float = 2.0,
+    name: str = "",
+) -> FloorPlan:
+    """A deterministic walled building for tests, benchmarks and simulations.
+
+    Layout (rows from the north): an outer wall; bands of ``room | wall | corridor | wall | room | wall``
+    repeated southwards; rooms of ``room_cells`` x ``room_cells`` cells separated by 1-cell walls;
+    one vertical corridor near the middle joining all the corridors; leftover rows and columns
+    make the last rooms larger.  Every room gets a 1-cell door into its corridor when its number
+    along the corridor (from the west, from 0) is a multiple of ``door_every`` (1: every room),
+    otherwise a door into its western neighbour (the first room east of the vertical corridor
+    always opens onto the corridor); door positions are drawn from ``numpy.random.default_rng(seed)``.  Cells that cannot be
+    reached from the corridors become walls, so every accessible cell is reachable.
+
+    Parameters
+    ----------
+    n_rows, n_cols : int
+        Grid size in cells (>= 2 * room_cells + corridor_cells + 4 and >= room_cells + 2).
+    room_cells : int
+        Inner size of a room, cells (>= 1).
+    corridor_cells : int
+        Corridor width, cells (>= 1).
+    door_every : int
+        Every how many rooms along a corridor open onto it (>= 1).
+    seed : int
+        Seed of the door positions.
+    cell_m : float
+        Cell size, metres.
+    """
+    for nm, val, lo in (("room_cells", room_cells, 1), ("corridor_cells", corridor_cells, 1), ("door_every", door_every, 1)):
+        if int(val) != val or val < lo:
+            raise ValueError(f"{nm} = {val!r} must be an integer >= {lo}")
+    min_rows = 2 * room_cells + corridor_cells + 4
+    if int(n_rows) != n_rows or n_rows < min_rows:
+        raise ValueError(f"n_rows = {n_rows!r} must be an integer >= {min_rows} (2 rooms, a corridor and walls)")
+    if int(n_cols) != n_cols or n_cols < room_cells + 2:
+        raise ValueError(f"n_cols = {n_cols!r} must be an integer >= {room_cells + 2}")
+    rng = np.random.default_rng(seed)
+    s, w = int(room_cells), int(corridor_cells)
+    g = np.full((n_rows, n_cols), WALL, dtype=np.uint8)
+    # rows: [W] then bands (room s, W, corridor w, W, room s, W); leftovers stay wall
+    room_rows: list[tuple[int, int, int]] = []  # (r0, r1, door_row) door_row: wall row toward the corridor
+    corr_rows: list[tuple[int, int]] = []
+    r = 1
+    period = 2 * s + w + 3
+    while r + period - 1 <= n_rows - 1:
+        room_rows.append((r, r + s, r + s))  # north room block, its door in the wall below it
+        c0 = r + s + 1
+        corr_rows.append((c0, c0 + w))
+        room_rows.append((c0 + w + 1, c0 + w + 1 + s, c0 + w))  # south block, door in the wall above it
+        r = c0 + w + 1 + s + 1
+    if room_rows and r < n_rows - 1:  # leftover rows: the southmost rooms grow taller
+        r0, _, door_row = room_rows[-1]
+        room_rows[-1] = (r0, n_rows - 1, door_row)
+    # columns: rooms west and east of a vertical corridor in the middle; leftover columns widen
+    # the last room of each side
+    vc0 = max(1, (n_cols - w) // 2)
+    vc1 = min(n_cols - 1, vc0 + w)
+
+    def fit(c_start, c_stop):  # rooms of width >= s separated by one wall in [c_start, c_stop)
+        out, c = [], c_start
+        while c + s <= c_stop:
+            out.append([c, c + s])
+            c += s + 1
+        if out:
+            out[-1][1] = c_stop
+        return [tuple(x) for x in out]
+
+    col_blocks = fit(1, vc0 - 1) + fit(vc1 + 1, n_cols - 1)
+    for r0, r1 in corr_rows:
+        g[r0:r1, 1 : n_cols - 1] = ACCESSIBLE
+    if corr_rows:
+        g[corr_rows[0][0] : corr_rows[-1][1], vc0:vc1] = ACCESSIBLE
+    for r0, r1, door_row in room_rows:
+        for k, (c0, c1) in enumerate(col_blocks):
+            g[r0:r1, c0:c1] = ACCESSIBLE
+            if k % door_every == 0:
+                g[door_row, int(rng.integers(c0, c1))] = ACCESSIBLE
+            else:  # door to the western neighbour room
+                prev_c1 = col_blocks[k - 1][1]
+                if prev_c1 == c0 - 1:
+                    g[int(rng.integers(r0, r1)), c0 - 1] = ACCESSIBLE
+                else:
+                    g[door_row, int(rng.integers(c0, c1))] = ACCESSIBLE
+    # keep only what the corridors reach (4-connectivity)
+    from scipy import ndimage
+
+    lab, nlab = ndimage.label(g == ACCESSIBLE)
+    if nlab > 1 and corr_rows:
+        keep = lab[corr_rows[0][0], 1]
+        g[(lab != keep) & (lab > 0)] = WALL
+    return FloorPlan(g, cell_m=cell_m, name=name or f"rooms_and_corridors({n_rows}x{n_cols}, seed={seed})")

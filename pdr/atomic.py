@@ -15,6 +15,12 @@ from pathlib import Path
 from typing import Iterator
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
     path = Path(path)
@@ -25,6 +31,8 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        # mkstemp creates 0600; a result file gets the usual mode (0666 less the umask)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -55,9 +63,12 @@ def atomic_output_dir(path: str | os.PathLike) -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     path.mkdir(parents=True, exist_ok=True)
+    mask = _umask()
     for src in sorted(tmp.rglob("*")):
         if src.is_dir():
             continue
+        if src.stat().st_mode & 0o077 == 0:  # written via mkstemp: give it the usual mode
+            os.chmod(src, 0o666 & ~mask)
         dst = path / src.relative_to(tmp)
         dst.parent.mkdir(parents=True, exist_ok=True)
         os.replace(src, dst)

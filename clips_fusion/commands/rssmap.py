@@ -1,0 +1,146 @@
+"""Build the RSS map of a floor plan: the path loss between every pair of accessible cells.
+
+The map is the paper's M x (N-1) matrix L[u, v] (Section IV-A), indexed for fast matching (every
+column sorted once) and written as an .npz that `clips locate` / `clips simulate` and
+clips_fusion.rssmap.RssMap.load read.
+
+Input: a floor plan -- the paper's text grid (.txt/.grid: 1 accessible, 0 inaccessible, W wall),
+an image (.png/.jpg, dark lines are walls; give --pixel-m or --width-m) or an ILC GeoJSON map
+(geojson_map.json with floor_info.json beside it).  The path loss comes from the ITU-R P.1238
+model at 2.4 GHz, L = 39.6 + 30 log10(d) dB (d >= 1 m), plus --wall-db for each wall crossed on
+the straight line between cell centres; or, with --matrix, from a ray tracer's (N, N) matrix
+(.npy, or .npz with 'pathloss_db' and optionally 'cell_rc', the (row, col) of every index).
+
+Output: MAP.npz.  It is a cache: when MAP.npz already holds the map of the same floor plan,
+cell size and parameters, nothing is rebuilt (use --force to rebuild).  Progress goes to stderr.
+
+Memory: N (N-1) values (4 bytes with float32, 2 with float16) plus N^2 2-byte ranks; 10,000
+accessible cells take about 0.6 GB (float32) or 0.4 GB (float16).
+
+Examples:
+  clips rssmap floor.txt --out floor_map.npz
+  clips rssmap geojson_map.json --cell-m 2 --wall-db 5 --dtype float16 --out site2_F4.npz
+  clips rssmap floor.png --width-m 60 --matrix raytraced.npz --out floor_map.npz
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from pdr.errors import ClipsError, FloorplanError, FormatError
+
+HELP = "build (or reuse) the RSS path-loss map of a floor plan"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("floorplan", metavar="FLOORPLAN", help="floor plan: .txt/.grid, .png/.jpg or geojson_map.json")
+    parser.add_argument("--out", required=True, metavar="MAP.npz", help="output map file (.npz)")
+    parser.add_argument("--cell-m", type=float, default=2.0, help="grid cell size in metres (default 2)")
+    parser.add_argument("--pixel-m", type=float, default=None, help="images: metres per pixel")
+    parser.add_argument("--width-m", type=float, default=None, help="images: width of the image in metres")
+    parser.add_argument("--pl0-db", type=float, default=39.6, help="path loss at 1 m, dB (default 39.6, 2.4 GHz)")
+    parser.add_argument("--exponent-db", type=float, default=30.0, help="dB per decade of distance (default 30)")
+    parser.add_argument("--min-distance-m", type=float, default=1.0, help="distances below are clamped (default 1 m)")
+    parser.add_argument("--wall-db", type=float, default=4.0, help="loss per wall crossed, dB (default 4)")
+    parser.add_argument("--max-walls", type=int, default=None, help="count at most this many walls (default: all)")
+    parser.add_argument(
+        "--dtype", choices=("float16", "float32", "float64"), default="float32",
+        help="storage of the dB values (default float32; float16 halves the values' memory)",
+    )
+    parser.add_argument("--matrix", metavar="FILE", default=None, help="use a ray tracer's matrix (.npy/.npz) instead of the model")
+    parser.add_argument("--force", action="store_true", help="rebuild even when --out is up to date")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+class _Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr is not None
+        self.last = 0.0
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if done < total and now - self.last < 0.2:
+            return
+        self.last = now
+        frac = done / max(total, 1)
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{stage:>6} [{bar:<30}] {100 * frac:5.1f}%")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def run(args) -> int:
+    from clips_fusion import rssmap as rm
+    from clips_fusion.floorplan import load_floorplan
+
+    options = {}
+    src = Path(args.floorplan)
+    if src.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff"):
+        options = dict(pixel_m=args.pixel_m, width_m=args.width_m)
+    try:
+        fp = load_floorplan(src, cell_m=args.cell_m, **options)
+    except ClipsError:
+        raise
+    except ValueError as e:  # a bad option value (cell size, scale)
+        raise FloorplanError(f"{e}", src) from None
+    try:
+        model = rm.PathLossModel(
+            pl0_db=args.pl0_db,
+            exponent_db=args.exponent_db,
+            min_distance_m=args.min_distance_m,
+            wall_loss_db=args.wall_db,
+            max_walls=args.max_walls,
+        )
+    except ValueError as e:
+        raise FormatError(f"bad model parameter: {e}") from None
+    dtype = np.dtype(args.dtype)
+    key = rm.cache_key(fp, model, dtype)
+    if args.matrix:
+        key = hashlib.sha256((key + _file_digest(Path(args.matrix))).encode()).hexdigest()
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        try:
+            old = rm.RssMap.load(out)
+        except FormatError:
+            old = None
+        if old is not None and old.meta.get("cache_key") == key:
+            print(f"{out}: up to date ({old.n} cells, {old.nbytes / 1e6:.1f} MB); --force rebuilds it")
+            return 0
+    progress = _Progress(not args.quiet)
+    t0 = time.perf_counter()
+    if args.matrix:
+        L, cell_rc = rm.load_pathloss_file(args.matrix, fp)
+        meta = dict(source="file", matrix=str(args.matrix), cache_key=key, floorplan=fp.name,
+                    cell_m=float(fp.cell_m), grid_shape=list(fp.shape))
+        rmap = rm.RssMap.from_matrix(L, dtype=dtype, cell_rc=cell_rc, meta=meta,
+                                     progress=lambda d, t: progress("index", d, t))
+        del L
+    else:
+        rmap = rm.build_rssmap(fp, model, dtype=dtype, progress=progress)
+        rmap.meta["model"] = asdict(model)
+    rmap.save(out)
+    dt = time.perf_counter() - t0
+    print(
+        f"{out}: {rmap.n} accessible cells, {rmap.dtype.name} dB, {rmap.nbytes / 1e6:.1f} MB in memory, "
+        f"built in {dt:.1f} s ({'ray-tracer matrix ' + str(args.matrix) if args.matrix else 'P.1238 + %g dB/wall' % model.wall_loss_db})"
+    )
+    return 0

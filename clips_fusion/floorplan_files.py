@@ -1,0 +1,292 @@
+"""Floor-plan files in: the paper's text grid, floor-plan images, ILC GeoJSON maps (I/O edge).
+
+Every loader returns a :class:`clips_fusion.floorplan.FloorPlan` whose geometry follows that
+module (row 0 north, x east, y north, origin at the south-west corner of the grid).
+
+* text (``.txt``, ``.grid``): :func:`clips_fusion.floorplan.parse_text_grid` (Fig. 4).
+* image (``.png``, ``.jpg``, ...): dark pixels are walls.  The image is cut into cells of
+  ``cell_m / pixel_m`` pixels; a cell holding any wall pixel is W -- so a wall one pixel thin
+  between two rooms becomes a full wall cell and the rooms stay apart (4-connectivity).  Diagonal
+  wall steps are closed so that no 4-connected path and no straight segment slips between two
+  diagonal wall cells.  Free cells connected to the image border (or transparent) are outside
+  (0); enclosed free space is accessible (1).
+* ILC GeoJSON (``.json`` / ``.geojson`` with ``floor_info.json`` beside it): feature 0 is the
+  floor outline, the others shops.  Walkable = outline minus shops; cells whose centre is walkable
+  are 1, non-walkable cells touching them are W (walls, shop fronts), the rest 0.  Metres:
+  ``x = (lon - lon_min) 111319.49 cos(lat_mid)``, ``y = (lat - lat_min) 111319.49`` with the
+  outline's bounding box; the grid's origin is one cell south-west of (0, 0) so that the
+  boundary walls fit, and waypoints of the ILC files (metres, same frame) fall on the grid.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pdr.errors import FloorplanError, InputNotFoundError, warn
+
+from .floorplan import ACCESSIBLE, INACCESSIBLE, WALL, FloorPlan, parse_text_grid
+
+TEXT_SUFFIXES = (".txt", ".grid")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff")
+GEOJSON_SUFFIXES = (".json", ".geojson")
+M_PER_DEG = 111319.49
+
+
+def load_floorplan(path, cell_m: float = 2.0, **options) -> FloorPlan:
+    """Dispatch on the file suffix; see the module docstring.  ``options`` go to the loader."""
+    path = Path(path)
+    if not (isinstance(cell_m, (int, float)) and math.isfinite(cell_m) and cell_m > 0):
+        raise ValueError(f"cell_m = {cell_m!r} must be a positive number of metres")
+    if not path.exists():
+        raise InputNotFoundError("no such floor-plan file", path)
+    if path.is_dir():
+        raise FloorplanError("is a folder; name the floor-plan file (.txt, .png or geojson_map.json)", path)
+    suffix = path.suffix.lower()
+    if suffix in TEXT_SUFFIXES:
+        return load_text_floorplan(path, cell_m, **options)
+    if suffix in IMAGE_SUFFIXES:
+        return load_image_floorplan(path, cell_m, **options)
+    if suffix in GEOJSON_SUFFIXES:
+        return load_geojson_floorplan(path, cell_m, **options)
+    raise FloorplanError(
+        f"unknown floor-plan type {path.suffix or '(no suffix)'!r}: expected a text grid (.txt, .grid), "
+        "an image (.png, .jpg) or an ILC GeoJSON map (.json)",
+        path,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+def load_text_floorplan(path, cell_m: float = 2.0, origin_x_m: float = 0.0, origin_y_m: float = 0.0) -> FloorPlan:
+    """The paper's text format (Fig. 4): lines of 1, 0 and W."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise FloorplanError("not a text floor plan (not UTF-8 text); expected lines of 1, 0 and W", path) from None
+    fp = parse_text_grid(text, cell_m=cell_m, name=path.stem, path=path)
+    if origin_x_m or origin_y_m:
+        fp = FloorPlan(fp.grid, cell_m, origin_x_m, origin_y_m, fp.name)
+    return fp
+
+
+# --------------------------------------------------------------------------------------------
+def close_diagonal_gaps(wall: np.ndarray) -> np.ndarray:
+    """Make a boolean wall mask 4-connected: where two wall cells touch only at a corner and
+    both other cells of the 2 x 2 block are free, the south-west free one becomes wall too."""
+    w = np.array(wall, dtype=bool)
+    for _ in range(2):  # a newly added cell can close its own corner; two passes are enough
+        a, b = w[:-1, :-1], w[:-1, 1:]
+        c, d = w[1:, :-1], w[1:, 1:]
+        diag1 = a & d & ~b & ~c  # NW and SE walls
+        diag2 = b & c & ~a & ~d  # NE and SW walls
+        if not (diag1.any() or diag2.any()):
+            break
+        w[1:, :-1] |= diag1  # SW cell of the block
+        w[1:, 1:] |= diag2  # SE cell of the block
+    return w
+
+
+def rasterize_walls(wall_px: np.ndarray, outside_px: np.ndarray | None, cell_px: float) -> np.ndarray:
+    """Grid codes from a per-pixel wall mask (True = wall) and an optional outside mask.
+
+    A cell of ``cell_px`` x ``cell_px`` pixels is W if it holds any wall pixel; free cells
+    connected (4-neighbours) to the border, or mostly outside pixels, are INACCESSIBLE, the other
+    free cells ACCESSIBLE.  Free cells touching the outside mask become W (the building outline).
+    """
+    from scipy import ndimage
+
+    h, w = wall_px.shape
+    n_rows, n_cols = max(1, int(math.ceil(h / cell_px))), max(1, int(math.ceil(w / cell_px)))
+    rows = np.minimum((np.arange(h) / cell_px).astype(np.int64), n_rows - 1)
+    cols = np.minimum((np.arange(w) / cell_px).astype(np.int64), n_cols - 1)
+    cell_of = rows[:, None] * n_cols + cols[None, :]
+    n_cells = n_rows * n_cols
+    wall_count = np.bincount(cell_of.ravel(), weights=wall_px.ravel().astype(float), minlength=n_cells)
+    wall = (wall_count > 0).reshape(n_rows, n_cols)
+    wall = close_diagonal_gaps(wall)
+    grid = np.where(wall, WALL, ACCESSIBLE).astype(np.uint8)
+    if outside_px is not None:  # transparent surroundings: their edge is the building outline
+        total = np.bincount(cell_of.ravel(), minlength=n_cells)
+        out_count = np.bincount(cell_of.ravel(), weights=outside_px.ravel().astype(float), minlength=n_cells)
+        outside = (out_count > 0.5 * total).reshape(n_rows, n_cols) & ~wall
+        edge = ndimage.binary_dilation(outside, structure=np.ones((3, 3), dtype=bool)) & ~outside & ~wall
+        grid[edge] = WALL
+        grid[outside] = INACCESSIBLE
+    free = grid == ACCESSIBLE
+    padded = np.pad(grid != WALL, 1, constant_values=True)
+    lab, _ = ndimage.label(padded)  # 4-connectivity
+    outside_label = lab[0, 0]
+    grid[(lab[1:-1, 1:-1] == outside_label) & free] = INACCESSIBLE
+    return grid
+
+
+def load_image_floorplan(
+    path,
+    cell_m: float = 2.0,
+    pixel_m: float | None = None,
+    width_m: float | None = None,
+    dark_threshold: float = 0.5,
+) -> FloorPlan:
+    """A floor-plan image where dark lines are walls.
+
+    Parameters
+    ----------
+    pixel_m : float, optional
+        Metres per pixel.  Or give ``width_m``, the width of the whole image in metres.
+        Neither: a cell is 10 pixels (a warning).
+    dark_threshold : float
+        Luminance (0 black .. 1 white, transparent = white) below which a pixel is a wall.
+    """
+    from PIL import Image, UnidentifiedImageError
+
+    path = Path(path)
+    if not 0 < dark_threshold < 1:
+        raise ValueError(f"dark_threshold = {dark_threshold!r} must be between 0 and 1 (exclusive)")
+    try:
+        with Image.open(path) as im:
+            im.load()
+            rgba = np.asarray(im.convert("RGBA"), dtype=np.float64) / 255.0
+    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+        raise FloorplanError(f"cannot read the image ({e}); expected a PNG/JPEG floor plan", path) from None
+    h, w = rgba.shape[:2]
+    if pixel_m is None and width_m is None:
+        cell_px = 10.0
+        warn(f"no scale given: assuming a {cell_m:g} m cell is 10 pixels; pass pixel_m= or width_m=", path)
+    else:
+        if pixel_m is None:
+            if not (width_m and math.isfinite(width_m) and width_m > 0):
+                raise ValueError(f"width_m = {width_m!r} must be a positive number of metres")
+            pixel_m = width_m / w
+        if not (math.isfinite(pixel_m) and pixel_m > 0):
+            raise ValueError(f"pixel_m = {pixel_m!r} must be a positive number of metres per pixel")
+        cell_px = cell_m / pixel_m
+    if cell_px < 1:
+        raise FloorplanError(f"a {cell_m:g} m cell is {cell_px:.2f} pixels: the image is too coarse for that cell size", path)
+    alpha = rgba[..., 3]
+    lum = 0.299 * rgba[..., 0] + 0.587 * rgba[..., 1] + 0.114 * rgba[..., 2]
+    lum = alpha * lum + (1 - alpha) * 1.0  # composite onto white
+    wall_px = lum < dark_threshold
+    outside_px = alpha < 0.5 if (alpha < 0.5).any() else None
+    grid = rasterize_walls(wall_px, outside_px, cell_px)
+    if not (grid == ACCESSIBLE).any():
+        raise FloorplanError(
+            "no enclosed free space found: walls must be dark lines on a light background and the building closed "
+            "(a gap in the outer wall lets the outside in); check dark_threshold and the scale",
+            path,
+        )
+    return FloorPlan(grid, cell_m=cell_m, name=path.stem)
+
+
+# --------------------------------------------------------------------------------------------
+def _rings(geometry) -> list[list[np.ndarray]]:
+    """Polygons of a GeoJSON geometry as lists of rings (exterior first), (P, 2) lon/lat arrays."""
+    kind = geometry.get("type")
+    coords = geometry.get("coordinates")
+    if kind == "Polygon":
+        polys = [coords]
+    elif kind == "MultiPolygon":
+        polys = coords
+    else:
+        raise ValueError(f"geometry type {kind!r} is not a Polygon or MultiPolygon")
+    out = []
+    for poly in polys:
+        rings = [np.asarray(r, dtype=float)[:, :2] for r in poly]
+        if not rings or any(r.ndim != 2 or len(r) < 3 for r in rings):
+            raise ValueError("a polygon ring has fewer than 3 points")
+        out.append(rings)
+    return out
+
+
+def _inside(rings_xy: list[list[np.ndarray]], pts: np.ndarray) -> np.ndarray:
+    """Even-odd point-in-polygon test of points (P, 2) against polygons with holes."""
+    from matplotlib.path import Path as MplPath
+
+    inside = np.zeros(len(pts), dtype=bool)
+    for rings in rings_xy:
+        poly_in = MplPath(rings[0]).contains_points(pts)
+        for hole in rings[1:]:
+            poly_in &= ~MplPath(hole).contains_points(pts)
+        inside |= poly_in
+    return inside
+
+
+def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None) -> FloorPlan:
+    """ILC GeoJSON map (feature 0 the outline, the others shops) + ``floor_info.json`` beside it.
+
+    Parameters
+    ----------
+    floor_info : path, optional
+        The ``floor_info.json`` (default: beside ``path``).  Its ``map_info`` width/height (m) is
+        checked against the outline's size (a warning when they differ by more than 1 %).
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        line = getattr(e, "lineno", None)
+        raise FloorplanError(f"not valid JSON ({getattr(e, 'msg', e)}); expected an ILC geojson_map.json", path, line) from None
+    feats = doc.get("features") if isinstance(doc, dict) else None
+    if not feats:
+        raise FloorplanError("no 'features' in the GeoJSON: expected the floor outline then the shops", path)
+    try:
+        outline = _rings(feats[0]["geometry"])
+        shops = []
+        for k, f in enumerate(feats[1:], start=1):
+            try:
+                shops.extend(_rings(f["geometry"]))
+            except (ValueError, KeyError, TypeError) as e:
+                warn(f"feature {k} skipped ({e})", path)
+    except (ValueError, KeyError, TypeError) as e:
+        raise FloorplanError(f"feature 0 (the floor outline) is not a polygon: {e}", path) from None
+    allpts = np.concatenate([r for rings in outline for r in rings])
+    lon_min, lat_min = allpts.min(axis=0)
+    lon_max, lat_max = allpts.max(axis=0)
+    lat_mid = 0.5 * (lat_min + lat_max)
+    kx = M_PER_DEG * math.cos(math.radians(lat_mid))
+
+    def to_m(r):
+        return np.column_stack([(r[:, 0] - lon_min) * kx, (r[:, 1] - lat_min) * M_PER_DEG])
+
+    outline_m = [[to_m(r) for r in rings] for rings in outline]
+    shops_m = [[to_m(r) for r in rings] for rings in shops]
+    width_m, height_m = (lon_max - lon_min) * kx, (lat_max - lat_min) * M_PER_DEG
+    info_path = Path(floor_info) if floor_info is not None else path.with_name("floor_info.json")
+    if info_path.exists():
+        try:
+            info = json.loads(info_path.read_text(encoding="utf-8"))["map_info"]
+            w_info, h_info = float(info["width"]), float(info["height"])
+        except (ValueError, KeyError, TypeError) as e:
+            raise FloorplanError(f"cannot read map_info width/height ({e})", info_path) from None
+        if abs(w_info - width_m) > 0.01 * w_info or abs(h_info - height_m) > 0.01 * h_info:
+            warn(
+                f"floor_info says {w_info:.1f} x {h_info:.1f} m but the outline spans {width_m:.1f} x {height_m:.1f} m",
+                info_path,
+            )
+        width_m, height_m = max(width_m, w_info), max(height_m, h_info)
+    elif floor_info is not None:
+        raise InputNotFoundError("no such floor_info.json", info_path)
+    # one cell of margin on every side for the boundary walls
+    n_cols = int(math.ceil(width_m / cell_m)) + 2
+    n_rows = int(math.ceil(height_m / cell_m)) + 2
+    ox, oy = -cell_m, -cell_m
+    rr, cc = np.mgrid[0:n_rows, 0:n_cols]
+    cx = ox + (cc + 0.5) * cell_m
+    cy = oy + (n_rows - rr - 0.5) * cell_m
+    pts = np.column_stack([cx.ravel(), cy.ravel()])
+    walk = _inside(outline_m, pts)
+    if shops_m:
+        walk &= ~_inside(shops_m, pts)
+    walk = walk.reshape(n_rows, n_cols)
+    if not walk.any():
+        raise FloorplanError(f"no walkable cell at {cell_m:g} m: the outline minus the shops is empty or too thin", path)
+    from scipy import ndimage
+
+    near = ndimage.binary_dilation(walk, structure=np.ones((3, 3), dtype=bool))
+    grid = np.full((n_rows, n_cols), INACCESSIBLE, dtype=np.uint8)
+    grid[near & ~walk] = WALL
+    grid[walk] = ACCESSIBLE
+    return FloorPlan(grid, cell_m=cell_m, origin_x_m=ox, origin_y_m=oy, name=path.parent.name or path.stem)

@@ -1,0 +1,223 @@
+"""Floor plans: loaders (text, image, ILC GeoJSON), the test building, drawing."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+from scipy import ndimage
+
+from clips_fusion.floorplan import (
+    ACCESSIBLE,
+    INACCESSIBLE,
+    WALL,
+    load_floorplan,
+    parse_text_grid,
+    rooms_and_corridors,
+)
+from clips_fusion.floorplan_files import close_diagonal_gaps
+from pdr.errors import ClipsWarning, FloorplanError, InputNotFoundError
+
+from conftest import shared_path
+
+
+# ------------------------------------------------------------------ text
+def test_text_file_round_trip(tmp_path):
+    fp = rooms_and_corridors(20, 24, seed=2)
+    p = tmp_path / "b.txt"
+    p.write_text(fp.to_text())
+    back = load_floorplan(p, cell_m=1.5)
+    np.testing.assert_array_equal(back.grid, fp.grid)
+    assert back.cell_m == 1.5 and back.name == "b"
+    g = tmp_path / "b.grid"
+    g.write_text("# comment\n1 1 W\n1,0,W\n")
+    np.testing.assert_array_equal(load_floorplan(g).grid, [[1, 1, 2], [1, 0, 2]])
+
+
+def test_text_errors_name_file_and_line(tmp_path):
+    p = tmp_path / "bad.txt"
+    p.write_text("111\n1X1\n")
+    with pytest.raises(FloorplanError, match=r"bad.txt:2: unexpected character"):
+        load_floorplan(p)
+    p.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(FloorplanError, match="bad.txt: not a text floor plan"):
+        load_floorplan(p)
+    with pytest.raises(InputNotFoundError, match="no such floor-plan file"):
+        load_floorplan(tmp_path / "missing.txt")
+    (tmp_path / "plan.dwg").write_text("x")
+    with pytest.raises(FloorplanError, match="unknown floor-plan type '.dwg'"):
+        load_floorplan(tmp_path / "plan.dwg")
+    with pytest.raises(ValueError, match="cell_m = 0 must be a positive"):
+        load_floorplan(tmp_path / "bad.txt", cell_m=0)
+
+
+# ------------------------------------------------------------------ the test building
+def test_rooms_and_corridors_is_deterministic_connected_and_walled():
+    a = rooms_and_corridors(48, 48, seed=5)
+    b = rooms_and_corridors(48, 48, seed=5)
+    c = rooms_and_corridors(48, 48, seed=6)
+    np.testing.assert_array_equal(a.grid, b.grid)
+    assert not np.array_equal(a.grid, c.grid)  # doors move with the seed
+    _, n_parts = ndimage.label(a.grid == ACCESSIBLE)
+    assert n_parts == 1
+    g = a.grid
+    assert (g[0] == WALL).all() and (g[-1] == WALL).all() and (g[:, 0] == WALL).all() and (g[:, -1] == WALL).all()
+    assert 0.5 < a.n_accessible / g.size < 0.8
+    assert (g == WALL).sum() > 0.2 * g.size  # really walled rooms, not an open hall
+    assert rooms_and_corridors(100, 100).n_accessible >= 5000
+
+
+def test_rooms_and_corridors_door_every_and_validation():
+    few = rooms_and_corridors(30, 40, door_every=3, seed=0)
+    _, n_parts = ndimage.label(few.grid == ACCESSIBLE)
+    assert n_parts == 1
+    with pytest.raises(ValueError, match="n_rows = 5 must be an integer >= 14"):
+        rooms_and_corridors(5, 40)
+    with pytest.raises(ValueError, match="door_every = 0 must be an integer >= 1"):
+        rooms_and_corridors(30, 40, door_every=0)
+
+
+# ------------------------------------------------------------------ images
+def _draw_two_rooms(scale=10, gap=False):
+    """A white image 30 x 60 px at 10 px per 2 m cell: an outer wall and one 1-px wall inside."""
+    img = np.full((30 * scale // 10, 60 * scale // 10), 255, dtype=np.uint8)
+    t = 1
+    img[0:t, :] = img[-t:, :] = 0
+    img[:, 0:t] = img[:, -t:] = 0
+    img[:, 34] = 0  # a thin wall, inside cell column 3
+    if gap:
+        img[10:20, -t:] = 255  # openings in the outer wall of both rooms
+        img[10:20, 0:t] = 255
+    return img
+
+
+def test_image_thin_wall_keeps_rooms_apart(tmp_path):
+    p = tmp_path / "plan.png"
+    Image.fromarray(_draw_two_rooms()).save(p)
+    fp = load_floorplan(p, cell_m=2.0, pixel_m=0.2)  # 10 px a cell
+    assert fp.shape == (3, 6)
+    assert (fp.grid[:, 3] == WALL).all()
+    lab, n_parts = ndimage.label(fp.grid == ACCESSIBLE)
+    assert n_parts == 2  # the 1-px wall became a wall cell between the two rooms
+    np.testing.assert_array_equal(fp.grid[1], [WALL, ACCESSIBLE, ACCESSIBLE, WALL, ACCESSIBLE, WALL])
+    fp2 = load_floorplan(p, cell_m=1.0, pixel_m=0.2)  # 5 px a cell: room interiors appear
+    lab, n_parts = ndimage.label(fp2.grid == ACCESSIBLE)
+    assert n_parts == 2  # the thin wall separates the two rooms
+    assert (fp2.grid[0] == WALL).all() and (fp2.grid[:, 0] == WALL).all()
+
+
+def test_image_outside_is_inaccessible_and_transparent_is_outside(tmp_path):
+    img = np.full((60, 80), 255, dtype=np.uint8)
+    img[10:50, 10] = img[10:50, 69] = 0
+    img[10, 10:70] = img[49, 10:70] = 0  # a building inside a white margin
+    p = tmp_path / "b.png"
+    Image.fromarray(img).save(p)
+    fp = load_floorplan(p, cell_m=1.0, pixel_m=0.2)
+    assert fp.grid[0, 0] == INACCESSIBLE and fp.grid[6, 8] == ACCESSIBLE
+    assert (fp.grid[2, 2:14] == WALL).all()
+    # RGBA with transparent surroundings
+    rgba = np.zeros((60, 80, 4), dtype=np.uint8)
+    rgba[12:48, 12:68] = (200, 230, 255, 255)
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "t.png")
+    ft = load_floorplan(tmp_path / "t.png", cell_m=1.0, pixel_m=0.2)
+    assert ft.grid[0, 0] == INACCESSIBLE and ft.grid[6, 8] == ACCESSIBLE
+
+
+def test_image_errors_and_scale_warning(tmp_path):
+    p = tmp_path / "open.png"
+    Image.fromarray(_draw_two_rooms(gap=True)).save(p)
+    with pytest.raises(FloorplanError, match="open.png: no enclosed free space"):
+        load_floorplan(p, cell_m=2.0, pixel_m=0.4)
+    (tmp_path / "fake.png").write_text("hello")
+    with pytest.raises(FloorplanError, match="fake.png: cannot read the image"):
+        load_floorplan(tmp_path / "fake.png")
+    Image.fromarray(_draw_two_rooms()).save(tmp_path / "ok.png")
+    with pytest.warns(ClipsWarning, match="no scale given"):
+        load_floorplan(tmp_path / "ok.png", cell_m=1.0)
+    with pytest.raises(ValueError, match="pixel_m = -1 must be a positive"):
+        load_floorplan(tmp_path / "ok.png", pixel_m=-1)
+
+
+def test_close_diagonal_gaps():
+    w = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=bool)
+    out = close_diagonal_gaps(w)
+    # no 2 x 2 block holds exactly a diagonal pair any more
+    a, b, c, d = out[:-1, :-1], out[:-1, 1:], out[1:, :-1], out[1:, 1:]
+    assert not ((a & d & ~b & ~c) | (b & c & ~a & ~d)).any()
+    assert out[w].all()
+
+
+# ------------------------------------------------------------------ ILC GeoJSON
+def _waypoints(folder):
+    """TYPE_WAYPOINT (x, y) metres of the ILC path files (pdr.formats when available)."""
+    pts = []
+    files = sorted(folder.glob("*.txt"))
+    try:
+        from pdr.formats import load_recording
+
+        for f in files:
+            rec = load_recording(f)
+            pts.append(np.asarray(rec.truth.waypoints_xy_m, dtype=float))
+        return np.concatenate(pts)
+    except Exception:  # pdr.formats not ready: a tiny private reader
+        pts = []
+        for f in files:
+            for line in f.read_text(encoding="utf-8", errors="replace").splitlines():
+                parts = line.split("\t")
+                if len(parts) >= 4 and parts[1] == "TYPE_WAYPOINT":
+                    pts.append((float(parts[2]), float(parts[3])))
+        return np.array(pts)
+
+
+def test_ilc_geojson_waypoints_lie_on_or_next_to_accessible_cells():
+    gj = shared_path("ilc20", "data", "site2", "F4", "geojson_map.json")
+    wps = _waypoints(gj.parent / "path_data_files")
+    assert len(wps) == 193
+    fp = load_floorplan(gj, cell_m=2.0)
+    assert fp.cell_m == 2.0
+    # the grid covers floor_info's 236.7 x 219.7 m
+    assert fp.shape[1] * 2.0 >= 236.7 and fp.shape[0] * 2.0 >= 219.7
+    rc = fp.xy_to_rc(wps)
+    assert (fp.code_at_rc(rc) != INACCESSIBLE).mean() > 0.95
+    near = ndimage.binary_dilation(fp.grid == ACCESSIBLE, structure=np.ones((3, 3), dtype=bool))
+    assert near[rc[:, 0], rc[:, 1]].all()
+    assert (fp.grid[rc[:, 0], rc[:, 1]] == ACCESSIBLE).mean() > 0.85
+    # walls separate accessible space from the outside everywhere
+    outside = fp.grid == INACCESSIBLE
+    acc = fp.grid == ACCESSIBLE
+    touching = acc & (ndimage.binary_dilation(outside) & ~outside)
+    assert not touching.any()
+
+
+def test_geojson_errors(tmp_path):
+    p = tmp_path / "geojson_map.json"
+    p.write_text("{\n  \"features\": [\n")
+    with pytest.raises(FloorplanError, match=r"geojson_map.json:3: not valid JSON"):
+        load_floorplan(p)
+    p.write_text(json.dumps({"features": [{"geometry": {"type": "Point", "coordinates": [0, 0]}}]}))
+    with pytest.raises(FloorplanError, match="feature 0 .* is not a polygon"):
+        load_floorplan(p)
+    square = [[[0, 0], [0.001, 0], [0.001, 0.001], [0, 0.001], [0, 0]]]
+    shop = [[[0.0002, 0.0002], [0.0008, 0.0002], [0.0008, 0.0008], [0.0002, 0.0008], [0.0002, 0.0002]]]
+    p.write_text(json.dumps({"features": [{"geometry": {"type": "Polygon", "coordinates": square}},
+                                          {"geometry": {"type": "Polygon", "coordinates": shop}}]}))
+    fp = load_floorplan(p, cell_m=4.0)  # 111 m square with an inner 67 m shop
+    c = fp.cell_index_at_xy([[10.0, 10.0], [55.0, 55.0]])
+    assert c[0] >= 0 and c[1] == -1
+    assert fp.grid[tuple(fp.xy_to_rc([55.0, 55.0]))] == INACCESSIBLE
+
+
+# ------------------------------------------------------------------ drawing
+def test_draw_floorplan(tmp_path):
+    from clips_fusion.plots_floor import floorplan_figure
+
+    fp = parse_text_grid("WWWW\nW11W\nW11W\nWWWW\n")
+    out = tmp_path / "fp.png"
+    fig = floorplan_figure(fp, out, cell_values=np.arange(4.0), candidates=[0, 3], truth_xy_m=fp.cell_xy_m[0],
+                           value_label="dB")
+    assert out.stat().st_size > 1000
+    assert len(fig.axes) == 2  # the plan and its colour bar
+    with pytest.raises(ValueError, match="one value per accessible cell"):
+        floorplan_figure(fp, cell_values=np.arange(3.0))
