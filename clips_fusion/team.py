@@ -1,0 +1,410 @@
+"""The time-ordered CLIPS engine for a team (Fig. 1 c–f): beacon rounds, dead reckoning, sharing.
+
+A :class:`TeamLocalizer` holds one candidate set per member (:mod:`clips_fusion.candidates`) and is
+driven by two kinds of event, fed in time order:
+
+``beacon_round(t_s, pathloss_db)``
+    every receiver j matches the path losses ``m(i, j)`` it measured from the peers i it heard
+    against the map (Algorithm 1, :func:`clips_fusion.matching.feasible_points`).  With
+    ``share_locations`` a converged peer is a mobile anchor (its broadcast cell is the only point it
+    may take); with ``share_feasible_sets`` an unconverged peer may only take a point of its own
+    candidate set (Section VI-A).  All members match against the states from *before* the round,
+    so the result does not depend on the order of the receivers.  The new feasible set is then
+    intersected with (hard) or multiplied into (Bayes) the member's propagated candidates.
+    A member who hears nobody learns nothing from the round.
+``displacement(member, Displacement)``
+    moves that member's candidates by one dead-reckoning event (Fig. 1e) and eliminates the ones
+    that hit a wall.
+
+Members join by name (explicitly with :meth:`TeamLocalizer.join` or implicitly when first named);
+a new member's candidates are every accessible cell; :meth:`TeamLocalizer.set_position` tells a
+member where it is.  :meth:`TeamLocalizer.state` returns a read-only :class:`MemberState`
+(candidates, weights, convergence, centre and spread, distances) and
+:meth:`TeamLocalizer.snapshot` all of them.  Events must come in time order per member (a
+``ValueError`` otherwise).  Everything is deterministic: the same events give the same states,
+whatever the order of the receivers in a round.
+
+Example
+-------
+A corridor with two side rooms; ann and bob stand still while cy walks east then south into a room.
+The path losses come from the model map itself (no noise); cy, who walks, converges to its true cell:
+
+>>> import numpy as np
+>>> from clips_fusion.floorplan import parse_text_grid
+>>> from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
+>>> from clips_fusion.team import TeamLocalizer
+>>> from pdr.displacement import Displacement
+>>> fp = parse_text_grid('''
+... WWWWWWWWWW
+... W11111111W
+... W1WW1WW11W
+... W1W01W011W
+... WWWWWWWWWW
+... ''')
+>>> L = model_pathloss_db(fp, PathLossModel())
+>>> team = TeamLocalizer(fp, RssMap.from_matrix(L), alpha_db=3.0)
+>>> cell = lambda r, c: int(fp.index_grid[r, c])
+>>> where = {"ann": cell(1, 1), "bob": cell(3, 8), "cy": cell(1, 2)}
+>>> def measured():                         # receiver -> {sender: m(sender, receiver)}
+...     return {j: {i: float(L[where[i], where[j]]) for i in where if i != j} for j in where}
+>>> _ = team.beacon_round(0.0, measured())
+>>> walk = [((2.0, 0.0), (1, 3)), ((2.0, 0.0), (1, 4)), ((0.0, -2.0), (2, 4)), ((0.0, -2.0), (3, 4))]
+>>> for k, ((dx_m, dy_m), rc) in enumerate(walk):
+...     _ = team.displacement("cy", Displacement(t_s=1.0 + k, dx_m=dx_m, dy_m=dy_m))
+...     where["cy"] = cell(*rc)
+...     _ = team.beacon_round(1.5 + k, measured())
+>>> s = team.state("cy")
+>>> bool(s.converged), s.candidates.tolist() == [where["cy"]], s.distance_walked_m
+(True, True, 8.0)
+>>> {name: (st.n_candidates, where[name] in st.candidates) for name, st in team.snapshot().items()}
+{'ann': (5, True), 'bob': (5, True), 'cy': (1, True)}
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from collections.abc import Mapping
+
+import numpy as np
+
+from pdr.displacement import Displacement
+from pdr.errors import warn
+
+from . import candidates as cand
+from .candidates import CandidateState, EliminationParams
+from .floorplan import FloorPlan
+from .matching import Feasible, feasible_points
+from .sharing import anchor_cell, dilate_cells, peer_constraints
+
+__all__ = ["MemberState", "TeamLocalizer"]
+
+
+@dataclass(frozen=True)
+class MemberState:
+    """What one member knows about its position (read-only record).
+
+    Attributes
+    ----------
+    name : str
+    t_s : float
+        Time of the last event applied to this member.
+    candidates : ndarray of int
+        Reported candidate cells (cell indices, sorted): hard mode the live cells with the fewest
+        RSS misses, Bayes mode the ``credible_mass`` set.
+    weights : ndarray of float
+        Belief of each reported candidate (sums to <= 1).
+    n_candidates : int
+    converged : bool
+        One cluster remains with spread <= ``converge_radius_m``.
+    centre_xy_m : tuple[float, float] or None
+        Weighted centre of the candidates (x east, y north), m.
+    spread_m : float
+        Weighted RMS distance of the candidates from the centre, m.
+    n_components : int
+        8-connected clusters among the candidates.
+    distance_walked_m : float
+    distance_at_convergence_m : float or None
+        Distance walked when it converged for the first time (None until then).
+    anchor : int or None
+        Cell it broadcasts (location sharing) while converged, else None.
+    heard : int
+        Peers it heard in its last beacon round.
+    matched : int
+        Peers matched in that round (Algorithm 1's largest count).
+    n_reseeds : int
+        Times its candidate set emptied and was re-seeded from the latest scan.
+    n_scans : int
+        Beacon rounds in which it heard at least one peer.
+    """
+
+    name: str
+    t_s: float
+    candidates: np.ndarray
+    weights: np.ndarray
+    n_candidates: int
+    converged: bool
+    centre_xy_m: tuple[float, float] | None
+    spread_m: float
+    n_components: int
+    distance_walked_m: float
+    distance_at_convergence_m: float | None
+    anchor: int | None
+    heard: int
+    matched: int
+    n_reseeds: int
+    n_scans: int
+
+
+@dataclass(frozen=True)
+class _Member:
+    cands: CandidateState
+    heard: int = 0
+    matched: int = 0
+    n_scans: int = 0
+    distance_at_convergence_m: float | None = None
+    warned_reseed: bool = False
+    exact: bool = False  # position given by set_position and not walked since: an exact anchor
+
+
+class TeamLocalizer:
+    """Time-ordered CLIPS engine for a team.
+
+    Parameters
+    ----------
+    floorplan : FloorPlan
+    rssmap : RssMap or (N, N) ndarray
+        Path-loss map ``L[u, v]`` over the floor plan's accessible cells, dB.  Pass an
+        :class:`~clips_fusion.rssmap.RssMap` (index built once) for speed.
+    alpha_db : float
+        Slack α of the matching, dB (inclusive).
+    mode : {"hard", "bayes"}
+        Candidate elimination variant (see :mod:`clips_fusion.candidates`); ignored when
+        ``params`` is given.
+    share_locations : bool
+        Converged members act as mobile anchors for the others (Fig. 1f, Section V-C.4).
+    share_feasible_sets : bool
+        Unconverged members' candidate sets constrain where they may sit in the others' matching
+        (Section VI-A).
+    params : EliminationParams, optional
+        Full elimination settings (default: ``EliminationParams(mode=mode)``); use
+        ``EliminationParams.paper()`` for the plain paper.
+    converge_radius_m : float, optional
+        Overrides ``params.converge_radius_m``.
+    share_radius_cells : int, optional
+        Shared positions and sets are widened by this many cells (Chebyshev) before they constrain
+        the others' matching, so that a member whose dead-reckoned cell is one off does not
+        mislead the team.  Default: 0 with ``EliminationParams.paper()`` (an anchor is exactly one
+        point, as in the paper), 1 otherwise.  Members placed by :meth:`set_position` who have not
+        walked since are exact anchors whatever this is.
+    share_max_cells : int
+        A member shares its candidate set only while it holds at most this many cells (the
+        constraint costs |set| x N per receiver in the matching, and a large set says little).
+    share_mass : float
+        Bayes mode: a member shares the cells holding this much of its belief (hard mode: every
+        live cell, back-ups included) — a shared set is a hard constraint for the others, so it is
+        kept conservative.
+    """
+
+    def __init__(self, floorplan: FloorPlan, rssmap, alpha_db: float = 10.0, *, mode: str = "hard",
+                 share_locations: bool = True, share_feasible_sets: bool = True,
+                 params: EliminationParams | None = None, converge_radius_m: float | None = None,
+                 share_radius_cells: int | None = None, share_max_cells: int = 64, share_mass: float = 0.999):
+        if not isinstance(floorplan, FloorPlan):
+            raise TypeError(f"floorplan must be a FloorPlan, got {type(floorplan).__name__}")
+        if not (np.isfinite(alpha_db) and alpha_db >= 0):
+            raise ValueError(f"alpha_db = {alpha_db!r} must be a finite number >= 0")
+        n_map = int(rssmap.n) if hasattr(rssmap, "n") else int(np.shape(rssmap)[0])
+        if n_map != floorplan.n_accessible:
+            raise ValueError(
+                f"the path-loss map has {n_map} points but the floor plan has {floorplan.n_accessible} accessible cells; "
+                "build the map from this floor plan"
+            )
+        if params is None:
+            params = EliminationParams(mode=mode)
+        if converge_radius_m is not None:
+            params = replace(params, converge_radius_m=float(converge_radius_m))
+        if not hasattr(rssmap, "n"):
+            from .rssmap import RssMap
+
+            rssmap = RssMap.from_matrix(np.asarray(rssmap))
+        self.floorplan = floorplan
+        self.rssmap = rssmap
+        self.alpha_db = float(alpha_db)
+        self.params = params
+        self.share_locations = bool(share_locations)
+        self.share_feasible_sets = bool(share_feasible_sets)
+        if share_radius_cells is None:
+            share_radius_cells = 0 if (params.tolerance_sigma == 0 and params.rss_miss_budget == 0
+                                       and params.mode == "hard") else 1
+        if not (isinstance(share_radius_cells, (int, np.integer)) and 0 <= share_radius_cells <= 10):
+            raise ValueError(f"share_radius_cells = {share_radius_cells!r} must be an integer in [0, 10]")
+        if not (isinstance(share_max_cells, (int, np.integer)) and share_max_cells >= 1):
+            raise ValueError(f"share_max_cells = {share_max_cells!r} must be an integer >= 1")
+        self.share_radius_cells = int(share_radius_cells)
+        self.share_max_cells = int(share_max_cells)
+        if not (0.0 < share_mass <= 1.0):
+            raise ValueError(f"share_mass = {share_mass!r} must be in (0, 1]")
+        self.share_mass = float(share_mass)
+        self._members: dict[str, _Member] = {}
+        self._views: dict[str, MemberState] = {}
+
+    # ------------------------------------------------------------------ membership
+    @property
+    def members(self) -> tuple[str, ...]:
+        """Member names in the order they joined."""
+        return tuple(self._members)
+
+    def join(self, member: str, t_s: float = 0.0) -> None:
+        """Add a member (no-op if present): its candidates are every accessible cell."""
+        if not isinstance(member, str) or not member:
+            raise ValueError(f"member = {member!r} must be a non-empty string")
+        if member not in self._members:
+            self._set(member, _Member(cand.seed_candidates(self.floorplan, t_s=t_s)))
+
+    def _get(self, member: str) -> _Member:
+        self.join(member)
+        return self._members[member]
+
+    def _set(self, member: str, m: _Member) -> None:
+        self._members[member] = m
+        self._views.pop(member, None)
+
+    def set_position(self, member: str, cell: int, *, t_s: float | None = None) -> MemberState:
+        """Tell ``member`` where it is (a known start, a landmark, a scenario's mobile anchor of
+        Fig. 18): its candidates become the one cell ``cell``; the distance walked is kept.  Until
+        it walks again it is an exact anchor (never widened by ``share_radius_cells``)."""
+        m = self._get(member)
+        n = self.floorplan.n_accessible
+        if not (isinstance(cell, (int, np.integer)) and 0 <= int(cell) < n):
+            raise ValueError(f"cell = {cell!r} must be a cell index in 0..{n - 1}")
+        t = m.cands.t_s if t_s is None else float(t_s)
+        if t < m.cands.t_s:
+            raise ValueError(f"set_position of {member!r} at t_s={t} is older than its last event (t_s={m.cands.t_s})")
+        new = replace(cand.seed_candidates(self.floorplan, [int(cell)], t_s=t),
+                      distance_walked_m=m.cands.distance_walked_m, n_reseeds=m.cands.n_reseeds)
+        self._commit(member, replace(m, exact=True), new)
+        return self.state(member)
+
+    # ------------------------------------------------------------------ events
+    def displacement(self, member: str, displacement: Displacement) -> MemberState:
+        """Apply one dead-reckoning event of ``member`` (Fig. 1e); returns its new state."""
+        m = self._get(member)
+        t = float(displacement.t_s)
+        if t < m.cands.t_s:
+            raise ValueError(
+                f"displacement of {member!r} at t_s={t} is older than its last event (t_s={m.cands.t_s}); "
+                "feed events in time order"
+            )
+        new = cand.propagate(m.cands, self.floorplan, displacement, self.params)
+        self._commit(member, replace(m, exact=False), new)
+        return self.state(member)
+
+    def beacon_round(self, t_s: float, pathloss_db: Mapping[str, Mapping[str, float]]) -> dict[str, Feasible]:
+        """One round of Wi-Fi beaconing (Fig. 1c–d, f).
+
+        Parameters
+        ----------
+        t_s : float
+            Time of the round; not before any participant's last event.
+        pathloss_db : mapping receiver -> {sender: m(sender, receiver) in dB}
+            What each receiver measured.  A receiver with an empty mapping heard nobody.
+
+        Returns
+        -------
+        dict receiver -> Feasible
+            Algorithm 1's result of every receiver that heard somebody (its ``points`` is the
+            feasible set before it is combined with the candidates).
+        """
+        t_s = float(t_s)
+        rounds: dict[str, tuple[list[str], np.ndarray]] = {}
+        for j in sorted(pathloss_db):
+            heard = pathloss_db[j] or {}
+            peers = sorted(heard)
+            if j in heard:
+                raise ValueError(f"pathloss_db[{j!r}] names {j!r} itself; a member does not hear its own beacon")
+            m_db = np.array([heard[i] for i in peers], dtype=float)
+            if not np.isfinite(m_db).all():
+                bad = peers[int(np.flatnonzero(~np.isfinite(m_db))[0])]
+                raise ValueError(f"pathloss_db[{j!r}][{bad!r}] = {heard[bad]!r} must be a finite path loss in dB")
+            for name in (j, *peers):
+                self.join(name, t_s)
+            if t_s < self._members[j].cands.t_s:
+                raise ValueError(
+                    f"beacon round at t_s={t_s} is older than {j!r}'s last event (t_s={self._members[j].cands.t_s}); "
+                    "feed events in time order"
+                )
+            rounds[j] = (peers, m_db)
+
+        # what the members broadcast, from the states before this round
+        anchors: dict[str, int] = {}
+        sets: dict[str, np.ndarray] = {}
+        n = self.floorplan.n_accessible
+        for name in self._members:
+            s = self.state(name)
+            if self.share_locations and s.anchor is not None:
+                if self.share_radius_cells == 0 or self._members[name].exact:
+                    anchors[name] = s.anchor
+                else:
+                    sets[name] = dilate_cells(self.floorplan, [s.anchor], self.share_radius_cells)
+            elif self.share_feasible_sets:
+                shared = self._shared_set(name)
+                if 0 < shared.size <= self.share_max_cells and shared.size < n:
+                    sets[name] = dilate_cells(self.floorplan, shared, self.share_radius_cells)
+
+        results: dict[str, Feasible] = {}
+        updates: dict[str, _Member] = {}
+        for j, (peers, m_db) in rounds.items():
+            m = self._members[j]
+            if not peers:
+                updates[j] = replace(m, cands=replace(m.cands, t_s=t_s), heard=0, matched=0)
+                continue
+            pc = peer_constraints(peers, anchors, sets)
+            feas = feasible_points(self.rssmap, m_db, self.alpha_db, pc)
+            results[j] = feas
+            new = cand.apply_scan(m.cands, self.floorplan, feas.points, self.params, t_s=t_s, counts=feas.counts)
+            updates[j] = replace(m, cands=new, heard=len(peers), matched=int(feas.matched), n_scans=m.n_scans + 1)
+        for j, m in updates.items():
+            self._commit(j, m, m.cands)
+        return results
+
+    def _shared_set(self, member: str) -> np.ndarray:
+        """What a member shares as its feasible set: a conservative superset of its reported
+        candidates, as it becomes a hard constraint on the others' matching — hard mode every live
+        cell (back-ups included), Bayes mode the ``share_mass`` credible set."""
+        st = self._members[member].cands
+        if self.params.mode == "hard":
+            return st.support
+        return cand.candidate_cells(st, replace(self.params, credible_mass=self.share_mass))
+
+    def _commit(self, member: str, m: _Member, new: CandidateState) -> None:
+        if new.reseeded and not m.warned_reseed:
+            warn(
+                f"member {member!r}: every candidate was eliminated at t_s={new.t_s:g}; re-seeded from the latest "
+                "RSS scan (dead-reckoning or RSS errors larger than the tolerances); see MemberState.n_reseeds"
+            )
+            m = replace(m, warned_reseed=True)
+        m = replace(m, cands=new)
+        self._set(member, m)
+        s = self.state(member)
+        if s.converged and m.distance_at_convergence_m is None:
+            m = replace(m, distance_at_convergence_m=s.distance_walked_m)
+            self._set(member, m)
+
+    # ------------------------------------------------------------------ queries
+    def state(self, member: str) -> MemberState:
+        """The current :class:`MemberState` of ``member`` (KeyError if it never joined)."""
+        if member not in self._members:
+            raise KeyError(f"no member {member!r}; members: {', '.join(self._members) or '(none)'}")
+        view = self._views.get(member)
+        if view is not None:
+            return view
+        m = self._members[member]
+        st = m.cands
+        cells = cand.candidate_cells(st, self.params)
+        cl = cand.find_cluster(st, self.floorplan, self.params)
+        anchor = None
+        if cl.converged:
+            anchor = anchor_cell(self.floorplan.cell_xy_m, cells, cl.centre_xy_m)
+        cells_ro = cells.copy()
+        cells_ro.setflags(write=False)
+        w = st.weights[cells].copy()
+        w.setflags(write=False)
+        view = MemberState(
+            name=member, t_s=st.t_s, candidates=cells_ro, weights=w, n_candidates=int(cells.size),
+            converged=cl.converged, centre_xy_m=cl.centre_xy_m, spread_m=cl.spread_m,
+            n_components=cl.n_components, distance_walked_m=st.distance_walked_m,
+            distance_at_convergence_m=m.distance_at_convergence_m, anchor=anchor, heard=m.heard,
+            matched=m.matched, n_reseeds=st.n_reseeds, n_scans=m.n_scans,
+        )
+        self._views[member] = view
+        return view
+
+    def candidate_state(self, member: str) -> CandidateState:
+        """The full :class:`~clips_fusion.candidates.CandidateState` (belief over every cell)."""
+        if member not in self._members:
+            raise KeyError(f"no member {member!r}")
+        return self._members[member].cands
+
+    def snapshot(self) -> dict[str, MemberState]:
+        """Every member's state, in join order."""
+        return {name: self.state(name) for name in self._members}

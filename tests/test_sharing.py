@@ -1,0 +1,140 @@
+"""Location sharing (mobile anchors, Fig. 18) and feasible-set sharing (Section VI-A)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from clips_fusion.floorplan import parse_text_grid
+from clips_fusion.matching import feasible_points
+from clips_fusion.metrics import feasible_coordinate_ratio
+from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
+from clips_fusion.sharing import (
+    anchor_cell,
+    dilate_cells,
+    peer_constraints,
+    prune_with_peer_set,
+    prune_with_peer_set_reference,
+)
+
+PLAN = parse_text_grid(
+    """
+WWWWWWWWWWWWWWWW
+W11111111111111W
+W1WWW1WWWW1WWW1W
+W1W11111W111W11W
+W1W1W11WW1W1W11W
+W111W11W11W1111W
+W1WWWWW1WWWW1WWW
+W11111111111111W
+W1WW1WWW1WWWW11W
+W1W0011W111W011W
+W1W0011W1W1W011W
+W11111111111111W
+WWWWWWWWWWWWWWWW
+"""
+)
+L = model_pathloss_db(PLAN, PathLossModel())
+RMAP = RssMap.from_matrix(L)
+
+
+# ---------------------------------------------------------------------------- feasible-set sharing
+@settings(max_examples=80, deadline=None)
+@given(
+    n=st.integers(2, 12),
+    data=st.data(),
+    alpha=st.floats(0.0, 20.0),
+    as_map=st.booleans(),
+)
+def test_prune_with_peer_set_matches_brute_force(n, data, alpha, as_map):
+    vals = data.draw(st.lists(st.integers(40, 100), min_size=n * n, max_size=n * n))
+    Lm = np.array(vals, float).reshape(n, n)  # integer dB: many exact ties at |m - L| = α
+    cand = data.draw(st.lists(st.integers(0, n - 1), max_size=n))
+    peer = data.draw(st.lists(st.integers(0, n - 1), max_size=n))
+    m = float(data.draw(st.integers(30, 110)))
+    alpha = float(round(alpha))
+    pl = RssMap.from_matrix(Lm) if as_map else Lm
+    fast = prune_with_peer_set(pl, cand, peer, m, alpha, chunk_elems=max(1, n))  # several chunks
+    ref = prune_with_peer_set_reference(Lm, cand, peer, m, alpha)
+    assert fast.tolist() == ref.tolist()
+
+
+def test_prune_keeps_the_truth_and_removes_others():
+    a_true, b_true = 10, 60
+    m = float(L[b_true, a_true])  # exact measurement of B's beacon at A
+    cand_a = np.arange(PLAN.n_accessible)
+    b_set = np.array([b_true, 61, 62])
+    kept = prune_with_peer_set(RMAP, cand_a, b_set, m, 2.0)
+    assert a_true in kept
+    assert kept.size < cand_a.size
+    # a set that cannot explain the measurement removes everything
+    assert prune_with_peer_set(RMAP, cand_a, [b_true], m + 500.0, 2.0).size == 0
+    # the peer's own point is never a candidate of A (u != v)
+    assert b_true not in prune_with_peer_set(RMAP, [b_true], [b_true], float(L[b_true, b_true]), 100.0)
+
+
+def test_prune_validates():
+    with pytest.raises(ValueError, match="alpha_db = -1"):
+        prune_with_peer_set(L, [0], [1], 60.0, -1.0)
+    with pytest.raises(ValueError, match="candidates holds cell index 999"):
+        prune_with_peer_set(L, [999], [1], 60.0, 1.0)
+
+
+# ---------------------------------------------------------------------------- location sharing
+def test_peer_constraints_and_anchor_cell():
+    assert peer_constraints(["a", "b"]) is None
+    pc = peer_constraints(["a", "b", "c"], anchors={"b": 7}, shared_sets={"b": [1, 2], "c": [5, 3, 5]})
+    assert pc[0] is None
+    assert pc[1].tolist() == [7]  # an anchor wins over its set
+    assert pc[2].tolist() == [3, 5]
+    xy = PLAN.cell_xy_m
+    assert anchor_cell(xy, [4, 5, 6], xy[5] + 0.3) == 5
+    with pytest.raises(ValueError, match="candidates is empty"):
+        anchor_cell(xy, [], (0.0, 0.0))
+
+
+def test_dilate_cells():
+    c = int(PLAN.index_grid[11, 5])
+    got = sorted(dilate_cells(PLAN, [c], 1).tolist())
+    want = sorted(int(PLAN.index_grid[r, cc]) for r in (10, 11, 12) for cc in (4, 5, 6) if PLAN.index_grid[r, cc] >= 0)
+    assert got == want
+    assert dilate_cells(PLAN, [c], 0).tolist() == [c]
+
+
+def test_anchors_reduce_fcr_fig18_direction():
+    """Fig. 18: the more members with known positions, the fewer feasible coordinates."""
+    rng = np.random.default_rng(0)
+    n_members, trials, alpha = 6, 30, 4.0
+    fcr = np.zeros(3)
+    for _ in range(trials):
+        where = rng.choice(PLAN.n_accessible, n_members, replace=False)
+        j, peers = where[0], where[1:]
+        m = L[peers, j] + rng.uniform(-1.5, 1.5, peers.size)
+        for n_anchor in range(3):
+            pc = [np.array([u]) if k < n_anchor else None for k, u in enumerate(peers)]
+            f = feasible_points(RMAP, m, alpha, pc if n_anchor else None)
+            assert j in f.points  # the truth stays feasible (noise < α)
+            fcr[n_anchor] += feasible_coordinate_ratio(f.points.size, PLAN) / trials
+    assert fcr[0] > fcr[1] > fcr[2]
+    assert fcr[2] < 0.5 * fcr[0]
+
+
+def test_shared_sets_reduce_fcr_and_keep_truth():
+    rng = np.random.default_rng(1)
+    trials, alpha = 30, 4.0
+    sizes = np.zeros(2)
+    for _ in range(trials):
+        where = rng.choice(PLAN.n_accessible, 4, replace=False)
+        j, peers = where[0], where[1:]
+        m = L[peers, j] + rng.uniform(-1.5, 1.5, peers.size)
+        sets = [np.unique(np.r_[u, rng.choice(PLAN.n_accessible, 5)]) for u in peers]  # each holds its truth
+        free = feasible_points(RMAP, m, alpha)
+        shared = feasible_points(RMAP, m, alpha, sets)
+        assert j in shared.points
+        # the pairwise rule of Section VI-A is implied by the joint matching
+        for u_set, mm in zip(sets, m):
+            assert np.isin(shared.points, prune_with_peer_set(RMAP, shared.points, u_set, mm, alpha)).all()
+        sizes += [free.points.size, shared.points.size]
+    assert sizes[1] < 0.7 * sizes[0]
