@@ -1,0 +1,71 @@
+"""Run the whole CLIPS job on the bundled synthetic team: the first command to try.
+
+A team of five walks room-to-room routes through the bundled 96 m x 96 m test building
+(recordings/floorplans/building48.txt).  Their phones' sensor signals come from the project's
+own gait synthesizer, their peer-to-peer beacons from the path-loss model plus 4 dB of noise, and
+the scenario carries the exact truth.  The scenario folder is recordings/demo/ (made by
+recordings/make_demo.py); when it is absent (or with --regenerate) it is generated into
+DIR/scenario/ first, in a few seconds.  Then it runs `clips locate` on it: dead reckoning,
+RSS matching at each beacon round, candidate elimination, location and feasible-set sharing.
+
+It prints where each member is, when each converged and how far it had walked, the error
+against the truth, and where the pictures are.  DIR holds the same files as `clips locate`
+(positions.csv, candidates_*.png, tracks.png, fcr.png, errors.csv/.png, summary.json, run.json).
+
+Examples:
+  clips demo
+  clips demo --out /tmp/clips-demo --json
+  clips locate recordings/demo --out out/demo --no-share     # the same scenario without sharing
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+HELP = "run the whole job on the bundled synthetic team (start here)"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--out", metavar="DIR", default="clips-demo", help="output folder (default: ./clips-demo)")
+    parser.add_argument("--regenerate", action="store_true", help="generate the scenario into DIR/scenario/ instead of using recordings/demo/")
+    parser.add_argument("--members", type=int, default=5, metavar="N", help="team size when generating (2-6, default 5)")
+    parser.add_argument("--seed", type=int, default=2026, help="random seed when generating (default 2026)")
+    parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def run(args) -> int:
+    from clips_fusion.demo_scenario import DEMO_DIR, DemoConfig, build_demo_scenario
+    from clips_fusion.locate import LocateSettings, summary_json
+    from clips_fusion.scenario import SCENARIO_FILE, load_scenario
+    from pdr.errors import ClipsError
+
+    from .locate import check_out_dir, format_summary, locate_to
+
+    out = check_out_dir(args.out)
+    t0 = time.perf_counter()
+    bundled = (DEMO_DIR / SCENARIO_FILE).is_file() and not args.regenerate and args.members == 5 and args.seed == 2026
+    if bundled:
+        folder = DEMO_DIR
+    else:
+        try:
+            cfg = DemoConfig(n_members=args.members, seed=args.seed)
+        except ValueError as e:
+            raise ClipsError(str(e)) from None
+        folder = out / "scenario"
+        if not args.quiet:
+            print(f"demo: generating the scenario into {folder}", file=sys.stderr, flush=True)
+        build_demo_scenario(folder, cfg, progress=None if args.quiet else (lambda m: print(f"demo:   {m}", file=sys.stderr, flush=True)))
+    scenario = load_scenario(folder)
+    result = locate_to(scenario, out, args, LocateSettings(), "demo", quiet=args.quiet)
+    if args.json:
+        print(json.dumps(summary_json(result, scenario.spec.name), indent=2))
+        return 0
+    n = len(scenario.members)
+    print(f"CLIPS demo: {n} members on {scenario.floorplan.n_accessible} cells of {scenario.spec.cell_m:g} m "
+          f"({scenario.spec.floorplan.name}), scenario {folder}")
+    print(format_summary(result, out, scenario.truth is not None))
+    print(f"done in {time.perf_counter() - t0:.1f} s; rerun with `clips locate {folder} --out DIR`")
+    return 0

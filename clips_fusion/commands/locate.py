@@ -1,0 +1,163 @@
+"""Locate a team offline from the members' recordings and their peer-to-peer beacons (CLIPS).
+
+Reads a scenario folder (scenario.toml: floor plan, cell size, transmit power, slack alpha_db,
+beacons.csv, optional truth.csv, one [[members]] table per member with its recording, clock offset
+and optional stride profile) and checks all of it first: every problem is listed at once and
+nothing is run or written.  Then, in time order, it dead-reckons each member (displacement events
+every cell_m walked), matches the path losses of each beacon round against the simulated RSS map
+(Algorithm 1), eliminates grid candidates at each displacement event, and shares converged
+locations and feasible sets between the members.
+
+Outputs in DIR (written to a temporary folder and moved into place only when the job succeeded):
+  positions.csv      t_s, member, x_m, y_m, n_candidates, converged (x_m, y_m empty without estimate)
+  candidates_M.png   member M's candidate cells over the floor plan at a few moments
+  tracks.png         every member's estimated track (and the truth, when given)
+  fcr.png            feasible coordinate ratio vs distance walked
+  errors.csv/.png    with truth.csv: error of the estimate and mean candidate error
+  summary.json       the --json summary;  run.json: version, arguments, timings
+
+--json prints, for each member, the distance walked to converge and, with truth, the final error
+and the median error after convergence.  Progress goes to stderr.
+
+Examples:
+  clips locate recordings/demo --out out/demo
+  clips locate rehearsal-3/ --out out/r3 --json
+  clips locate rehearsal-3/scenario.toml --out out/r3-dr --no-rss     # dead-reckoning-only baseline
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+HELP = "locate a team offline from its recordings and beacons (scenario folder -> positions, figures)"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("scenario", metavar="SCENARIO", help="scenario folder (or its scenario.toml)")
+    parser.add_argument("--out", metavar="DIR", required=True, help="output folder (created; files in it are replaced)")
+    parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
+    parser.add_argument("--round-s", type=float, default=None, metavar="S", help="beacon round length in seconds (default: the scenario's round_s, else 1)")
+    parser.add_argument("--alpha-db", type=float, default=None, metavar="DB", help="RSS matching slack (default: the scenario's alpha_db)")
+    parser.add_argument("--no-rss", action="store_true", help="ignore the beacons: dead-reckoning-only elimination (baseline)")
+    parser.add_argument("--no-share", action="store_true", help="no location / feasible-set sharing between members (baseline)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (faster)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def check_out_dir(out) -> Path:
+    from pdr.errors import ClipsError
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ClipsError("--out must be a folder, but a file of that name exists; choose another path", out)
+    return out
+
+
+class Progress:
+    """Stage and percentage lines on stderr (at most one line per 25 % of the team pass)."""
+
+    def __init__(self, quiet: bool = False, prefix: str = "locate"):
+        self.quiet = quiet
+        self.prefix = prefix
+        self.t0 = time.perf_counter()
+        self._next = 0.25
+
+    def __call__(self, stage: str, fraction) -> None:
+        if self.quiet:
+            return
+        el = time.perf_counter() - self.t0
+        if stage == "team":
+            if fraction is None or fraction + 1e-9 < self._next:
+                return
+            while self._next <= fraction + 1e-9:
+                self._next += 0.25
+            msg = f"team localization {100 * fraction:.0f} %"
+        elif stage == "pdr" and isinstance(fraction, tuple):
+            name, k, n = fraction
+            msg = f"dead reckoning of {name} ({k + 1}/{n})"
+        else:
+            msg = {"pdr": "dead reckoning", "rssmap": "RSS map of the floor plan (cached after the first run)"}.get(stage, stage)
+        print(f"{self.prefix}: [{el:5.1f} s] {msg}", file=sys.stderr, flush=True)
+
+
+def format_summary(result, out_dir: Path, truth: bool) -> str:
+    """Human-readable lines: where each member is, when it converged, where the pictures are."""
+    lines = []
+    for m in result.members:
+        s = result.summaries[m]
+        where = "no estimate" if s.final_xy_m is None else f"at ({s.final_xy_m[0]:.1f}, {s.final_xy_m[1]:.1f}) m"
+        if s.converged:
+            conv = f"converged at t = {s.t_converged_s:.0f} s after {s.distance_to_converge_m:.0f} m walked"
+        else:
+            conv = f"not converged ({s.final_n_candidates} candidate cells left)"
+        err = ""
+        if truth and s.final_error_m is not None:
+            err = f"; final error {s.final_error_m:.1f} m"
+            if s.median_error_after_convergence_m is not None:
+                err += f", median {s.median_error_after_convergence_m:.1f} m after converging"
+        lines.append(f"{m}: {where}, {conv}; walked {s.distance_walked_m:.0f} m{err}")
+    from clips_fusion.plots_locate import candidates_file
+
+    figs = [candidates_file(m) for m in result.members] + ["tracks.png", "fcr.png"] + (["errors.png"] if truth else [])
+    lines.append(f"positions: {out_dir / 'positions.csv'}")
+    if (out_dir / "tracks.png").exists():
+        lines.append(f"pictures:  {out_dir}/{{{','.join(figs)}}}")
+    return "\n".join(lines)
+
+
+def locate_to(scenario, out: Path, args, settings, command: str, quiet: bool = False):
+    """Run the job on a loaded scenario and write DIR atomically; returns the result."""
+    from clips_fusion import __version__
+    from clips_fusion.locate import run_locate, write_outputs
+    from pdr.atomic import atomic_output_dir
+
+    progress = Progress(quiet)
+    run_info = {
+        "program": "clips",
+        "command": command,
+        "version": __version__,
+        "scenario": str(scenario.spec.toml_path),
+        "scenario_name": scenario.spec.name,
+        "arguments": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if not k.startswith("_")},
+        "settings": {
+            "round_s": settings.round_s or scenario.spec.round_s,
+            "alpha_db": settings.alpha_db or scenario.spec.alpha_db,
+            "use_rss": settings.use_rss,
+            "share_locations": settings.share_locations,
+            "share_feasible": settings.share_feasible,
+        },
+        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    with atomic_output_dir(out) as tmp:
+        result = run_locate(scenario, settings, progress=progress)
+        write_outputs(tmp, result, scenario, run_info, figures=not getattr(args, "no_figures", False))
+    return result
+
+
+def run(args) -> int:
+    from clips_fusion.locate import LocateSettings, summary_json
+    from clips_fusion.scenario import load_scenario
+
+    out = check_out_dir(args.out)
+    scenario = load_scenario(args.scenario)
+    try:
+        settings = LocateSettings(
+            round_s=args.round_s,
+            alpha_db=args.alpha_db,
+            use_rss=not args.no_rss,
+            share_locations=not args.no_share,
+            share_feasible=not args.no_share,
+        )
+    except ValueError as e:
+        from pdr.errors import ClipsError
+
+        raise ClipsError(f"{e}") from None
+    result = locate_to(scenario, out, args, settings, "locate", quiet=args.quiet)
+    if args.json:
+        print(json.dumps(summary_json(result, scenario.spec.name), indent=2))
+    else:
+        print(format_summary(result, out, scenario.truth is not None))
+    return 0

@@ -1,0 +1,599 @@
+"""The ``clips locate`` job: offline CLIPS team localization from the members' recordings.
+
+Composition only (the algorithms live in :mod:`pdr` and :mod:`clips_fusion.team`):
+
+1. each member's dead reckoning, :func:`pdr.pipeline.run_pdr`, gives displacement events every
+   ``cell_m`` walked (Section IV-C), shifted to the scenario clock (``t + offset_s``);
+2. the beacon log is grouped into rounds (:func:`clips_fusion.scenario.group_rounds`): the path
+   losses m(i, j) = P_tx − RSSI each receiver j measured from its peers i;
+3. one time-ordered pass over the merged events drives the team engine
+   (:class:`clips_fusion.team.TeamLocalizer`): a beacon round matches RSS against the simulated map
+   (Algorithm 1) and shares locations / feasible sets, a displacement event moves and eliminates
+   the member's grid candidates (Fig. 1e);
+4. after every event the state of each member it touched is recorded: estimate, number of
+   candidates (FCR = n / N), converged flag, distance walked.
+
+:func:`locate_team` is the pure event loop; :func:`run_locate` composes it from a loaded
+:class:`~clips_fusion.scenario.Scenario`; :func:`write_outputs` writes the files of the job.
+
+Glossary: N accessible cells of the floor plan; a member's *candidates* are the cell indices it may
+be on; FCR = |candidates| / N (Section V, Figs. 8, 14, 17); *distance to converge* = distance walked
+(sum of the displacement events' lengths) when the member converged for the last time, i.e. from
+which it stayed converged to the end of the scenario.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from types import MappingProxyType
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from pdr.displacement import Displacement
+
+from .metrics import positioning_error_m
+from .scenario import BeaconRound, Scenario, TruthLog, group_rounds
+
+EVENT_DISPLACEMENT = 0  # at equal times displacements are applied before the round
+EVENT_ROUND = 1
+
+
+# ----------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class LocateSettings:
+    """Settings of one ``clips locate`` run (``None`` = take it from the scenario / the engine).
+
+    Attributes
+    ----------
+    round_s : float or None
+        Beacon round length, seconds (default: the scenario's ``round_s``).
+    alpha_db : float or None
+        RSS matching slack α, dB (default: the scenario's ``alpha_db``).
+    use_rss : bool
+        False = ignore the beacons: dead-reckoning-only elimination from every cell (baseline).
+    share_locations, share_feasible : bool
+        Location sharing (mobile anchors) and feasible-set sharing, passed to the team engine.
+    mode : {"bayes", "hard"}
+        Candidate elimination of the team engine: the discrete Bayes grid filter (default; robust
+        to the drift of real dead reckoning) or the hard candidate set with tolerances.
+    n_snapshots : int
+        Moments at which every member's candidate set is kept for the figures.
+    estimate_spread_m : float
+        Before convergence, a position is reported only when the candidates form one cluster with
+        at most this RMS spread, m.
+    engine_options : Mapping
+        Extra keyword arguments for :class:`clips_fusion.team.TeamLocalizer`.
+    """
+
+    round_s: float | None = None
+    alpha_db: float | None = None
+    use_rss: bool = True
+    share_locations: bool = True
+    share_feasible: bool = True
+    n_snapshots: int = 4
+    mode: str = "bayes"
+    estimate_spread_m: float = 4.0
+    engine_options: Mapping = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.round_s is not None and not (math.isfinite(self.round_s) and self.round_s > 0):
+            raise ValueError(f"round_s = {self.round_s!r} must be a positive number of seconds")
+        if self.alpha_db is not None and not (math.isfinite(self.alpha_db) and self.alpha_db > 0):
+            raise ValueError(f"alpha_db = {self.alpha_db!r} must be a positive number of dB")
+        if self.mode not in ("bayes", "hard"):
+            raise ValueError(f"mode = {self.mode!r}; allowed: bayes, hard")
+        if not 1 <= int(self.n_snapshots) <= 12:
+            raise ValueError(f"n_snapshots = {self.n_snapshots!r} must be in [1, 12]")
+
+
+@dataclass(frozen=True)
+class MemberState:
+    """What the engine says about one member at one moment (the edge's view of it)."""
+
+    candidates: np.ndarray  # cell indices
+    xy_m: tuple[float, float] | None  # estimate, None while the member has none
+    converged: bool
+
+
+@dataclass(frozen=True)
+class MemberTimeline:
+    """One member's recorded states, one row per event that touched it (time order).
+
+    ``xy_m`` rows are NaN while there is no estimate; ``distance_m`` is the distance walked so far
+    (sum of the lengths of its displacement events); ``candidate_error_m`` is the paper's
+    positioning error (mean distance of the candidates to the truth) and ``truth_to_set_m`` the
+    distance from the truth to the nearest candidate (0 when the set holds the truth cell's centre,
+    the hit of Fig. 9), both NaN without truth.
+    """
+
+    name: str
+    t_s: np.ndarray
+    xy_m: np.ndarray
+    n_candidates: np.ndarray
+    converged: np.ndarray
+    distance_m: np.ndarray
+    candidate_error_m: np.ndarray
+    truth_to_set_m: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A member's candidate cells at one moment (for the figures)."""
+
+    t_s: float
+    member: str
+    candidates: np.ndarray
+    xy_m: tuple[float, float] | None
+    truth_xy_m: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class MemberSummary:
+    """The figures ``clips locate --json`` prints for one member (``None`` = not available).
+
+    ``distance_to_converge_m`` is measured where the member converged for good (stayed converged
+    to the end); ``distance_to_first_convergence_m`` where it first converged at all.
+    """
+
+    name: str
+    distance_walked_m: float
+    converged: bool
+    t_converged_s: float | None
+    distance_to_converge_m: float | None
+    final_xy_m: tuple[float, float] | None
+    final_n_candidates: int
+    final_error_m: float | None = None
+    median_error_after_convergence_m: float | None = None
+    distance_to_first_convergence_m: float | None = None
+
+    def to_json(self) -> dict:
+        def r(v, nd=2):
+            return None if v is None else round(float(v), nd)
+
+        return {
+            "member": self.name,
+            "distance_walked_m": r(self.distance_walked_m),
+            "converged": self.converged,
+            "t_converged_s": r(self.t_converged_s),
+            "distance_to_converge_m": r(self.distance_to_converge_m),
+            "distance_to_first_convergence_m": r(self.distance_to_first_convergence_m),
+            "final_x_m": None if self.final_xy_m is None else r(self.final_xy_m[0]),
+            "final_y_m": None if self.final_xy_m is None else r(self.final_xy_m[1]),
+            "final_n_candidates": int(self.final_n_candidates),
+            "final_error_m": r(self.final_error_m),
+            "median_error_after_convergence_m": r(self.median_error_after_convergence_m),
+        }
+
+
+@dataclass(frozen=True)
+class LocateResult:
+    """Everything the job computed: timelines, snapshots, summaries."""
+
+    members: tuple[str, ...]
+    n_cells: int
+    timelines: Mapping[str, MemberTimeline]
+    snapshots: tuple[Snapshot, ...]
+    summaries: Mapping[str, MemberSummary]
+    n_rounds: int = 0
+    n_displacements: int = 0
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------- engine edge
+
+
+def _as_state(raw, estimate_spread_m: float = 4.0) -> MemberState:
+    """Adapt the team engine's :class:`clips_fusion.team.MemberState` to the job's view.
+
+    The estimate is the candidates' centre once the member converged, or once they form one
+    cluster with an RMS spread of at most ``estimate_spread_m``; while they are scattered over the
+    floor there is no estimate (empty x_m, y_m).
+    """
+    cand = np.asarray(raw.candidates, dtype=np.int64).reshape(-1)
+    conv = bool(raw.converged)
+    xy = raw.centre_xy_m
+    tight = raw.n_components == 1 and raw.spread_m <= estimate_spread_m
+    if xy is not None and (conv or tight) and cand.size:
+        xy = (float(xy[0]), float(xy[1]))
+    else:
+        xy = None
+    return MemberState(cand, xy, conv)
+
+
+def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], settings: LocateSettings, t0_s: float = 0.0):
+    """Build the team engine (:class:`clips_fusion.team.TeamLocalizer`) with every member joined at ``t0_s``."""
+    from .team import TeamLocalizer
+
+    engine = TeamLocalizer(
+        floorplan,
+        rssmap,
+        alpha_db,
+        share_locations=settings.share_locations,
+        share_feasible_sets=settings.share_feasible,
+        **{"mode": settings.mode, **dict(settings.engine_options)},
+    )
+    for m in members:
+        engine.join(m, t0_s)
+    return engine
+
+
+# ----------------------------------------------------------------------------- the event loop
+
+
+def snapshot_times(t_start_s: float, t_end_s: float, n: int) -> np.ndarray:
+    """``n`` moments for the candidate figures: early (5 %), evenly spread, and the end."""
+    if n == 1:
+        return np.array([t_end_s])
+    frac = np.r_[0.05, np.linspace(0.05, 1.0, n)[1:]]
+    return t_start_s + frac * (t_end_s - t_start_s)
+
+
+def merge_events(displacements: Mapping[str, Sequence[Displacement]], rounds: Sequence[BeaconRound]) -> list[tuple]:
+    """All events in time order: (t_s, kind, member or None, payload); displacements first at ties."""
+    events = [(float(d.t_s), EVENT_DISPLACEMENT, name, d) for name, ds in displacements.items() for d in ds]
+    events += [(float(r.t_s), EVENT_ROUND, None, r) for r in rounds]
+    events.sort(key=lambda e: (e[0], e[1], e[2] or ""))
+    return events
+
+
+def locate_team(
+    engine,
+    floorplan,
+    members: Sequence[str],
+    displacements: Mapping[str, Sequence[Displacement]],
+    rounds: Sequence[BeaconRound],
+    *,
+    truth: TruthLog | None = None,
+    n_snapshots: int = 4,
+    estimate_spread_m: float = 4.0,
+    progress: Callable[[float, float], None] | None = None,
+) -> LocateResult:
+    """Drive the team engine through the scenario in time order and record every member's state.
+
+    Parameters
+    ----------
+    engine
+        A :class:`clips_fusion.team.TeamLocalizer` (or anything with ``beacon_round(t_s, table)``,
+        ``displacement(member, Displacement)`` and ``state(member)``).
+    floorplan : FloorPlan
+    members : sequence of str
+    displacements : mapping member -> sequence of Displacement
+        On the scenario clock.
+    rounds : sequence of BeaconRound
+        ``pathloss_db[receiver][sender]`` in dB.
+    truth : TruthLog, optional
+        Only for the error columns; the localization never sees it.
+    n_snapshots : int
+    progress : callable(fraction, t_s), optional
+        Called about every 5 % of the events.
+    """
+    members = tuple(members)
+    events = merge_events(displacements, rounds)
+    n_cells = floorplan.n_accessible
+    if events:
+        snaps_t = list(snapshot_times(events[0][0], events[-1][0], n_snapshots))
+    else:
+        snaps_t = []
+    rows = {m: {"t": [], "xy": [], "n": [], "conv": [], "dist": [], "cerr": [], "hit": []} for m in members}
+    walked = {m: 0.0 for m in members}
+    snapshots: list[Snapshot] = []
+    step = max(1, len(events) // 20)
+
+    def truth_at(m, t):
+        if truth is None:
+            return None
+        xy = truth.at(m, [t])[0]
+        return (float(xy[0]), float(xy[1])) if np.isfinite(xy).all() else None
+
+    def record(m, t):
+        st = _as_state(engine.state(m), estimate_spread_m)
+        r = rows[m]
+        r["t"].append(t)
+        r["xy"].append(st.xy_m if st.xy_m is not None else (np.nan, np.nan))
+        r["n"].append(int(st.candidates.size))
+        r["conv"].append(st.converged)
+        r["dist"].append(walked[m])
+        txy = truth_at(m, t)
+        if txy is not None and st.candidates.size:
+            r["cerr"].append(positioning_error_m(st.candidates, txy, floorplan))
+            c = floorplan.cell_xy_m[st.candidates]
+            r["hit"].append(float(np.hypot(c[:, 0] - txy[0], c[:, 1] - txy[1]).min()))
+        else:
+            r["cerr"].append(np.nan)
+            r["hit"].append(np.nan)
+        return st
+
+    for k, (t, kind, who, payload) in enumerate(events):
+        if kind == EVENT_DISPLACEMENT:
+            engine.displacement(who, payload)
+            walked[who] += payload.length_m
+            touched = (who,)
+        else:
+            engine.beacon_round(t, payload.pathloss_db)
+            heard = set(payload.pathloss_db)
+            for d in payload.pathloss_db.values():
+                heard |= set(d)
+            touched = tuple(m for m in members if m in heard)
+        for m in touched:
+            record(m, t)
+        while snaps_t and t >= snaps_t[0]:
+            ts = snaps_t.pop(0)
+            for m in members:
+                st = _as_state(engine.state(m), estimate_spread_m)
+                snapshots.append(Snapshot(t, m, st.candidates.copy(), st.xy_m, truth_at(m, t)))
+        if progress is not None and (k % step == 0 or k == len(events) - 1):
+            progress((k + 1) / len(events), t)
+
+    timelines = {}
+    for m in members:
+        r = rows[m]
+        n = len(r["t"])
+        timelines[m] = MemberTimeline(
+            name=m,
+            t_s=np.asarray(r["t"], dtype=float),
+            xy_m=np.asarray(r["xy"], dtype=float).reshape(n, 2),
+            n_candidates=np.asarray(r["n"], dtype=np.int64),
+            converged=np.asarray(r["conv"], dtype=bool),
+            distance_m=np.asarray(r["dist"], dtype=float),
+            candidate_error_m=np.asarray(r["cerr"], dtype=float),
+            truth_to_set_m=np.asarray(r["hit"], dtype=float),
+        )
+    summaries = {m: summarize_member(timelines[m], truth, walked[m]) for m in members}
+    return LocateResult(
+        members=members,
+        n_cells=n_cells,
+        timelines=MappingProxyType(timelines),
+        snapshots=tuple(snapshots),
+        summaries=MappingProxyType(summaries),
+        n_rounds=len(rounds),
+        n_displacements=sum(len(v) for v in displacements.values()),
+    )
+
+
+def convergence_index(converged: np.ndarray) -> int | None:
+    """Index of the first row of the final run of ``True`` (the member stayed converged), or None."""
+    c = np.asarray(converged, dtype=bool)
+    if c.size == 0 or not c[-1]:
+        return None
+    not_conv = np.flatnonzero(~c)
+    return int(not_conv[-1] + 1) if not_conv.size else 0
+
+
+def position_errors_m(timeline: MemberTimeline, truth: TruthLog | None) -> np.ndarray:
+    """Distance from each recorded estimate to the interpolated truth; NaN without either."""
+    if truth is None or len(timeline) == 0:
+        return np.full(len(timeline), np.nan)
+    txy = truth.at(timeline.name, timeline.t_s)
+    return np.hypot(timeline.xy_m[:, 0] - txy[:, 0], timeline.xy_m[:, 1] - txy[:, 1])
+
+
+def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m: float | None = None) -> MemberSummary:
+    """Distance to converge (see the module glossary), final estimate, errors when there is truth."""
+    n = len(timeline)
+    k = convergence_index(timeline.converged)
+    final_xy = None
+    if n and np.isfinite(timeline.xy_m[-1]).all():
+        final_xy = (float(timeline.xy_m[-1, 0]), float(timeline.xy_m[-1, 1]))
+    err = position_errors_m(timeline, truth)
+    final_err = med_after = None
+    if n and np.isfinite(err[-1]):
+        final_err = float(err[-1])
+    if k is not None:
+        after = err[k:]
+        after = after[np.isfinite(after)]
+        if after.size:
+            med_after = float(np.median(after))
+    return MemberSummary(
+        name=timeline.name,
+        distance_walked_m=float(walked_m if walked_m is not None else (timeline.distance_m[-1] if n else 0.0)),
+        converged=k is not None,
+        t_converged_s=None if k is None else float(timeline.t_s[k]),
+        distance_to_converge_m=None if k is None else float(timeline.distance_m[k]),
+        final_xy_m=final_xy,
+        final_n_candidates=int(timeline.n_candidates[-1]) if n else 0,
+        final_error_m=final_err,
+        median_error_after_convergence_m=med_after,
+        distance_to_first_convergence_m=(
+            float(timeline.distance_m[int(np.argmax(timeline.converged))]) if timeline.converged.any() else None
+        ),
+    )
+
+
+# ----------------------------------------------------------------------------- composition
+
+
+def member_displacements(scenario: Scenario, cell_m: float | None = None, progress=None) -> dict[str, list[Displacement]]:
+    """Run each member's dead reckoning and shift its displacement events to the scenario clock.
+
+    Raises one :class:`pdr.errors.ScenarioError` naming every member whose dead reckoning failed.
+    ``progress(name, k, n)`` is called before each member.
+    """
+    from pdr.errors import ClipsError, ScenarioError
+    from pdr.pipeline import run_pdr
+
+    cell_m = scenario.spec.cell_m if cell_m is None else cell_m
+    out, problems = {}, []
+    for k, m in enumerate(scenario.members):
+        if progress is not None:
+            progress(m.name, k, len(scenario.members))
+        try:
+            res = run_pdr(
+                scenario.recordings[m.name],
+                profile=scenario.profiles.get(m.name),
+                height_m=m.height_m,
+                sex=m.sex,
+                cell_m=cell_m,
+            )
+        except ClipsError as e:
+            problems.append(f"member {m.name!r}: dead reckoning failed: {e}")
+            continue
+        out[m.name] = [replace(d, t_s=float(d.t_s) + m.offset_s) for d in res.displacements]
+        if not out[m.name]:
+            from pdr.errors import warn
+
+            warn(f"member {m.name!r}: the dead reckoning found no displacement (no walking detected); "
+                 "it is localized by the beacons alone", m.recording)
+    if problems:
+        raise ScenarioError("dead reckoning failed; nothing was written (each member is listed below)",
+                            scenario.spec.toml_path, problems=tuple(problems))
+    return out
+
+
+def build_rssmap(scenario: Scenario, progress=None):
+    """The scenario's RSS map: its ``rssmap`` file when given (an :class:`RssMap` ``.npz`` or a ray
+    tracer's ``.npy``/``.npz`` matrix), else the documented path-loss model map (cached)."""
+    from pdr.errors import FormatError
+
+    from . import rssmap as rm
+
+    path = scenario.spec.rssmap
+    if path is not None:
+        try:
+            m = rm.RssMap.load(path)
+        except FormatError:
+            L, _ = rm.load_pathloss_file(path, scenario.floorplan)
+            m = rm.RssMap.from_matrix(L)
+        if m.n != scenario.floorplan.n_accessible:
+            raise FormatError(
+                f"the RSS map has {m.n} cells but the floor plan has {scenario.floorplan.n_accessible} accessible cells; "
+                "build it from this floor plan and cell_m (clips rssmap)",
+                path,
+            )
+        return m
+    return rm.cached_rssmap(scenario.floorplan)
+
+
+def run_locate(
+    scenario: Scenario,
+    settings: LocateSettings | None = None,
+    *,
+    progress: Callable[[str, float | None], None] | None = None,
+    displacements: Mapping[str, Sequence[Displacement]] | None = None,
+    rssmap=None,
+) -> LocateResult:
+    """The whole job on a loaded scenario (dead reckoning, rounds, the team engine, summaries).
+
+    ``displacements`` and ``rssmap`` may be passed to reuse them across runs (baselines).
+    ``progress(stage, fraction)`` is called with stage names ``"pdr"``, ``"rssmap"``, ``"team"``.
+    """
+    settings = settings or LocateSettings()
+    spec = scenario.spec
+    names = spec.member_names
+    timings = {}
+    say = progress or (lambda stage, frac: None)
+    t0 = time.perf_counter()
+    if displacements is None:
+        displacements = member_displacements(scenario, progress=lambda name, k, n: say("pdr", (name, k, n)))
+    timings["pdr_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if rssmap is None:
+        say("rssmap", None)
+        rssmap = build_rssmap(scenario)
+    timings["rssmap_s"] = time.perf_counter() - t0
+    round_s = settings.round_s or spec.round_s
+    alpha_db = settings.alpha_db or spec.alpha_db
+    rounds = group_rounds(scenario.beacons, spec.tx_power_dbm, round_s) if settings.use_rss else []
+    starts = [float(ds[0].t_s) for ds in displacements.values() if len(ds)] + [r.t_s for r in rounds[:1]]
+    engine = make_engine(scenario.floorplan, rssmap, alpha_db, names, settings, t0_s=min(starts) if starts else 0.0)
+    t0 = time.perf_counter()
+    res = locate_team(
+        engine,
+        scenario.floorplan,
+        names,
+        displacements,
+        rounds,
+        truth=scenario.truth,
+        n_snapshots=settings.n_snapshots,
+        estimate_spread_m=settings.estimate_spread_m,
+        progress=(lambda f, t: say("team", f)),
+    )
+    timings["team_s"] = time.perf_counter() - t0
+    return replace(res, timings_s=MappingProxyType(timings))
+
+
+# ----------------------------------------------------------------------------- outputs
+
+
+def _fmt(v: float, nd: int = 3) -> str:
+    return "" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
+
+
+def positions_csv(result: LocateResult) -> str:
+    """``t_s, member, x_m, y_m, n_candidates, converged`` in time order (x, y empty without estimate)."""
+    rows = []
+    for m in result.members:
+        tl = result.timelines[m]
+        for i in range(len(tl)):
+            rows.append((tl.t_s[i], result.members.index(m), m, tl.xy_m[i, 0], tl.xy_m[i, 1], tl.n_candidates[i], tl.converged[i]))
+    rows.sort(key=lambda r: (r[0], r[1]))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["t_s", "member", "x_m", "y_m", "n_candidates", "converged"])
+    for t, _, m, x, y, n, c in rows:
+        w.writerow([f"{t:.3f}", m, _fmt(x), _fmt(y), int(n), int(bool(c))])
+    return buf.getvalue()
+
+
+def errors_csv(result: LocateResult, truth: TruthLog) -> str:
+    """``t_s, member, distance_m, error_m, candidate_error_m, truth_to_set_m, fcr``: error of the
+    estimate, the paper's mean candidate error, the distance from the truth to the nearest candidate."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["t_s", "member", "distance_m", "error_m", "candidate_error_m", "truth_to_set_m", "fcr"])
+    rows = []
+    for m in result.members:
+        tl = result.timelines[m]
+        err = position_errors_m(tl, truth)
+        for i in range(len(tl)):
+            hit = np.nan if tl.truth_to_set_m is None else tl.truth_to_set_m[i]
+            rows.append((tl.t_s[i], result.members.index(m), m, tl.distance_m[i], err[i], tl.candidate_error_m[i], hit,
+                         tl.n_candidates[i] / max(result.n_cells, 1)))
+    rows.sort(key=lambda r: (r[0], r[1]))
+    for t, _, m, d, e, ce, h, f in rows:
+        w.writerow([f"{t:.3f}", m, f"{d:.2f}", _fmt(e), _fmt(ce), _fmt(h), f"{f:.5f}"])
+    return buf.getvalue()
+
+
+def summary_json(result: LocateResult, scenario_name: str = "") -> dict:
+    """The ``--json`` summary: one object per member plus the run's totals."""
+    return {
+        "scenario": scenario_name,
+        "n_cells": result.n_cells,
+        "n_rounds": result.n_rounds,
+        "n_displacements": result.n_displacements,
+        "members": [result.summaries[m].to_json() for m in result.members],
+    }
+
+
+def write_outputs(out_dir: Path, result: LocateResult, scenario: Scenario, run_info: Mapping, *, figures: bool = True) -> list[Path]:
+    """Write the job's files into ``out_dir`` (a fresh temporary folder from
+    :func:`pdr.atomic.atomic_output_dir`): positions.csv, errors.csv (with truth), summary.json,
+    run.json and the figures.  Returns the paths written."""
+    from pdr.atomic import atomic_write_text
+
+    out_dir = Path(out_dir)
+    written = [atomic_write_text(out_dir / "positions.csv", positions_csv(result))]
+    if scenario.truth is not None:
+        written.append(atomic_write_text(out_dir / "errors.csv", errors_csv(result, scenario.truth)))
+    written.append(atomic_write_text(out_dir / "summary.json", json.dumps(summary_json(result, scenario.spec.name), indent=2) + "\n"))
+    if figures:
+        from . import plots_locate
+
+        written += plots_locate.write_figures(out_dir, result, scenario.floorplan, scenario.truth)
+    info = dict(run_info)
+    info["timings_s"] = {k: round(v, 3) for k, v in result.timings_s.items()}
+    info["files"] = sorted(p.name for p in written) + ["run.json"]
+    written.append(atomic_write_text(out_dir / "run.json", json.dumps(info, indent=2, default=str) + "\n"))
+    return written

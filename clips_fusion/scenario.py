@@ -1,0 +1,856 @@
+"""Scenario folders: what ``clips locate`` reads, validated before any work.
+
+A scenario folder holds a ``scenario.toml`` and the files it names (paths relative to the folder)::
+
+    name = "rehearsal-3"
+    floorplan = "floorplan/geojson_map.json"  # ILC GeoJSON (floor_info.json beside it), text grid or PNG
+    cell_m = 2.0
+    tx_power_dbm = 20.0                       # path loss m(i, j) = tx_power_dbm - rssi_dbm
+    alpha_db = 10.0                           # slack of the RSS matching (Algorithm 1)
+    beacons = "beacons.csv"                   # t_s, receiver, sender, rssi_dbm
+    truth = "truth.csv"                       # optional: t_s, member, x_m, y_m
+    round_s = 1.0                             # optional (default 1): beacons grouped in rounds this long
+    rssmap = "map.npz"                        # optional: a precomputed RSS map (else the model map)
+
+    [[members]]
+    name = "m1"
+    recording = "members/m1.txt"              # any format pdr.formats reads
+    offset_s = 0.0                            # optional: t_scenario = t_recording + offset_s
+    profile = "profiles/m1.json"              # optional stride profile
+    height_m = 1.75                           # optional, for the static stride when there is no profile
+    sex = "m"                                 # optional, idem
+
+Everything is on one scenario clock (seconds).  ``beacons.csv`` logs the peer-to-peer Wi-Fi beacons
+each member heard: beacons weaker than the receiver's sensitivity (about -95 dBm) are absent, and a
+member may hear nobody for a while.  Ground truth is optional.
+
+:func:`load_scenario` reads and checks everything and raises one :class:`pdr.errors.ScenarioError`
+listing *every* problem found (``problems``), each formatted ``file[:line]: what is wrong, what to
+do``.  Recoverable oddities (unknown keys, a truncated last CSV line, truth points just off the
+accessible cells) are :func:`pdr.errors.warn` warnings.  The pure checks
+(:func:`check_beacon_members`, :func:`check_clock_overlap`, :func:`check_truth_accessible`) work on
+arrays and return problem strings, so they are tested without files.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from pdr.errors import ClipsError, ScenarioError, warn
+
+SCENARIO_FILE = "scenario.toml"
+TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap", "description")
+MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format")
+BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
+TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
+RSSI_RANGE_DBM = (-150.0, 30.0)  # what a Wi-Fi receiver can plausibly report
+MAX_ROW_PROBLEMS = 10  # per CSV file; the rest are counted
+
+
+# ----------------------------------------------------------------------------- data types
+
+
+@dataclass(frozen=True)
+class MemberSpec:
+    """One team member as ``scenario.toml`` names it (paths resolved against the folder)."""
+
+    name: str
+    recording: Path
+    offset_s: float = 0.0
+    profile: Path | None = None
+    height_m: float | None = None
+    sex: str | None = None
+    format: str | None = None
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """The parsed ``scenario.toml`` (nothing else read yet)."""
+
+    root: Path
+    toml_path: Path
+    name: str
+    floorplan: Path
+    cell_m: float
+    tx_power_dbm: float
+    alpha_db: float
+    beacons: Path
+    members: tuple[MemberSpec, ...]
+    truth: Path | None = None
+    round_s: float = 1.0
+    rssmap: Path | None = None
+    description: str = ""
+
+    @property
+    def member_names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.members)
+
+
+@dataclass(frozen=True)
+class BeaconLog:
+    """Peer-to-peer beacons: row k is ``receiver[k]`` hearing ``sender[k]`` at ``rssi_dbm[k]`` at ``t_s[k]``.
+
+    Rows are sorted by time.  ``receiver`` and ``sender`` are arrays of member names (``object``).
+    """
+
+    t_s: np.ndarray
+    receiver: np.ndarray
+    sender: np.ndarray
+    rssi_dbm: np.ndarray
+
+    def __post_init__(self):
+        t = np.asarray(self.t_s, dtype=float).reshape(-1)
+        order = np.argsort(t, kind="stable")
+        for name, arr in (("t_s", t), ("receiver", self.receiver), ("sender", self.sender), ("rssi_dbm", self.rssi_dbm)):
+            a = np.asarray(arr, dtype=float if name in ("t_s", "rssi_dbm") else object).reshape(-1)
+            if a.shape[0] != t.shape[0]:
+                raise ValueError(f"BeaconLog: {name} has {a.shape[0]} rows, t_s has {t.shape[0]}")
+            a = a[order]
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def span_s(self) -> tuple[float, float] | None:
+        return (float(self.t_s[0]), float(self.t_s[-1])) if len(self) else None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every member name that appears as a receiver or a sender, sorted."""
+        return tuple(sorted(set(self.receiver.tolist()) | set(self.sender.tolist())))
+
+
+@dataclass(frozen=True)
+class BeaconRound:
+    """One beacon round: ``pathloss_db[receiver][sender]`` = m(sender, receiver), dB, at ``t_s``."""
+
+    t_s: float
+    pathloss_db: Mapping[str, Mapping[str, float]]
+
+    @property
+    def n_links(self) -> int:
+        return sum(len(v) for v in self.pathloss_db.values())
+
+
+@dataclass(frozen=True)
+class TruthLog:
+    """Ground-truth positions: ``member[k]`` was at ``xy_m[k]`` (x east, y north) at ``t_s[k]``."""
+
+    t_s: np.ndarray
+    member: np.ndarray
+    xy_m: np.ndarray
+
+    def __post_init__(self):
+        t = np.asarray(self.t_s, dtype=float).reshape(-1)
+        xy = np.asarray(self.xy_m, dtype=float).reshape(-1, 2)
+        mem = np.asarray(self.member, dtype=object).reshape(-1)
+        if not (xy.shape[0] == mem.shape[0] == t.shape[0]):
+            raise ValueError("TruthLog: t_s, member and xy_m must have the same number of rows")
+        order = np.lexsort((t, mem.astype(str)))
+        for name, a in (("t_s", t[order]), ("member", mem[order]), ("xy_m", xy[order])):
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(sorted(set(self.member.tolist())))
+
+    def track(self, member: str) -> tuple[np.ndarray, np.ndarray]:
+        """(t_s (n,), xy_m (n, 2)) of one member, in time order (empty arrays when absent)."""
+        sel = self.member == member
+        return self.t_s[sel], self.xy_m[sel]
+
+    def at(self, member: str, t_s) -> np.ndarray:
+        """Truth of ``member`` linearly interpolated at times ``t_s`` -> (..., 2); NaN outside its span."""
+        t = np.asarray(t_s, dtype=float)
+        tt, xy = self.track(member)
+        out = np.full(t.shape + (2,), np.nan)
+        if tt.shape[0] == 0:
+            return out
+        inside = (t >= tt[0]) & (t <= tt[-1])
+        for k in range(2):
+            out[..., k] = np.where(inside, np.interp(t, tt, xy[:, k]), np.nan)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A scenario with every file loaded and checked (see :func:`load_scenario`)."""
+
+    spec: ScenarioSpec
+    floorplan: object  # clips_fusion.floorplan.FloorPlan
+    recordings: Mapping[str, object]  # member -> pdr.recording.Recording
+    profiles: Mapping[str, object | None]  # member -> pdr.stride.StrideProfile or None
+    beacons: BeaconLog
+    truth: TruthLog | None = None
+
+    @property
+    def members(self) -> tuple[MemberSpec, ...]:
+        return self.spec.members
+
+    def member_span_s(self, name: str) -> tuple[float, float]:
+        """Scenario-clock span of a member's recording: (t_start + offset_s, t_end + offset_s)."""
+        m = next(m for m in self.spec.members if m.name == name)
+        rec = self.recordings[name]
+        return (rec.t_start_s + m.offset_s, rec.t_end_s + m.offset_s)
+
+
+# ----------------------------------------------------------------------------- problems
+
+
+class _Problems:
+    """Collects ``file[:line]: message`` strings."""
+
+    def __init__(self):
+        self.items: list[str] = []
+
+    def add(self, message: str, path=None, line: int | None = None) -> None:
+        self.items.append(str(ClipsError(message, path, line)))
+
+    def extend(self, items: Sequence[str]) -> None:
+        self.items.extend(items)
+
+    def __bool__(self) -> bool:
+        return bool(self.items)
+
+
+def _raise_if(problems: _Problems, path) -> None:
+    if problems:
+        n = len(problems.items)
+        raise ScenarioError(
+            f"the scenario has {n} problem{'s' if n > 1 else ''}; nothing was run (each is listed below)",
+            path,
+            problems=tuple(problems.items),
+        )
+
+
+def _line_of(text: str, key: str, occurrence: int = 0) -> int | None:
+    """Best-effort 1-based line of the ``occurrence``-th ``key = ...`` in a TOML text."""
+    pat = re.compile(rf"^\s*{re.escape(key)}\s*=", re.MULTILINE)
+    hits = list(pat.finditer(text))
+    if occurrence < len(hits):
+        return text.count("\n", 0, hits[occurrence].start()) + 1
+    return None
+
+
+def _member_table_lines(text: str) -> list[int]:
+    return [text.count("\n", 0, m.start()) + 1 for m in re.finditer(r"^\s*\[\[\s*members\s*\]\]", text, re.MULTILINE)]
+
+
+# ----------------------------------------------------------------------------- scenario.toml
+
+
+def resolve_scenario_path(path: str | os.PathLike) -> Path:
+    """The ``scenario.toml`` for a folder or a file path; :class:`ScenarioError` when absent."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / SCENARIO_FILE
+    if not p.is_file():
+        hint = (
+            f"a scenario folder must contain {SCENARIO_FILE}"
+            if p.name == SCENARIO_FILE or not p.suffix
+            else f"give a scenario folder (with {SCENARIO_FILE}) or its {SCENARIO_FILE}"
+        )
+        raise ScenarioError(f"no such scenario: {hint}", p, problems=())
+    return p
+
+
+def _num(value, key: str, where: str, problems: _Problems, path, line, lo=None, hi=None, lo_open=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+        problems.add(f"{where}{key} = {value!r} must be a number", path, line)
+        return None
+    v = float(value)
+    if lo is not None and (v <= lo if lo_open else v < lo) or hi is not None and v > hi:
+        rng = f"{'(' if lo_open else '['}{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+        problems.add(f"{where}{key} = {value!r} is outside the allowed range {rng}", path, line)
+        return None
+    return v
+
+
+def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathLike | None = None) -> ScenarioSpec:
+    """Parse and check a ``scenario.toml`` text (types, required keys, ranges, duplicate members).
+
+    File existence is *not* checked here (see :func:`load_scenario`).  Unknown keys are warnings.
+    Raises :class:`ScenarioError` listing every problem.
+    """
+    path = Path(path)
+    root = Path(root) if root is not None else path.parent
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(e))
+        line = int(m.group(1)) if m else None
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(e))
+        raise ScenarioError(f"TOML syntax error: {msg}; fix the line (see https://toml.io)", path, line, problems=()) from None
+
+    problems = _Problems()
+    for key in doc:
+        if key not in TOP_KEYS:
+            warn(f"unknown key {key!r} ignored (known keys: {', '.join(TOP_KEYS)})", path, _line_of(text, key))
+
+    def req(key, kind):
+        if key not in doc:
+            problems.add(f"missing required key {key!r} ({kind})", path)
+            return None
+        return doc[key]
+
+    def as_path(key, value, where="", line=None):
+        if value is None:
+            return None
+        if not isinstance(value, str) or not value.strip():
+            problems.add(f"{where}{key} = {value!r} must be a file path (a string, relative to the scenario folder)", path, line)
+            return None
+        return (root / value).resolve() if not Path(value).is_absolute() else Path(value)
+
+    name = doc.get("name", root.resolve().name)
+    if not isinstance(name, str):
+        problems.add(f"name = {name!r} must be a string", path, _line_of(text, "name"))
+        name = str(name)
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        problems.add(f"description = {description!r} must be a string", path, _line_of(text, "description"))
+        description = ""
+    floorplan = as_path("floorplan", req("floorplan", "a floor-plan file: ILC GeoJSON, text grid or PNG"), line=_line_of(text, "floorplan"))
+    beacons = as_path("beacons", req("beacons", "the beacon log CSV: t_s, receiver, sender, rssi_dbm"), line=_line_of(text, "beacons"))
+    truth = as_path("truth", doc.get("truth"), line=_line_of(text, "truth"))
+    rssmap = as_path("rssmap", doc.get("rssmap"), line=_line_of(text, "rssmap"))
+    cell_m = _num(doc.get("cell_m", 2.0), "cell_m", "", problems, path, _line_of(text, "cell_m"), lo=0.0, hi=50.0, lo_open=True)
+    tx = req("tx_power_dbm", "the beacon transmit power in dBm, e.g. 20.0")
+    tx = None if tx is None else _num(tx, "tx_power_dbm", "", problems, path, _line_of(text, "tx_power_dbm"), lo=-30.0, hi=40.0)
+    alpha = _num(doc.get("alpha_db", 10.0), "alpha_db", "", problems, path, _line_of(text, "alpha_db"), lo=0.0, hi=60.0, lo_open=True)
+    round_s = _num(doc.get("round_s", 1.0), "round_s", "", problems, path, _line_of(text, "round_s"), lo=0.0, hi=600.0, lo_open=True)
+
+    members: list[MemberSpec] = []
+    raw_members = doc.get("members")
+    table_lines = _member_table_lines(text)
+    if raw_members is None:
+        problems.add("no [[members]] table: add one [[members]] table (name, recording) per team member", path)
+    elif not isinstance(raw_members, list) or not all(isinstance(m, dict) for m in raw_members):
+        problems.add("members must be an array of tables: write each member as a [[members]] table", path, _line_of(text, "members"))
+    elif not raw_members:
+        problems.add("members is empty: add one [[members]] table per team member", path)
+    else:
+        seen: dict[str, int] = {}
+        for i, m in enumerate(raw_members):
+            line = table_lines[i] if i < len(table_lines) else None
+            where = f"members[{i}]."
+            for key in m:
+                if key not in MEMBER_KEYS:
+                    warn(f"{where}{key}: unknown key ignored (known keys: {', '.join(MEMBER_KEYS)})", path, line)
+            mname = m.get("name")
+            if not isinstance(mname, str) or not mname.strip():
+                problems.add(f"{where}name = {mname!r}: every member needs a non-empty name (a string)", path, line)
+                mname = None
+            elif any(ch in mname for ch in ',"\n\r'):
+                problems.add(f"{where}name = {mname!r} must not contain commas, quotes or newlines (it appears in CSV files)", path, line)
+                mname = None
+            elif mname in seen:
+                problems.add(f"{where}name = {mname!r} is used twice (also members[{seen[mname]}]); names must be unique", path, line)
+                mname = None
+            else:
+                seen[mname] = i
+            if "recording" not in m:
+                problems.add(f"{where}recording: missing required key (the member's sensor recording file)", path, line)
+            rec = as_path("recording", m.get("recording"), where, line)
+            offset = _num(m.get("offset_s", 0.0), "offset_s", where, problems, path, line)
+            profile = as_path("profile", m.get("profile"), where, line)
+            height = m.get("height_m")
+            if height is not None:
+                height = _num(height, "height_m", where, problems, path, line, lo=0.5, hi=2.5)
+            sex = m.get("sex")
+            if sex is not None and (not isinstance(sex, str) or sex.lower() not in ("m", "f", "male", "female")):
+                problems.add(f"{where}sex = {sex!r} must be 'm' or 'f'", path, line)
+                sex = None
+            fmt = m.get("format")
+            if fmt is not None and not isinstance(fmt, str):
+                problems.add(f"{where}format = {fmt!r} must be a format name (a string)", path, line)
+                fmt = None
+            if mname is not None and rec is not None and offset is not None:
+                members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt))
+    _raise_if(problems, path)
+    return ScenarioSpec(
+        root=root.resolve(),
+        toml_path=path,
+        name=name,
+        floorplan=floorplan,
+        cell_m=cell_m,
+        tx_power_dbm=tx,
+        alpha_db=alpha,
+        beacons=beacons,
+        members=tuple(members),
+        truth=truth,
+        round_s=round_s,
+        rssmap=rssmap,
+        description=description,
+    )
+
+
+def read_scenario_spec(path: str | os.PathLike) -> ScenarioSpec:
+    """Read ``scenario.toml`` from a folder (or the file itself) -> :class:`ScenarioSpec`."""
+    p = resolve_scenario_path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError("scenario.toml is not UTF-8 text", p, problems=()) from None
+    return parse_scenario_toml(text, p, p.parent)
+
+
+# ----------------------------------------------------------------------------- CSV files
+
+
+def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kinds: Mapping[str, str]):
+    """Rows of a CSV with a header naming ``columns`` (any order, extra columns ignored).
+
+    ``kinds[col]`` is ``"float"`` or ``"name"``.  Returns a dict of lists.  Bad rows are problems,
+    except a truncated *last* line (a logger that stopped mid-write), which is a warning.
+    """
+    out = {c: [] for c in columns}
+    lines = text.splitlines()
+    reader = csv.reader(io.StringIO(text))
+    header, header_line = None, 0
+    for row in reader:
+        header_line = reader.line_num
+        if not row or (len(row) == 1 and not row[0].strip()) or row[0].lstrip().startswith("#"):
+            continue
+        header = [h.strip() for h in row]
+        break
+    if header is None:
+        problems.add(f"empty file: expected a header line {','.join(columns)} and rows", path)
+        return None
+    missing = [c for c in columns if c not in header]
+    if missing:
+        problems.add(
+            f"the header lacks column(s) {', '.join(missing)} (found {', '.join(header)}); the header must name {', '.join(columns)}",
+            path,
+            header_line,
+        )
+        return None
+    idx = {c: header.index(c) for c in columns}
+    n_bad, n_rows = 0, 0
+    last_data_line = len(lines)
+    while last_data_line > 0 and not lines[last_data_line - 1].strip():
+        last_data_line -= 1
+    for row in reader:
+        lineno = reader.line_num
+        if not row or (len(row) == 1 and not row[0].strip()) or row[0].lstrip().startswith("#"):
+            continue
+        n_rows += 1
+        why = None
+        vals = {}
+        if len(row) < len(header):
+            why = f"{len(row)} field(s), the header has {len(header)}"
+        else:
+            for c in columns:
+                s = row[idx[c]].strip()
+                if kinds[c] == "float":
+                    try:
+                        v = float(s)
+                    except ValueError:
+                        why = f"{c} = {s!r} is not a number"
+                        break
+                    if not math.isfinite(v):
+                        why = f"{c} = {s!r} is not a finite number"
+                        break
+                    vals[c] = v
+                else:
+                    if not s:
+                        why = f"{c} is empty"
+                        break
+                    vals[c] = s
+        if why is not None:
+            if lineno == last_data_line and len(row) < len(header):
+                warn(f"truncated last line ({why}) skipped", path, lineno)
+                continue
+            n_bad += 1
+            if n_bad <= MAX_ROW_PROBLEMS:
+                problems.add(f"bad row: {why}; expected {','.join(columns)}", path, lineno)
+            continue
+        for c in columns:
+            out[c].append(vals[c])
+    if n_bad > MAX_ROW_PROBLEMS:
+        problems.add(f"... and {n_bad - MAX_ROW_PROBLEMS} more bad rows ({n_bad} of {n_rows})", path)
+    return out
+
+
+def parse_beacons_csv(text: str, path=None) -> tuple[BeaconLog | None, list[str]]:
+    """Parse a beacon log (``t_s, receiver, sender, rssi_dbm``) -> (log or None, problems)."""
+    problems = _Problems()
+    cols = _parse_csv(text, path, BEACON_COLUMNS, problems, {"t_s": "float", "receiver": "name", "sender": "name", "rssi_dbm": "float"})
+    if cols is None:
+        return None, problems.items
+    rssi = np.asarray(cols["rssi_dbm"], dtype=float)
+    bad = np.flatnonzero((rssi < RSSI_RANGE_DBM[0]) | (rssi > RSSI_RANGE_DBM[1]))
+    if bad.size:
+        problems.add(
+            f"{bad.size} rssi_dbm value(s) outside the plausible range {list(RSSI_RANGE_DBM)} dBm (first: {rssi[bad[0]]:g}); "
+            "rssi_dbm is the received power in dBm, a negative number",
+            path,
+        )
+    self_links = sum(r == s for r, s in zip(cols["receiver"], cols["sender"]))
+    if self_links:
+        problems.add(f"{self_links} row(s) where a member hears itself (receiver == sender); remove them", path)
+    if not cols["t_s"] and not problems:
+        warn("the beacon log has no rows: members are localized by dead reckoning alone", path)
+    log = BeaconLog(cols["t_s"], np.array(cols["receiver"], dtype=object), np.array(cols["sender"], dtype=object), rssi)
+    return log, problems.items
+
+
+def parse_truth_csv(text: str, path=None) -> tuple[TruthLog | None, list[str]]:
+    """Parse a truth file (``t_s, member, x_m, y_m``) -> (log or None, problems)."""
+    problems = _Problems()
+    cols = _parse_csv(text, path, TRUTH_COLUMNS, problems, {"t_s": "float", "member": "name", "x_m": "float", "y_m": "float"})
+    if cols is None:
+        return None, problems.items
+    xy = np.column_stack([cols["x_m"], cols["y_m"]]) if cols["t_s"] else np.zeros((0, 2))
+    log = TruthLog(cols["t_s"], np.array(cols["member"], dtype=object), xy)
+    return log, problems.items
+
+
+# ----------------------------------------------------------------------------- pure checks
+
+
+def check_beacon_members(beacons: BeaconLog, member_names: Sequence[str], path=None) -> list[str]:
+    """Problems for beacon-log names that are not scenario members (the log and the TOML disagree)."""
+    problems = _Problems()
+    known = set(member_names)
+    for role, arr in (("receiver", beacons.receiver), ("sender", beacons.sender)):
+        names, counts = np.unique(arr.astype(str), return_counts=True) if len(arr) else ([], [])
+        for n, c in zip(names, counts):
+            n = str(n)
+            if n not in known:
+                problems.add(
+                    f"{role} {n!r} ({c} row(s)) is not a member of the scenario; add a [[members]] table named {n!r} "
+                    f"to scenario.toml or remove its rows (members: {', '.join(member_names)})",
+                    path,
+                )
+    return problems.items
+
+
+def _overlap(a: tuple[float, float], b: tuple[float, float]) -> float:
+    return min(a[1], b[1]) - max(a[0], b[0])
+
+
+def check_clock_overlap(
+    member_spans_s: Mapping[str, tuple[float, float]],
+    beacon_spans_s: Mapping[str, tuple[float, float]] | None = None,
+    path=None,
+) -> list[str]:
+    """Problems for clocks that do not overlap (scenario clock, seconds).
+
+    A member's recording span must overlap at least one other member's span (when the team has
+    more than one member), and the span of the beacons that member sent or received.
+    """
+    problems = _Problems()
+    names = list(member_spans_s)
+    hint = "set offset_s in its [[members]] table so that t_scenario = t_recording + offset_s"
+    for n in names:
+        a = member_spans_s[n]
+        if len(names) > 1 and all(_overlap(a, member_spans_s[o]) < 0 for o in names if o != n):
+            others = ", ".join(f"{o} [{member_spans_s[o][0]:.1f}, {member_spans_s[o][1]:.1f}]" for o in names if o != n)
+            problems.add(
+                f"member {n!r}: its recording covers scenario time [{a[0]:.1f}, {a[1]:.1f}] s and overlaps no other member ({others}); {hint}",
+                path,
+            )
+        if beacon_spans_s and n in beacon_spans_s:
+            b = beacon_spans_s[n]
+            if _overlap(a, b) < 0:
+                problems.add(
+                    f"member {n!r}: its recording covers scenario time [{a[0]:.1f}, {a[1]:.1f}] s but its beacons are at "
+                    f"[{b[0]:.1f}, {b[1]:.1f}] s: the clocks do not overlap; {hint}",
+                    path,
+                )
+    return problems.items
+
+
+def beacon_spans(beacons: BeaconLog) -> dict[str, tuple[float, float]]:
+    """For each name, the (first, last) time it appears in the log as receiver or sender."""
+    out: dict[str, tuple[float, float]] = {}
+    for n in beacons.names:
+        sel = (beacons.receiver == n) | (beacons.sender == n)
+        t = beacons.t_s[sel]
+        out[n] = (float(t.min()), float(t.max()))
+    return out
+
+
+def check_truth_accessible(floorplan, truth: TruthLog, path=None) -> list[str]:
+    """Problems for truth points the floor plan says nobody can stand on.
+
+    A point in an accessible cell is fine.  A point in an inaccessible cell but within one cell
+    (``cell_m``) of an accessible cell centre is a rasterisation effect at a wall and gets one
+    warning; a point farther than that from every accessible cell is a problem: the floor plan,
+    its ``cell_m`` or the truth coordinates are wrong.
+    """
+    problems = _Problems()
+    if len(truth) == 0:
+        return []
+    idx = floorplan.cell_index_at_xy(truth.xy_m)
+    off = np.flatnonzero(idx < 0)
+    if off.size == 0:
+        return []
+    cells = floorplan.cell_xy_m
+    d = np.full(off.size, np.inf)
+    for k0 in range(0, off.size, 256):
+        p = truth.xy_m[off[k0 : k0 + 256]]
+        d[k0 : k0 + 256] = np.sqrt(((p[:, None, :] - cells[None, :, :]) ** 2).sum(-1)).min(axis=1)
+    far = off[d > floorplan.cell_m]
+    near = off.size - far.size
+    if near:
+        warn(
+            f"{near} truth point(s) lie on inaccessible cells within one cell ({floorplan.cell_m:g} m) of an accessible one "
+            "(rasterisation at walls); their errors are measured as given",
+            path,
+        )
+    for k in far[:MAX_ROW_PROBLEMS]:
+        x, y = truth.xy_m[k]
+        problems.add(
+            f"truth point of {truth.member[k]!r} at t = {truth.t_s[k]:.2f} s, (x, y) = ({x:.2f}, {y:.2f}) m lies on an "
+            f"inaccessible cell of the floor plan, farther than {floorplan.cell_m:g} m from any accessible cell; "
+            "check the floor plan, cell_m and the truth coordinates (x east, y north, metres)",
+            path,
+        )
+    if far.size > MAX_ROW_PROBLEMS:
+        problems.add(f"... and {far.size - MAX_ROW_PROBLEMS} more inaccessible truth points ({far.size} in all)", path)
+    return problems.items
+
+
+# ----------------------------------------------------------------------------- beacon rounds
+
+
+def round_starts(t_s: np.ndarray, round_s: float) -> np.ndarray:
+    """Index of the first beacon of each round: a round opens at the first beacon not yet in a round
+    and holds every beacon less than ``round_s`` after it (greedy windows).  A burst of beacons
+    shorter than ``round_s`` is never split, whatever the phase of the clock."""
+    t = np.asarray(t_s, dtype=float)
+    starts, k = [], 0
+    while k < t.size:
+        starts.append(k)
+        k = int(np.searchsorted(t, t[k] + round_s, side="left"))
+    return np.asarray(starts, dtype=np.int64)
+
+
+def group_rounds(beacons: BeaconLog, tx_power_dbm: float, round_s: float = 1.0) -> list[BeaconRound]:
+    """Group beacons into rounds of at most ``round_s`` seconds: m(i, j) = tx_power_dbm - rssi_dbm.
+
+    A round opens at the first beacon not yet in a round and holds the beacons less than
+    ``round_s`` after it (:func:`round_starts`); it is stamped at the time of its last beacon, so a
+    round never uses a beacon from its future.  When receiver j heard sender i several times in a
+    round, the median path loss is used (robust to one fading outlier).  Choose ``round_s`` shorter
+    than the beaconing period minus its burst (default 1 s for beacons every 2 s), so that one
+    round never swallows the start of the next.
+    """
+    if not (math.isfinite(round_s) and round_s > 0):
+        raise ValueError(f"round_s = {round_s!r} must be a positive number of seconds")
+    if len(beacons) == 0:
+        return []
+    t = beacons.t_s
+    pl = tx_power_dbm - beacons.rssi_dbm
+    rounds: list[BeaconRound] = []
+    starts = round_starts(t, round_s)
+    for lo, hi in zip(starts, np.r_[starts[1:], len(t)]):
+        links: dict[str, dict[str, list[float]]] = {}
+        for r, s, v in zip(beacons.receiver[lo:hi], beacons.sender[lo:hi], pl[lo:hi]):
+            links.setdefault(r, {}).setdefault(s, []).append(float(v))
+        table = {r: MappingProxyType({s: float(np.median(v)) for s, v in sorted(d.items())}) for r, d in sorted(links.items())}
+        rounds.append(BeaconRound(float(t[hi - 1]), MappingProxyType(table)))
+    return rounds
+
+
+# ----------------------------------------------------------------------------- loading
+
+
+def _step_problem(recording) -> str | None:
+    """Why dead reckoning cannot run on ``recording`` (pdr.quality), or None."""
+    try:
+        from pdr.quality import check_step_detectable
+    except ImportError:  # pragma: no cover
+        return None
+    try:
+        check_step_detectable(recording)
+    except ClipsError as e:
+        return e.message
+    return None
+
+
+def _default_load_recording(path, fmt=None):
+    from pdr.formats import load_recording
+
+    return load_recording(path, format=fmt) if fmt else load_recording(path)
+
+
+def _default_load_floorplan(path, cell_m):
+    try:
+        from clips_fusion.floorplan import load_floorplan
+    except ImportError:  # only the text format is available
+        from clips_fusion.floorplan import parse_text_grid
+
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+        return parse_text_grid(text, cell_m=cell_m, name=Path(path).stem, path=path)
+    return load_floorplan(path, cell_m=cell_m)
+
+
+def _default_load_profile(path):
+    from pdr.stride import load_profile
+
+    return load_profile(path)
+
+
+def load_scenario(
+    path: str | os.PathLike,
+    *,
+    load_recording: Callable | None = None,
+    load_floorplan: Callable | None = None,
+    load_profile: Callable | None = None,
+) -> Scenario:
+    """Read and check a whole scenario folder; raise one :class:`ScenarioError` with every problem.
+
+    Checks, all reported together: ``scenario.toml`` syntax, keys, types and ranges; every named
+    file exists and loads (floor plan, recordings, profiles, beacons, truth); beacon and truth
+    names are members; the members' clocks overlap each other and their beacons; truth points lie on
+    accessible cells.  ``load_*`` replace the project's loaders (tests).
+    """
+    spec = read_scenario_spec(path)
+    load_recording = load_recording or _default_load_recording
+    load_floorplan = load_floorplan or _default_load_floorplan
+    load_profile = load_profile or _default_load_profile
+    problems = _Problems()
+    toml = spec.toml_path
+    text = toml.read_text(encoding="utf-8")
+    table_lines = _member_table_lines(text)
+
+    def missing(p: Path, what: str, line=None):
+        if not p.exists():
+            problems.add(f"{what} {p} does not exist; fix the path (relative to the scenario folder {spec.root})", toml, line)
+            return True
+        return False
+
+    floorplan = None
+    if not missing(spec.floorplan, "floorplan", _line_of(text, "floorplan")):
+        try:
+            floorplan = load_floorplan(spec.floorplan, spec.cell_m)
+        except ClipsError as e:
+            problems.add(str(e))
+        except (OSError, ValueError) as e:
+            problems.add(f"cannot read the floor plan: {e}", spec.floorplan)
+    if spec.rssmap is not None:
+        missing(spec.rssmap, "rssmap", _line_of(text, "rssmap"))
+
+    recordings, profiles = {}, {}
+    for i, m in enumerate(spec.members):
+        line = table_lines[i] if i < len(table_lines) else None
+        if not missing(m.recording, f"members[{i}] ({m.name}): recording", line):
+            try:
+                rec = load_recording(m.recording, m.format)
+                if not rec.sensors or not any(len(s) for s in rec.sensors.values()):
+                    problems.add(f"member {m.name!r}: the recording has no sensor samples", m.recording)
+                else:
+                    recordings[m.name] = rec
+                    why = _step_problem(rec)
+                    if why:
+                        problems.add(f"member {m.name!r}: {why}", m.recording)
+            except ClipsError as e:
+                problems.add(f"member {m.name!r}: {e}")
+            except (OSError, ValueError) as e:
+                problems.add(f"member {m.name!r}: cannot read the recording: {e}", m.recording)
+        profiles[m.name] = None
+        if m.profile is not None and not missing(m.profile, f"members[{i}] ({m.name}): profile", line):
+            try:
+                profiles[m.name] = load_profile(m.profile)
+            except ClipsError as e:
+                problems.add(f"member {m.name!r}: {e}")
+
+    beacons = None
+    if not missing(spec.beacons, "beacons", _line_of(text, "beacons")):
+        beacons, items = parse_beacons_csv(spec.beacons.read_text(encoding="utf-8", errors="replace"), spec.beacons)
+        problems.extend(items)
+        if beacons is not None:
+            problems.extend(check_beacon_members(beacons, spec.member_names, spec.beacons))
+    truth = None
+    if spec.truth is not None and not missing(spec.truth, "truth", _line_of(text, "truth")):
+        truth, items = parse_truth_csv(spec.truth.read_text(encoding="utf-8", errors="replace"), spec.truth)
+        problems.extend(items)
+        if truth is not None:
+            for n in truth.names:
+                if n not in spec.member_names:
+                    problems.add(f"member {n!r} is not a member of the scenario; fix its name or remove its rows", spec.truth)
+            if floorplan is not None:
+                problems.extend(check_truth_accessible(floorplan, truth, spec.truth))
+
+    if len(recordings) == len(spec.members):
+        spans = {m.name: (recordings[m.name].t_start_s + m.offset_s, recordings[m.name].t_end_s + m.offset_s) for m in spec.members}
+        problems.extend(check_clock_overlap(spans, beacon_spans(beacons) if beacons is not None else None, toml))
+        if beacons is not None:
+            for n, b in beacon_spans(beacons).items():
+                if n in spans and _overlap(spans[n], b) >= 0 and (b[0] < spans[n][0] - 1.0 or b[1] > spans[n][1] + 1.0):
+                    warn(
+                        f"member {n!r} has beacons at [{b[0]:.1f}, {b[1]:.1f}] s, beyond its recording "
+                        f"[{spans[n][0]:.1f}, {spans[n][1]:.1f}] s; those beacons are used with its last known state",
+                        spec.beacons,
+                    )
+        if beacons is not None:
+            for m in spec.members:
+                if len(beacons) and m.name not in beacons.names:
+                    warn(f"member {m.name!r} neither hears nor is heard by anyone: it is localized by dead reckoning alone", spec.beacons)
+    _raise_if(problems, toml)
+    return Scenario(spec, floorplan, MappingProxyType(recordings), MappingProxyType(profiles), beacons, truth)
+
+
+# ----------------------------------------------------------------------------- writing
+
+
+def beacons_csv_text(beacons: BeaconLog) -> str:
+    """The beacon log as ``beacons.csv`` text (t_s, receiver, sender, rssi_dbm)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(BEACON_COLUMNS)
+    for t, r, s, v in zip(beacons.t_s, beacons.receiver, beacons.sender, beacons.rssi_dbm):
+        w.writerow([f"{t:.3f}", r, s, f"{v:.1f}"])
+    return buf.getvalue()
+
+
+def truth_csv_text(truth: TruthLog) -> str:
+    """Ground truth as ``truth.csv`` text (t_s, member, x_m, y_m)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TRUTH_COLUMNS)
+    for t, m, (x, y) in zip(truth.t_s, truth.member, truth.xy_m):
+        w.writerow([f"{t:.3f}", m, f"{x:.3f}", f"{y:.3f}"])
+    return buf.getvalue()
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
+    return f'"{s}"'
+
+
+def scenario_toml_text(top: Mapping[str, object], members: Sequence[Mapping[str, object]], comment: str = "") -> str:
+    """A ``scenario.toml`` text from top-level keys and one mapping per member (``None`` values are left out)."""
+    lines = [f"# {ln}" for ln in comment.splitlines()] if comment else []
+    for k, v in top.items():
+        if v is not None:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for m in members:
+        lines += ["", "[[members]]"]
+        for k, v in m.items():
+            if v is not None:
+                lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
