@@ -1,22 +1,51 @@
-"""Dead-reckoning accuracy on the ILC 2.0 walks (site2/F4), against the ILC-style baseline.
+"""Dead-reckoning accuracy on the ILC 2.0 walks (site2/F4), against an ILC-style baseline.
 
-Split: the 26 path files sorted by name; even positions (0, 2, ...) calibrate the stride profile
-(and the baseline's Weinberg constant K), odd positions are evaluated; then the other way round.  Each evaluated walk starts at its first waypoint, uses the absolute heading (rotation
-vector / compass, clockwise from north; the map is x east / y north) and gets no correction from
-later waypoints.
+Protocol
+--------
+The 26 path files are sorted by name.  Three calibration/evaluation splits, each evaluating every
+walk only with a profile fitted on *other* walks:
 
-Metrics (per evaluated walk, between the first and the last waypoint time):
+* ``even→odd``: the walks at even positions (0, 2, ...) calibrate the stride profile (and the
+  baseline's Weinberg constant K), the walks at odd positions are evaluated;
+* ``odd→even``: the other way round;
+* ``leave-one-out``: 26 folds, each calibrating on 25 walks and evaluating the one left out.
 
-* distance error = (Σ stride of the steps in that interval − waypoint polyline length) / polyline;
-* end-point error = |start waypoint + PDR displacement − last waypoint| / polyline length;
-* heading error per waypoint segment = angle between the PDR displacement over the segment's
-  time interval and the segment's vector, for segments of ≥ ``--min-segment-m`` (2 m).
+Each evaluated walk starts at its first waypoint, uses the absolute heading only (rotation vector
+/ compass, clockwise from north; the map is x east / y north) and gets no correction from later
+waypoints.
+
+Metrics (per evaluated walk, between the first and the last waypoint time ``t_0 … t_m``)
+---------------------------------------------------------------------------------------
+* **distance error** = (Σ stride of the steps in [t_0, t_m] − L) / L, with L the length of the
+  waypoint polyline; the table gives the median of the signed error over walks and the median of
+  its absolute value;
+* **end-point error** = |P_0 + (p(t_m) − p(t_0)) − P_m| / L, ``p`` the PDR track interpolated at
+  the waypoint times, ``P_k`` the waypoints (the distance walked is taken as L);
+* **heading error per waypoint segment** (the usual ILC definition) = the angle between the PDR
+  displacement ``p(t_{k+1}) − p(t_k)`` and the segment ``P_{k+1} − P_k``, wrapped to (−180°, 180°],
+  for segments of at least ``--min-segment-m`` (2 m).  A waypoint placed ε off the walked line
+  tilts a segment of length ℓ by about ε/ℓ rad, so short segments are mostly waypoint noise; the
+  table gives the plain median of |e| over segments, the **length-weighted median** (each segment
+  counts by its length, the headline figure), and the median over segments of ≥ 5 m.
+* **diagnostic**: the median |e| of the walks' first segments against the others' (in about a
+  third of the site2/F4 walks the first segment is walked 20–46° off the waypoint line, at a
+  steady phone heading that every sensor shares);
+* **diagnostic, not a result**: ``|e| − walk offset``: the same per-segment errors after removing
+  each walk's own length-weighted circular-mean error (which uses all its waypoints).  It splits
+  the heading error into a per-walk constant (absolute heading: magnetic field at the start,
+  phone held at an angle) and what is left per segment (waypoint placement, sway, drift).
+
+Variants: ``smoothed gyro+RV`` is the default heading (``estimate_heading`` source ``auto``: the
+gyroscope's shape anchored to the rotation vector averaged over 60 s, zero phase, so it looks up
+to 30 s of *sensor* data ahead but never at a waypoint); ``causal gyro+RV fusion`` is the
+forward Kalman filter; the profile is fitted from every waypoint segment unless the name says
+``straight-segment``.
 
 Baseline ("ILC baseline"): a simple peak detector (|a| low-passed at 3 Hz, peaks ≥ 0.3 s apart
 above mean + 0.5·std), Weinberg stride ``K·(a_max − a_min)^(1/4)`` per step with K fitted on the
-calibration half, the rotation-vector heading.
+calibration walks (Σ polyline / Σ (a_max − a_min)^(1/4)), the rotation-vector heading.
 
-Run:  python benchmarks/bench_pdr_ilc.py [--data DIR] [--min-segment-m 2]
+Run:  python benchmarks/bench_pdr_ilc.py [--data DIR] [--min-segment-m 2] [--no-loo]
 """
 
 from __future__ import annotations
@@ -43,6 +72,7 @@ from pdr.pipeline import run_pdr  # noqa: E402
 from pdr.resample import uniform_grid  # noqa: E402
 
 DEFAULT_DATA = ROOT.parent / "shared" / "data" / "ilc20" / "data" / "site2" / "F4" / "path_data_files"
+BASELINE = "ILC baseline (Weinberg, RV)"
 
 
 # --- baseline -----------------------------------------------------------------------------------
@@ -88,6 +118,8 @@ def polyline_m(xy):
 
 
 def evaluate(r, track_t, x, y, step_t, stride, min_segment_m):
+    """Per-walk metrics (module notes): (distance error, end-point error, segment heading errors in
+    degrees, polyline length, segment lengths)."""
     wt, wxy = r.truth.waypoints_t_s, r.truth.waypoints_xy_m
     length = polyline_m(wxy)
     m = (step_t >= wt[0]) & (step_t <= wt[-1])
@@ -106,55 +138,96 @@ def evaluate(r, track_t, x, y, step_t, stride, min_segment_m):
             seg.append(180.0)
             continue
         seg.append(math.degrees(wrap_pi(math.atan2(e[0], e[1]) - math.atan2(d[0], d[1]))))
-    return (dist - length) / length, end_err / length, seg, length, seg_len
+    return (dist - length) / length, end_err / length, np.array(seg), length, np.array(seg_len)
 
 
-def run_split(recs, swap, min_segment_m):
-    cal = [r for i, r in enumerate(recs) if (i % 2 == 0) != swap]
-    ev = [r for i, r in enumerate(recs) if (i % 2 == 0) == swap]
-    t0 = time.perf_counter()
-    profile, report = calibrate_profile(cal, name="ilc-cal")
-    t_cal = time.perf_counter() - t0
-    k = baseline_fit_k(cal)
-    variants = {
-        "clips (profile, gyro+RV fusion)": (profile, "auto", {}),
-        "clips (static stride 0.705 m)": (None, "auto", {}),
-        "clips (profile, gyro+compass fusion)": (profile, "fused", {"measurement": "compass"}),
-        "clips (profile, raw compass)": (profile, "compass", {}),
-    }
-    rows = {name: [] for name in variants}
-    rows[f"ILC baseline (Weinberg K={k:.3f}, RV)"] = []
-    for r in ev:
-        for name in rows:
-            if name in variants:
-                prof, src, opts = variants[name]
-                res = run_pdr(r, prof, heading_source=src, heading_options=opts)
+def weighted_median(values, weights):
+    """The value at half of the total weight, values sorted (lower median)."""
+    v, w = np.asarray(values, float), np.asarray(weights, float)
+    if v.size == 0:
+        return float("nan")
+    o = np.argsort(v)
+    c = np.cumsum(w[o])
+    return float(v[o][np.searchsorted(c, 0.5 * c[-1])])
+
+
+def offset_removed(seg_deg, seg_len):
+    """Segment errors minus the walk's length-weighted circular-mean error (the diagnostic)."""
+    if seg_deg.size == 0:
+        return seg_deg
+    a = np.radians(seg_deg)
+    mu = math.atan2(np.sum(seg_len * np.sin(a)), np.sum(seg_len * np.cos(a)))
+    return np.degrees(wrap_pi(a - mu))
+
+
+def summarize(vals):
+    d = np.array([v[0] for v in vals])
+    e = np.array([v[1] for v in vals])
+    h = np.concatenate([v[2] for v in vals])
+    sl = np.concatenate([v[4] for v in vals])
+    h0 = np.concatenate([offset_removed(v[2], v[4]) for v in vals])
+    first = np.array([v[2][0] for v in vals if v[2].size])
+    rest = np.concatenate([v[2][1:] for v in vals])
+    return {"first": np.median(np.abs(first)), "rest": np.median(np.abs(rest)) if rest.size else float("nan"),
+            "dist": np.median(d), "absdist": np.median(np.abs(d)), "end": np.median(e),
+            "head": np.median(np.abs(h)), "whead": weighted_median(np.abs(h), sl),
+            "head5": np.median(np.abs(h[sl >= 5])) if np.any(sl >= 5) else float("nan"),
+            "bias": np.median(h), "floor": weighted_median(np.abs(h0), sl), "segs": len(h)}
+
+
+# --- runs ---------------------------------------------------------------------------------------
+VARIANTS = {
+    # name: (calibration keyword arguments or None for the static stride, heading source, options)
+    "clips (profile, smoothed gyro+RV)": ({}, "auto", {}),
+    "clips (profile, causal gyro+RV fusion)": ({}, "fused", {}),
+    "clips (straight-segment profile)": ({"max_heading_std_deg": 20.0}, "auto", {}),
+    "clips (static stride 0.705 m)": (None, "auto", {}),
+    "clips (profile, gyro+compass fusion)": ({}, "fused", {"measurement": "compass"}),
+    "clips (profile, raw compass)": ({}, "compass", {}),
+}
+
+
+def run_folds(recs, folds, min_segment_m):
+    rows = {name: [] for name in [*VARIANTS, BASELINE]}
+    profiles = []
+    for cal_idx, ev_idx in folds:
+        cal = [recs[i] for i in cal_idx]
+        prof = {}
+        for name, (kw, _, _) in VARIANTS.items():
+            if kw is None:
+                continue
+            key = tuple(sorted(kw.items()))
+            if key not in prof:
+                prof[key] = calibrate_profile(cal, name="ilc-cal", **kw)
+        profiles.append(prof[()])
+        k = baseline_fit_k(cal)
+        for i in ev_idx:
+            r = recs[i]
+            for name, (kw, src, opts) in VARIANTS.items():
+                p = None if kw is None else prof[tuple(sorted(kw.items()))][0]
+                res = run_pdr(r, p, heading_source=src, heading_options=opts)
                 tr = res.track
                 rows[name].append(evaluate(r, tr.t_s, tr.x_m, tr.y_m, res.steps.t_s, res.stride_m, min_segment_m))
-            else:
-                tt, x, y, ts, s = baseline_track(r, k)
-                rows[name].append(evaluate(r, tt, x, y, ts, s, min_segment_m))
-    total = sum(polyline_m(r.truth.waypoints_xy_m) for r in ev)
-    print(f"== split: calibrate on the {len(cal)} walks at {'odd' if swap else 'even'} positions, evaluate on the "
-          f"{len(ev)} at {'even' if swap else 'odd'} positions ({total:.0f} m of waypoint polyline)")
-    print(f"profile: {len(profile.rows)} rows from {len(report.laps)} straight segments "
-          f"(skipped {report.skipped_short} short, {report.skipped_curved} curved, {report.skipped_few_steps} "
-          f"few-step); fitted in {t_cal:.2f} s")
-    for row in profile.rows:
-        print(f"   cadence {row.cadence_hz:.2f} Hz  stride {row.stride_m:.3f} m  ({row.distance_m:.0f} m, {row.steps} steps)")
-    hdr = (f"{'method':40s} {'dist err':>9s} {'|dist err|':>11s} {'end err':>8s} {'heading |e|':>12s} "
-           f"{'|e| ≥5 m':>9s} {'e (bias)':>9s} {'segs':>5s}")
+            tt, x, y, ts, s = baseline_track(r, k)
+            rows[BASELINE].append(evaluate(r, tt, x, y, ts, s, min_segment_m))
+    return rows, profiles
+
+
+def print_table(rows):
+    hdr = (f"{'method':38s} {'dist err':>9s} {'|dist|':>7s} {'end err':>8s} {'head |e|':>9s} {'len-wtd':>8s} "
+           f"{'≥5 m':>6s} {'bias':>6s} {'segs':>5s} {'|e|−walk offset':>16s}")
     print(hdr)
     print("-" * len(hdr))
     out = {}
     for name, vals in rows.items():
-        d = np.array([v[0] for v in vals])
-        e = np.array([v[1] for v in vals])
-        h = np.concatenate([v[2] for v in vals])
-        sl = np.concatenate([v[4] for v in vals])
-        print(f"{name:40s} {100 * np.median(d):+8.1f}% {100 * np.median(np.abs(d)):10.1f}% {100 * np.median(e):7.1f}% "
-              f"{np.median(np.abs(h)):11.1f}° {np.median(np.abs(h[sl >= 5])):8.1f}° {np.median(h):+8.1f}° {len(h):5d}")
-        out[name] = (d, e, h)
+        s = summarize(vals)
+        out[name] = s
+        print(f"{name:38s} {100 * s['dist']:+8.1f}% {100 * s['absdist']:6.1f}% {100 * s['end']:7.1f}% "
+              f"{s['head']:8.1f}° {s['whead']:7.1f}° {s['head5']:5.1f}° {s['bias']:+5.1f}° {s['segs']:5d} "
+              f"{s['floor']:15.1f}°")
+    s = out[next(iter(rows))]
+    print(f"diagnostic ({next(iter(rows))}): median |e| of each walk's first segment {s['first']:.1f}°, "
+          f"of the other segments {s['rest']:.1f}°")
     print()
     return out
 
@@ -163,6 +236,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default=str(DEFAULT_DATA))
     ap.add_argument("--min-segment-m", type=float, default=2.0)
+    ap.add_argument("--no-loo", action="store_true", help="skip the leave-one-out split (26 calibrations)")
     args = ap.parse_args(argv)
     files = sorted(glob.glob(os.path.join(args.data, "*.txt")))
     if not files:
@@ -171,11 +245,36 @@ def main(argv=None):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         recs = [load_recording(f) for f in files]
-    print(f"ILC 2.0 site2/F4: {len(recs)} walks; medians over walks (distance, end point) and over waypoint segments "
-          f"of ≥ {args.min_segment_m:g} m (heading)\n")
-    for swap in (False, True):
-        run_split(recs, swap, args.min_segment_m)
-    print("targets: |distance error| median ≤ 5 %, end-point error median ≤ 10 % of distance, heading ≤ 6° per segment")
+    n = len(recs)
+    print(f"ILC 2.0 site2/F4: {n} walks, {sum(polyline_m(r.truth.waypoints_xy_m) for r in recs):.0f} m of waypoint "
+          f"polyline; medians over evaluated walks (distance, end point) and over waypoint segments of "
+          f"≥ {args.min_segment_m:g} m (heading; see the module docstring for the definitions)\n")
+    even = [i for i in range(n) if i % 2 == 0]
+    odd = [i for i in range(n) if i % 2 == 1]
+    splits = [("even→odd: calibrate on the walks at even positions, evaluate the odd ones", [(even, odd)]),
+              ("odd→even: calibrate on the walks at odd positions, evaluate the even ones", [(odd, even)])]
+    if not args.no_loo:
+        splits.append((f"leave-one-out: {n} folds, calibrate on {n - 1} walks, evaluate the one left out",
+                       [([j for j in range(n) if j != i], [i]) for i in range(n)]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for title, folds in splits:
+            t0 = time.perf_counter()
+            rows, profiles = run_folds(recs, folds, args.min_segment_m)
+            print(f"== {title} ({time.perf_counter() - t0:.1f} s)")
+            if len(profiles) == 1:
+                profile, report = profiles[0]
+                print(f"profile: {len(profile.rows)} rows from {len(report.laps)} waypoint segments (skipped "
+                      f"{report.skipped_short} short, {report.skipped_curved} curved, {report.skipped_few_steps} "
+                      f"few-step)")
+                for row in profile.rows:
+                    print(f"   cadence {row.cadence_hz:.2f} Hz  stride {row.stride_m:.3f} m  "
+                          f"({row.distance_m:.0f} m, {row.steps} steps)")
+            else:
+                mean_s = [sum(r.distance_m for r in p.rows) / sum(r.steps for r in p.rows) for p, _ in profiles]
+                print(f"profiles: mean stride {min(mean_s):.3f}–{max(mean_s):.3f} m over the {len(profiles)} folds")
+            print_table(rows)
+    print("targets: distance error median ≤ 5 %, end-point error median ≤ 10 % of distance, heading ≤ 6° per segment")
     print("peers' published ILC baseline: distance +24.9 %, end-point 18.8 %, heading 8.5–9.1°")
     return 0
 

@@ -4,21 +4,31 @@ The paper's profile-creation mode has the walker cover laps of known distance ``
 speeds; each lap gives a row ``s = D / n``.  Any walk whose length is known gives such rows, so a
 profile can be fitted from recordings that already carry ground truth:
 
-* **Waypoints** (ILC ``TYPE_WAYPOINT``, GetSensorData ``POSI``): every straight segment between
+* **Waypoints** (ILC ``TYPE_WAYPOINT``, GetSensorData ``POSI``): every segment between
   consecutive waypoints is a lap of length ``D_k = |P_{k+1} − P_k|`` walked in the ``n_k`` steps
   detected between the two waypoint times, at the mean detected cadence ``f_k`` of those steps;
   its walking time is ``T_k = n_k / f_k`` (standing time is not walking time).
-  A segment is used when ``D_k ≥ min_segment_m``, ``n_k ≥ min_steps`` and the walker went straight
-  (the circular std of the step headings ≤ ``max_heading_std_deg``; a curved walk is longer than
-  its chord).
+  A segment is used when ``D_k ≥ min_segment_m`` and ``n_k ≥ min_steps``; with
+  ``max_heading_std_deg`` given, only when the walker also went straight (the circular std of the
+  step headings ≤ ``max_heading_std_deg``; a curved walk is longer than its chord).
 * **A walk of known length** (``distance_m``): the whole recording is one lap.
 
 Laps are then pooled by cadence into at most ``max_rows`` rows (3, like the paper's three speeds)
 of about equal distance, each at least ``min_row_m`` long, summing ``D``, ``n`` and ``T``: one
 short segment is ±1 step (±15 % for 5 m), a pool of them is not.
 
-The waypoint polyline is a lower bound of the distance walked, so a profile fitted from it is
-slightly short if the walker wandered between waypoints.
+Which segments.  By default every segment is used (``max_heading_std_deg=None``): the profile
+then measures metres *of waypoint polyline* per step, the same quantity the path is later judged
+by, including the corners and the wandering between waypoints.  Keeping only straight segments
+gives longer strides than the whole walks show (on the ILC site2/F4 walks +4.7 %, +10.0 % and
++7.1 % median distance error over the held-out polylines of the two halves and leave-one-out,
+against +1.1 %, +7.3 % and +4.7 % with every segment; ``benchmarks/bench_pdr_ilc.py``).
+The waypoint polyline is a lower bound of the distance walked when the walker wandered between
+waypoints, so a profile fitted from it is slightly short of the true stride in that case.
+
+Cadence.  Each lap's cadence ``f_k`` is the mean of the steps' cadence after the same running
+median over ``smooth_steps`` steps that :func:`pdr.pipeline.stride_per_step` applies before it
+looks the stride up, so the profile is fitted and used at the same cadence.
 """
 
 from __future__ import annotations
@@ -59,12 +69,15 @@ class CalibrationReport:
 
 
 def laps_from_waypoints(step_t_s, cadence_hz, waypoints_t_s, waypoints_xy_m, step_heading_rad=None, *,
-                        min_segment_m: float = 3.0, min_steps: int = 3, max_heading_std_deg: float = 20.0,
+                        min_segment_m: float = 3.0, min_steps: int = 3, max_heading_std_deg: float | None = 20.0,
                         source: str = "") -> tuple[list[Lap], dict]:
     """Laps from the segments between consecutive waypoints (see the module notes).
 
+    ``max_heading_std_deg=None`` (or no ``step_heading_rad``) keeps curved segments too.
     Returns the laps and counts of skipped segments (``short``, ``curved``, ``few_steps``).
     """
+    if max_heading_std_deg is not None and not (math.isfinite(max_heading_std_deg) and max_heading_std_deg > 0):
+        raise ValueError(f"max_heading_std_deg must be None or > 0 degrees, got {max_heading_std_deg!r}")
     t = np.asarray(step_t_s, float)
     f = np.asarray(cadence_hz, float)
     wt = np.asarray(waypoints_t_s, float)
@@ -82,7 +95,7 @@ def laps_from_waypoints(step_t_s, cadence_hz, waypoints_t_s, waypoints_xy_m, ste
         if n < min_steps or not np.isfinite(f[m]).any():
             skipped["few_steps"] += 1
             continue
-        if h is not None:
+        if h is not None and max_heading_std_deg is not None:
             r = np.hypot(np.sin(h[m]).mean(), np.cos(h[m]).mean())
             if math.degrees(math.sqrt(-2 * math.log(max(min(r, 1.0), 1e-12)))) > max_heading_std_deg:
                 skipped["curved"] += 1
@@ -129,10 +142,28 @@ def pool_laps(laps, max_rows: int = 3, min_row_m: float = 20.0) -> list[StrideRo
                       round(sum(lp.walking_time_s for lp in g), 4)) for g in groups]
 
 
-def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | None = None, name: str = "user", height_m=None, sex=None,
+def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | None = None, name: str = "user",
+                      height_m=None, sex=None,
                       min_segment_m: float = 3.0, max_rows: int = 3, min_row_m: float = 20.0,
-                      max_heading_std_deg: float = 20.0, step_params=None) -> tuple[StrideProfile, CalibrationReport]:
+                      max_heading_std_deg: float | None = None, step_params=None,
+                      smooth_steps: int = 9) -> tuple[StrideProfile, CalibrationReport]:
     """Fit a :class:`StrideProfile` from recordings (waypoint truth, or a known ``distance_m`` each).
+
+    Parameters
+    ----------
+    recordings : iterable of Recording
+    distance_m : float, optional
+        Length of each walk when the recordings carry no waypoints (one lap per recording).
+    name, height_m, sex :
+        Stored in the profile.
+    min_segment_m, max_rows, min_row_m :
+        See :func:`laps_from_waypoints` and :func:`pool_laps`.
+    max_heading_std_deg : float or None
+        Keep only straight waypoint segments (circular std of the step headings at most this);
+        ``None`` (default) keeps every segment, see the module notes.
+    step_params : pdr.steps.StepParams, optional
+    smooth_steps : int
+        Running-median length (steps) of the cadence, as in :func:`pdr.pipeline.stride_per_step`.
 
     Raises
     ------
@@ -143,8 +174,11 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
     """
     from .heading import estimate_heading
     from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR
+    from .pipeline import smooth_cadence
     from .steps import detect_steps_in
 
+    if not (isinstance(smooth_steps, int) and 1 <= smooth_steps <= 101):
+        raise ValueError(f"smooth_steps must be an integer in [1, 101], got {smooth_steps!r}")
     all_laps: list[Lap] = []
     skipped = {"short": 0, "curved": 0, "few_steps": 0}
     for rec in recordings:
@@ -155,7 +189,7 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
         if distance_m is not None:
             if not (math.isfinite(distance_m) and distance_m > 0):
                 raise ValueError(f"distance_m must be > 0, got {distance_m!r}")
-            cad = float(np.nanmedian(steps.cadence_hz))
+            cad = float(np.nanmedian(smooth_cadence(steps.cadence_hz, smooth_steps)))
             all_laps.append(Lap(float(distance_m), len(steps.t_s), cad, rec.source))
             continue
         tr = rec.truth
@@ -163,16 +197,17 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
             raise DataError("the recording has no waypoint ground truth; give the walked distance with "
                             "--distance-m D", src)
         h = None
-        if any(rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
+        if max_heading_std_deg is not None and any(rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
             h = estimate_heading(rec).at(steps.t_s)
-        laps, sk = laps_from_waypoints(steps.t_s, steps.cadence_hz, tr.waypoints_t_s, tr.waypoints_xy_m, h,
+        cad = smooth_cadence(steps.cadence_hz, smooth_steps)
+        laps, sk = laps_from_waypoints(steps.t_s, cad, tr.waypoints_t_s, tr.waypoints_xy_m, h,
                                        min_segment_m=min_segment_m, max_heading_std_deg=max_heading_std_deg,
                                        source=rec.source)
         all_laps.extend(laps)
         for k in skipped:
             skipped[k] += sk[k]
     if not all_laps:
-        raise DataError(f"no usable straight segment of ≥ {min_segment_m:g} m between waypoints "
+        raise DataError(f"no usable segment of ≥ {min_segment_m:g} m between waypoints "
                         f"({skipped['short']} short, {skipped['curved']} curved, {skipped['few_steps']} with "
                         "too few steps); record longer straight walks or use --distance-m")
     try:

@@ -14,7 +14,27 @@ Sources, all as headings **clockwise from (magnetic) north**, radians, of a devi
 * **fused** — a 2-state Kalman filter, gyroscope as the process and compass (or rotation vector)
   as the measurement, with magnetic-disturbance rejection (below).  This is the answer to the
   paper's compass errors: the gyroscope carries the heading through disturbances and turns, the
-  compass removes the gyroscope's drift.
+  compass removes the gyroscope's drift.  It is causal (usable live).
+* **smoothed** (the default for a recording) — a zero-phase complementary smoother: the shape
+  from the gyroscope, the level from the absolute heading averaged over a long window,
+
+      h(t) = ψ(t) + ō(t),   ō(t) = line fitted to { z(τ) − ψ(τ) : |τ − t| ≤ W/2, τ usable } at t
+
+  with ``ψ`` the integrated gyroscope yaw, ``z`` the absolute heading (rotation vector or
+  compass), ``W = anchor_window_s`` (60 s); in a full, level window ``ō`` is the circular mean of
+  ``z − ψ``, the line follows a gyroscope drift where the window is one-sided. Indoor compass and
+  rotation-vector errors are not white: they are local field distortions lasting seconds to tens
+  of seconds (walking past steel), which the forward filter follows (its time constant is a few
+  seconds); the gyroscope's drift over one window is a fraction of a degree to a few degrees, and
+  a centred window removes a linear drift exactly. It uses sensor data up to ``W/2`` ahead, so it
+  is for recordings, not live use (no ground truth is involved). On the ILC site2/F4 walks
+  (leave-one-out) it lowers the length-weighted segment heading error from 10.5° (fused) to 9.4°, and the
+  part of it left after each walk's constant offset from 9.2° to 7.6°
+  (``benchmarks/bench_pdr_ilc.py``); on synthetic walks with a swinging phone and only a compass,
+  from ~25° to ~4° (tests/test_pipeline.py). Compass samples flagged by the field checks or by
+  :func:`gyro_inconsistent` are left out of the mean, the rotation vector is used as it is, and
+  outliers of either beyond ``gate_sigma × compass_sigma_deg`` are dropped in a second pass
+  (:func:`smooth_heading`).
 
 Kalman filter glossary (filterpy's symbols)::
 
@@ -70,7 +90,8 @@ from .resample import resample_linear, uniform_grid
 
 TWO_PI = 2.0 * math.pi
 AUTO_Y_MAX_UP = 0.7  # forward_axis="auto" keeps device y while |mean up·y| is below this (tilt < ~45°)
-SOURCES = ("auto", "fused", "compass", "rotation_vector", "gyro")
+SOURCES = ("auto", "smoothed", "fused", "compass", "rotation_vector", "gyro")
+ABS_CORRELATION_S = 5.0  # assumed correlation time of indoor absolute-heading errors (smoothed σ)
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
          "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
 
@@ -122,9 +143,11 @@ class Heading:
     heading_rad : ndarray (n,)
         Walking heading, clockwise from north, wrapped to [0, 2π).
     sigma_rad : ndarray (n,)
-        1-σ uncertainty (the filter's ``sqrt(P[0,0])`` for ``fused``; the assumed sensor σ otherwise).
+        1-σ uncertainty (the filter's ``sqrt(P[0,0])`` for ``fused``; for ``smoothed`` the window's
+        spread of ``z − ψ`` over √(usable seconds / ``ABS_CORRELATION_S``); the assumed sensor σ
+        otherwise).
     source : str
-        ``"fused"``, ``"compass"``, ``"rotation_vector"`` or ``"gyro"``.
+        ``"smoothed"``, ``"fused"``, ``"compass"``, ``"rotation_vector"`` or ``"gyro"``.
     disturbed : ndarray of bool (n,) or None
         Samples where the magnetic field was flagged as disturbed.
     accepted : ndarray of bool (n,) or None
@@ -423,6 +446,179 @@ def fuse_heading_filterpy(dt_s: float, dpsi_rad: np.ndarray, z_rad: np.ndarray, 
     return out_h, np.sqrt(out_s), acc
 
 
+# --- complementary smoother -----------------------------------------------------------------
+def circular_moving_mean(angle_rad: np.ndarray, weight: np.ndarray, half_window: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted circular mean over the centred window ``[k − half_window, k + half_window]``
+    (clipped at the ends), by cumulative sums.
+
+    Returns ``(mean_rad, resultant_rad)``: ``atan2(Σ w sin a, Σ w cos a)`` (NaN where the window
+    holds no weight) and the mean resultant length ``R = |Σ w e^{ia}| / Σ w`` (0 there).
+    NaN angles count with weight 0.
+    """
+    a = np.asarray(angle_rad, float)
+    w = np.where(np.isfinite(a), np.asarray(weight, float), 0.0)
+    a = np.where(np.isfinite(a), a, 0.0)
+    n = a.size
+    if not (isinstance(half_window, (int, np.integer)) and half_window >= 0):
+        raise ValueError(f"half_window must be an integer >= 0, got {half_window!r}")
+    cs = np.concatenate([[0.0], np.cumsum(w * np.sin(a))])
+    cc = np.concatenate([[0.0], np.cumsum(w * np.cos(a))])
+    cw = np.concatenate([[0.0], np.cumsum(w)])
+    k = np.arange(n)
+    lo, hi = np.maximum(k - half_window, 0), np.minimum(k + half_window + 1, n)
+    ss, sc, sw = cs[hi] - cs[lo], cc[hi] - cc[lo], cw[hi] - cw[lo]
+    has = sw > 0
+    mean = np.where(has, np.arctan2(ss, sc), np.nan)
+    res = np.where(has, np.hypot(ss, sc) / np.where(has, sw, 1.0), 0.0)
+    return mean, np.clip(res, 0.0, 1.0)
+
+
+def circular_moving_mean_reference(angle_rad, weight, half_window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Plain-loop reference of :func:`circular_moving_mean`."""
+    a = np.asarray(angle_rad, float)
+    w = np.asarray(weight, float)
+    n = a.size
+    mean, res = np.full(n, np.nan), np.zeros(n)
+    for k in range(n):
+        ss = sc = sw = 0.0
+        for j in range(max(0, k - half_window), min(n, k + half_window + 1)):
+            if math.isfinite(a[j]) and w[j] != 0:
+                ss += w[j] * math.sin(a[j])
+                sc += w[j] * math.cos(a[j])
+                sw += w[j]
+        if sw > 0:
+            mean[k] = math.atan2(ss, sc)
+            res[k] = min(1.0, math.hypot(ss, sc) / sw)
+    return mean, res
+
+
+def moving_linear_fit(y: np.ndarray, weight: np.ndarray, half_window: int) -> np.ndarray:
+    """Weighted least-squares line through ``(j, y_j)`` over the centred window
+    ``[k − half_window, k + half_window]`` (clipped at the ends), evaluated at ``k``, by cumulative
+    sums: with ``S_p = Σ w j^p`` and ``Y_p = Σ w j^p y_j``, ``b = (S_0 Y_1 − S_1 Y_0) / (S_0 S_2 − S_1²)``,
+    ``a = (Y_0 − b S_1) / S_0`` and the value ``a + b k``.  A window whose samples span too
+    little (``S_0 S_2 − S_1² ≤ 1e-9 S_0²``) gives the weighted mean; one without weight NaN.
+    Indices are taken relative to ``k``, so the sums stay small.
+    """
+    yv = np.asarray(y, float)
+    w = np.where(np.isfinite(yv), np.asarray(weight, float), 0.0)
+    yv = np.where(np.isfinite(yv), yv, 0.0)
+    n = yv.size
+    j = np.arange(n, dtype=float)
+    c = [np.concatenate([[0.0], np.cumsum(v)]) for v in (w, w * j, w * j * j, w * yv, w * j * yv)]
+    k = np.arange(n)
+    lo, hi = np.maximum(k - half_window, 0), np.minimum(k + half_window + 1, n)
+    s0, s1, s2, y0, y1 = (ci[hi] - ci[lo] for ci in c)
+    # shift the origin to k:  S1' = S1 − k S0,  S2' = S2 − 2k S1 + k² S0,  Y1' = Y1 − k Y0
+    s2 = s2 - 2 * k * s1 + k * k * s0
+    s1 = s1 - k * s0
+    y1 = y1 - k * y0
+    det = s0 * s2 - s1 * s1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = y0 / s0
+        b = (s0 * y1 - s1 * y0) / det
+        a = (y0 - b * s1) / s0
+    out = np.where(det > 1e-9 * s0 * s0, a, mean)
+    return np.where(s0 > 0, out, np.nan)
+
+
+def moving_linear_fit_reference(y, weight, half_window: int) -> np.ndarray:
+    """Plain-loop reference of :func:`moving_linear_fit` (``numpy.polyfit`` per window)."""
+    yv = np.asarray(y, float)
+    w = np.asarray(weight, float)
+    n = yv.size
+    out = np.full(n, np.nan)
+    for k in range(n):
+        idx = [j for j in range(max(0, k - half_window), min(n, k + half_window + 1))
+               if math.isfinite(yv[j]) and w[j] > 0]
+        if not idx:
+            continue
+        jj = np.array(idx, float) - k
+        ww, yy = w[idx], yv[idx]
+        s0, s1, s2 = ww.sum(), (ww * jj).sum(), (ww * jj * jj).sum()
+        if s0 * s2 - s1 * s1 > 1e-9 * s0 * s0:
+            out[k] = np.polyfit(jj, yy, 1, w=np.sqrt(ww))[1]
+        else:
+            out[k] = (ww * yy).sum() / s0
+    return out
+
+
+def smooth_heading(psi_rad: np.ndarray, z_rad: np.ndarray, usable: np.ndarray, fs_hz: float,
+                   window_s: float = 60.0, gate_rad: float | None = math.radians(36.0), passes: int = 2
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Complementary smoother ``h = ψ + ō`` (module notes, source ``smoothed``).
+
+    ``ō`` is found in two passes over ``d = z − ψ``: the circular moving mean ``m``
+    (:func:`circular_moving_mean`, no wrap-around problem) makes ``d`` continuous,
+    ``d_c = m + wrap(d − m)``; then ``ō`` is the moving straight-line fit of ``d_c``
+    (:func:`moving_linear_fit`), so that a gyroscope drift (a ramp in ``d``) is followed also where
+    the window is one-sided (the ends of the recording, gaps in the usable measurements).
+    Outliers the field checks missed (a disturbance that keeps |B| for a moment) are then
+    dropped like the filter's innovation gate does: a measurement with
+    ``|wrap(d − ō)| > gate_rad`` leaves the mean and the fit is repeated (``passes`` fits in all).
+
+    Parameters
+    ----------
+    psi_rad : ndarray (n,)
+        Integrated clockwise gyroscope yaw (unwrapped, any origin), on a uniform ``fs_hz`` grid.
+    z_rad : ndarray (n,)
+        Absolute heading measurements (NaN where absent).
+    usable : ndarray of bool (n,)
+        Measurements allowed into the mean.  If none is usable, all finite ones are used.
+    fs_hz : float
+    window_s : float
+        Window ``W`` (centred, clipped at the recording's ends).
+    gate_rad : float or None
+        Outlier gate on ``|wrap(d − ō)|`` (default 36° = 3 × the compass σ of :class:`FusionParams`);
+        ``None`` keeps every usable measurement.
+    passes : int
+        Number of fits (1 = no outlier pass).
+
+    Returns
+    -------
+    heading_rad (n,), unwrapped; sigma_rad (n,): the window's circular spread of ``z − ψ`` divided
+    by ``sqrt(max(1, W_k / ABS_CORRELATION_S))`` with ``W_k`` the usable time in the window;
+    used (n,) bool: the measurements in the final fit.
+    """
+    if not (math.isfinite(window_s) and window_s > 0):
+        raise ValueError(f"window_s must be > 0 s, got {window_s!r}")
+    if gate_rad is not None and not (math.isfinite(gate_rad) and gate_rad > 0):
+        raise ValueError(f"gate_rad must be None or > 0, got {gate_rad!r}")
+    if not (isinstance(passes, int) and 1 <= passes <= 10):
+        raise ValueError(f"passes must be an integer in [1, 10], got {passes!r}")
+    psi = np.asarray(psi_rad, float)
+    z = np.asarray(z_rad, float)
+    ok = np.asarray(usable, bool) & np.isfinite(z)
+    if not ok.any():
+        ok = np.isfinite(z)
+    if not ok.any():
+        raise ValueError("smooth_heading needs at least one finite absolute heading")
+    d = z - psi
+    half = max(0, int(round(0.5 * window_s * fs_hz)))
+    k = np.arange(psi.size)
+    for it in range(passes):
+        w = ok.astype(float)
+        mean, res = circular_moving_mean(d, w, half)
+        good = np.isfinite(mean)
+        # windows without a usable measurement take the unwrapped offset of the nearest ones
+        m = np.interp(k, k[good], np.unwrap(mean[good]))
+        # d without 2π jumps: the continuous m plus the wrapped residual; then the local line
+        off = moving_linear_fit(m + wrap_pi(np.where(ok, d - m, np.nan)), w, half)
+        off = np.interp(k, k[good], off[good])
+        if gate_rad is None or it == passes - 1:
+            break
+        keep = ok & (np.abs(wrap_pi(np.where(ok, d - off, 0.0))) <= gate_rad)
+        if not keep.any() or keep.sum() == ok.sum():
+            break
+        ok = keep
+    c = np.concatenate([[0.0], np.cumsum(ok)])
+    cnt = (c[np.minimum(k + half + 1, k.size)] - c[np.maximum(k - half, 0)]) / fs_hz  # usable seconds
+    spread = np.sqrt(-2.0 * np.log(np.clip(np.interp(k, k[good], res[good]), 1e-12, 1.0)))
+    sigma = spread / np.sqrt(np.maximum(1.0, cnt / ABS_CORRELATION_S))
+    return psi + off, sigma, ok
+
+
 # --- composition over a recording ------------------------------------------------------------
 def _block_mean(a: np.ndarray, m: int) -> np.ndarray:
     n = (len(a) // m) * m
@@ -441,15 +637,17 @@ def _pick_axis(up: np.ndarray, forward_axis: str) -> np.ndarray:
 def estimate_heading(recording: Recording, source: str = "auto", *, measurement: str = "auto",
                      forward_axis: str = "auto", placement_offset_deg: float = 0.0,
                      declination_deg: float = 0.0, fs_hz: float = 50.0, fusion_hz: float = 10.0,
-                     gravity_cutoff_hz: float = 0.5, params: FusionParams | None = None) -> Heading:
+                     gravity_cutoff_hz: float = 0.5, params: FusionParams | None = None,
+                     anchor_window_s: float = 60.0) -> Heading:
     """Walking heading of a recording (clockwise from north).
 
     Parameters
     ----------
     recording : Recording
-    source : {"auto", "fused", "compass", "rotation_vector", "gyro"}
-        ``auto``: fused when a gyroscope and an absolute source exist, else the absolute source
-        (rotation vector before compass), else the gyroscope alone from heading 0.
+    source : {"auto", "smoothed", "fused", "compass", "rotation_vector", "gyro"}
+        ``auto``: ``smoothed`` (non-causal, see the module notes; ``fused`` is the causal filter)
+        when a gyroscope and an absolute source exist, else the absolute source (rotation vector
+        before compass), else the gyroscope alone from heading 0.
     measurement : {"auto", "compass", "rotation_vector"}
         The absolute heading the fusion corrects the gyroscope with; ``auto`` = the rotation vector
         when the recording has one (Android's own calibrated gyro/magnetometer fusion; on the ILC
@@ -466,6 +664,8 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     gravity_cutoff_hz : float
         Low-pass cut-off of the accelerometer for gravity.
     params : FusionParams, optional
+    anchor_window_s : float
+        Window ``W`` of the ``smoothed`` source, seconds (5–3600).
 
     Returns
     -------
@@ -487,6 +687,8 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     for name, v in (("fs_hz", fs_hz), ("fusion_hz", fusion_hz)):
         if not (math.isfinite(v) and 0 < v <= 1000):
             raise ValueError(f"{name} must be in (0, 1000] Hz, got {v!r}")
+    if not (isinstance(anchor_window_s, (int, float)) and 5.0 <= anchor_window_s <= 3600.0):
+        raise ValueError(f"anchor_window_s must be in [5, 3600] s, got {anchor_window_s!r}")
     block = int(round(fs_hz / fusion_hz))
     if block < 1 or abs(block * fusion_hz - fs_hz) > 1e-6 * fs_hz:
         raise ValueError(f"fusion_hz must divide fs_hz = {fs_hz:g} by an integer, got {fusion_hz!r}")
@@ -504,9 +706,9 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
                         recording.source or None)
     if source == "auto":
         absolute = has_mag or has_rv
-        source = "fused" if has_gyro and absolute else ("rotation_vector" if has_rv else ("compass" if has_mag else "gyro"))
-    need = {"fused": has_gyro and (has_mag or has_rv), "compass": has_mag, "rotation_vector": has_rv,
-            "gyro": has_gyro and (acc is not None or has_rv)}[source]
+        source = "smoothed" if has_gyro and absolute else ("rotation_vector" if has_rv else ("compass" if has_mag else "gyro"))
+    need = {"fused": has_gyro and (has_mag or has_rv), "smoothed": has_gyro and (has_mag or has_rv),
+            "compass": has_mag, "rotation_vector": has_rv, "gyro": has_gyro and (acc is not None or has_rv)}[source]
     if not need:
         raise DataError(f"heading source {source!r} needs sensors this recording lacks", recording.source or None)
 
@@ -546,8 +748,8 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     meas = measurement
     if meas == "auto":
         meas = "rotation_vector" if has_rv else "compass"
-    if source in ("fused", "compass", "rotation_vector"):
-        kind = source if source != "fused" else meas
+    if source in ("fused", "smoothed", "compass", "rotation_vector"):
+        kind = source if source not in ("fused", "smoothed") else meas
         if kind == "compass":
             if not has_mag:
                 raise DataError("measurement 'compass' needs a magnetometer", recording.source or None)
@@ -587,5 +789,9 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         inconsistent = gyro_inconsistent(z, cum_b, fusion_hz, p.consistency_tol_deg, p.consistency_window_s)
         disturbed = disturbed | inconsistent
         usable = usable & ~inconsistent
+    if source == "smoothed":
+        gate = None if p.gate_sigma is None else p.gate_sigma * math.radians(p.compass_sigma_deg)
+        h, s, used = smooth_heading(cum_b, z, usable, fusion_hz, anchor_window_s, gate)
+        return Heading(t_out, wrap_2pi(h + offset), s, "smoothed", disturbed, used)
     h, s, accepted = fuse_heading(dt, dpsi, z, usable, p)
     return Heading(t_out, wrap_2pi(h + offset), s, "fused", disturbed, accepted)

@@ -115,7 +115,8 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
         Path length between displacement events (the grid spacing, 2 m in the paper).
     step_params : StepParams, optional
     heading_source : str
-        See :func:`pdr.heading.estimate_heading`.
+        See :func:`pdr.heading.estimate_heading`; ``"auto"`` is the zero-phase gyro/absolute
+        smoother for a recording, ``"fused"`` the causal Kalman filter.
     heading_options : dict, optional
         Further keyword arguments of :func:`pdr.heading.estimate_heading` (``forward_axis``,
         ``placement_offset_deg``, ``declination_deg``, ``params`` ...).

@@ -29,6 +29,11 @@ def test_laps_from_waypoints_exact():
     h2[(t >= 5) & (t < 10)] = np.linspace(0, 2, 10)
     laps, skipped = laps_from_waypoints(t, np.full(t.size, 2.0), wt, wxy, h2)
     assert skipped["curved"] == 1 and len(laps) == 2
+    # without a straightness limit every long-enough segment is a lap
+    laps, skipped = laps_from_waypoints(t, np.full(t.size, 2.0), wt, wxy, h2, max_heading_std_deg=None)
+    assert skipped["curved"] == 0 and len(laps) == 3
+    with pytest.raises(ValueError, match="max_heading_std_deg must be None or > 0"):
+        laps_from_waypoints(t, np.full(t.size, 2.0), wt, wxy, h2, max_heading_std_deg=-1.0)
 
 
 def test_pool_laps_rows_and_sums():
@@ -67,3 +72,37 @@ def test_calibrate_known_distance_and_errors():
         calibrate_profile([bare])
     with pytest.raises(ValueError, match="distance_m must be > 0"):
         calibrate_profile([w.recording], distance_m=-1.0)
+    with pytest.raises(ValueError, match="smooth_steps must be an integer"):
+        calibrate_profile([w.recording], smooth_steps=0)
+
+
+def test_calibration_cadence_is_the_smoothed_one_the_pipeline_uses():
+    from pdr.pipeline import smooth_cadence
+    from pdr.steps import detect_steps_in
+
+    w = synthesize_walk([(0, 0), (0, 60)], 1.3, seed=9, rhythm_variability=0.05, include=("accelerometer",))
+    steps = detect_steps_in(w.recording)
+    for n in (1, 9):
+        prof, _ = calibrate_profile([w.recording], distance_m=60.0, smooth_steps=n)
+        want = float(np.nanmedian(smooth_cadence(steps.cadence_hz, n)))
+        assert prof.rows[0].cadence_hz == pytest.approx(want, rel=1e-3)
+
+
+def test_straight_only_calibration_skips_curved_segments():
+    true = fit_profile([(100, 140, 80.0)], name="true")
+    # a quarter circle between two waypoints: its steps turn by 90°, the chord is shorter than the walk
+    arc = [(10 * math.sin(a), 10 * math.cos(a)) for a in np.linspace(0, math.pi / 2, 12)]
+    path = [(0.0, -20.0), (0.0, 0.0)] + arc[1:]
+    w = synthesize_walk(path, 1.25, profile=true, seed=5)
+    wt = w.recording.truth.waypoints_t_s
+    wxy = w.recording.truth.waypoints_xy_m
+    import dataclasses
+
+    from pdr.recording import GroundTruth
+
+    keep = [0, 1, len(wt) - 1]  # one straight segment, one curved
+    rec = dataclasses.replace(w.recording, truth=GroundTruth(waypoints_t_s=wt[keep], waypoints_xy_m=wxy[keep]))
+    _, rep_all = calibrate_profile([rec])
+    _, rep_str = calibrate_profile([rec], max_heading_std_deg=20.0)
+    assert len(rep_all.laps) == 2 and rep_all.skipped_curved == 0
+    assert len(rep_str.laps) == 1 and rep_str.skipped_curved == 1

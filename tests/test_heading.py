@@ -14,13 +14,18 @@ from pdr.heading import (
     FusionParams,
     Heading,
     circular_mean,
+    circular_moving_mean,
+    circular_moving_mean_reference,
     circular_std,
     compass_heading,
+    moving_linear_fit,
+    moving_linear_fit_reference,
     estimate_heading,
     fuse_heading,
     fuse_heading_filterpy,
     interp_heading,
     rotation_vector_heading,
+    smooth_heading,
     wrap_2pi,
     wrap_pi,
 )
@@ -96,7 +101,7 @@ def square_rate(t):
     return np.where(ph >= 10.0, (math.pi / 2) / 1.5, 0.0)
 
 
-@pytest.mark.parametrize("source", ["fused", "compass", "rotation_vector", "gyro"])
+@pytest.mark.parametrize("source", ["smoothed", "fused", "compass", "rotation_vector", "gyro"])
 def test_sources_track_a_square_walk(source):
     rec, t, h = flat_phone(square_heading, square_rate, duration_s=46.0)
     est = estimate_heading(rec, source)
@@ -178,3 +183,84 @@ def test_missing_sensors_and_bad_parameters():
     with pytest.raises(ValueError, match="compass_sigma_deg must be"):
         FusionParams(compass_sigma_deg=0)
     assert isinstance(estimate_heading(rec), Heading)
+
+
+def test_auto_is_the_smoother_when_gyro_and_absolute_exist():
+    rec, _, _ = flat_phone(lambda t: 0 * t, lambda t: 0 * t, duration_s=10.0)
+    assert estimate_heading(rec).source == "smoothed"
+    with pytest.raises(ValueError, match="anchor_window_s must be in"):
+        estimate_heading(rec, anchor_window_s=1.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 80), half=st.integers(0, 30))
+def test_circular_moving_mean_agrees_with_reference(seed, n, half):
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-10, 10, n)
+    a[rng.random(n) < 0.15] = np.nan
+    w = (rng.random(n) > 0.2) * rng.uniform(0.5, 2.0, n)
+    m1, r1 = circular_moving_mean(a, w, half)
+    m2, r2 = circular_moving_mean_reference(a, w, half)
+    np.testing.assert_array_equal(np.isnan(m1), np.isnan(m2))
+    ok = ~np.isnan(m1) & (r1 > 1e-6)  # the mean of a zero resultant is undefined
+    np.testing.assert_allclose(wrap_pi(m1[ok] - m2[ok]), 0.0, atol=1e-7)
+    np.testing.assert_allclose(r1, r2, atol=1e-9)
+
+
+def test_smooth_heading_keeps_gyro_shape_and_removes_linear_drift():
+    fs = 10.0
+    t = np.arange(0, 300, 1 / fs)
+    truth = np.radians(350.0) + np.where(t > 100, np.radians(90.0), 0.0)  # a right turn across north
+    psi = truth - truth[0] + math.radians(0.2) * t + 5.0  # gyro: any origin, 0.2°/s drift
+    rng = np.random.default_rng(3)
+    z = np.mod(truth + rng.normal(0, math.radians(10), t.size), 2 * math.pi)
+    usable = np.ones(t.size, bool)
+    usable[1200:1500] = False  # 30 s of flagged compass: bridged by the gyro
+    h, sigma, used = smooth_heading(psi, z, usable, fs, window_s=60.0)
+    err = ang_err_deg(h, truth)
+    # away from the ends and the gap a centred window removes the linear drift: only noise is left
+    inner = ((t > 30) & (t < 110)) | ((t > 180) & (t < 270))
+    assert np.max(err[inner]) < 1.5 and np.median(err) < 0.6
+    # near the ends and across the gap the line is one-sided: larger errors, covered by sigma
+    assert np.max(err) < 5.0
+    assert np.all(err <= 3.0 * np.degrees(sigma))
+    assert not used[1200:1500].any() and used.mean() > 0.85
+    with pytest.raises(ValueError, match="window_s must be > 0"):
+        smooth_heading(psi, z, usable, fs, window_s=0.0)
+    with pytest.raises(ValueError, match="at least one finite"):
+        smooth_heading(psi, np.full(t.size, np.nan), usable, fs)
+    with pytest.raises(ValueError, match="passes must be an integer"):
+        smooth_heading(psi, z, usable, fs, passes=0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 60), half=st.integers(0, 25))
+def test_moving_linear_fit_agrees_with_reference(seed, n, half):
+    rng = np.random.default_rng(seed)
+    y = rng.normal(0, 1, n) + rng.normal(0, 0.1) * np.arange(n)
+    y[rng.random(n) < 0.15] = np.nan
+    w = (rng.random(n) > 0.2) * rng.uniform(0.5, 2.0, n)
+    a = moving_linear_fit(y, w, half)
+    b = moving_linear_fit_reference(y, w, half)
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(a[~np.isnan(a)], b[~np.isnan(b)], atol=1e-7)
+
+
+def test_moving_linear_fit_is_exact_on_a_line():
+    y = 3.0 - 0.25 * np.arange(50.0)
+    w = np.ones(50)
+    w[10:30] = 0  # a gap: the windows beside it are one-sided
+    np.testing.assert_allclose(moving_linear_fit(y, w, 8)[w > 0], y[w > 0], atol=1e-9)
+
+
+def test_smoother_bridges_a_magnetic_disturbance():
+    def dist(t):
+        on = ((t > 40) & (t < 55)).astype(float)[:, None]
+        return on * np.array([40.0, -25.0, 10.0])  # a steel column: |B| and the direction change
+
+    rec, t, h = flat_phone(lambda t: np.radians(10.0) + 0 * t, lambda t: 0 * t, duration_s=120.0,
+                           gyro_bias=math.radians(0.2), disturbance=dist)
+    sm = estimate_heading(rec, "smoothed", measurement="compass")
+    win = (sm.t_s - sm.t_s[0] > 40) & (sm.t_s - sm.t_s[0] < 55)
+    assert np.max(ang_err_deg(sm.heading_rad, h[0])) < 3.0
+    assert sm.disturbed[win].mean() > 0.8 and not sm.accepted[win].any()

@@ -116,3 +116,48 @@ def test_real_ilc_walk_loose():
     truth = wxy[-1] - wxy[0]
     ang = math.degrees(abs((math.atan2(dx, dy) - math.atan2(*truth) + math.pi) % (2 * math.pi) - math.pi))
     assert ang < 15.0
+
+
+def _end_error_frac(w, res):
+    """End-point error of the estimated heading with the true strides, as a fraction of the path."""
+    h = res.heading.at(w.step_times_s)
+    wp = w.recording.truth.waypoints_xy_m
+    x, y = np.sum(w.stride_m * np.sin(h)), np.sum(w.stride_m * np.cos(h))
+    return math.hypot(x - (wp[-1, 0] - wp[0, 0]), y - (wp[-1, 1] - wp[0, 1])) / w.distance_m
+
+
+def test_swinging_phone_compass_only_smoother_beats_causal_filter():
+    # the phone swings ±35° in the hand: the compass swings with it, the gyroscope follows exactly
+    path = [(0, 0), (0, 40), (30, 40), (30, 10), (60, 10)]
+    w = synthesize_walk(path, 1.3, placement="swinging", seed=4, gyro_bias_rads=0.003,
+                        include=("accelerometer", "gyroscope", "magnetometer"))
+    sm = run_pdr(w.recording)
+    fu = run_pdr(w.recording, heading_source="fused")
+    assert sm.heading.source == "smoothed" and fu.heading.source == "fused"
+    err_sm = np.degrees(np.abs(((sm.heading.at(w.truth_t_s) - np.radians(w.heading_deg)) + math.pi)
+                               % (2 * math.pi) - math.pi))
+    assert np.median(err_sm) < 6.0
+    assert _end_error_frac(w, sm) < 0.08
+    assert _end_error_frac(w, fu) > 2 * _end_error_frac(w, sm)
+
+
+def test_real_ilc_smoother_not_worse_than_causal_filter():
+    # walk 9 of site2/F4 (sorted): the rotation vector drifts by ~40° for half a minute mid-walk
+    p = shared_path("ilc20", "data", "site2", "F4", "path_data_files")
+    import glob
+    import os
+
+    from pdr.formats import load_recording
+
+    files = sorted(glob.glob(os.path.join(p, "*.txt")))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = load_recording(files[9])
+    wt, wxy = rec.truth.waypoints_t_s, rec.truth.waypoints_xy_m
+    errs = {}
+    for src in ("smoothed", "fused"):
+        res = run_pdr(rec, heading_source=src)
+        px = np.interp(wt, res.track.t_s, res.track.x_m)
+        py = np.interp(wt, res.track.t_s, res.track.y_m)
+        errs[src] = math.hypot(px[-1] - px[0] - (wxy[-1, 0] - wxy[0, 0]), py[-1] - py[0] - (wxy[-1, 1] - wxy[0, 1]))
+    assert errs["smoothed"] <= errs["fused"]
