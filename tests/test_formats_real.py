@@ -124,3 +124,18 @@ def test_all_oxford_recordings_match_stats(run_clips):
             assert hw is not None and abs(len(hw) - rec.truth.step_count) <= 0.05 * rec.truth.step_count
         else:
             assert hw is None
+
+
+def test_sensor_logger_ios_gravity_points_up_after_loading():
+    """iOS Sensor Logger negates accelerations (Core Motion convention); the loader restores +z up."""
+    import numpy as np
+
+    from pdr.formats import load_recording
+    from pdr.recording import GRAVITY
+
+    folder = shared_path("formats", "sensor_logger", "ios_iPhone13_v1.11")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = load_recording(folder)
+    g = rec.sensors[GRAVITY].values
+    assert np.median(g[:, 2]) > 8.0  # the phone lay roughly flat, face up: +9.5 m/s² on z

@@ -362,7 +362,7 @@ def parse_table(
                 on_bad_lines="skip",
                 quotechar='"',
             )
-        except pd.errors.ParserError as e:  # pragma: no cover - pandas is lenient with names given
+        except (pd.errors.ParserError, ValueError) as e:  # a delimiter pandas cannot use (multi-byte)
             raise FormatError(f"cannot parse the table ({e}); check the delimiter", label)
         if len(df) != len(body_idx):  # pandas dropped rows with too many fields
             raise FormatError("a line has more fields than the header; check the delimiter", label)

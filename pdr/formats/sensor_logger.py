@@ -32,6 +32,7 @@ from ..recording import (
     PRESSURE,
     ROTATION_VECTOR,
     Recording,
+    SensorSeries,
 )
 from . import _common as C
 
@@ -139,4 +140,10 @@ def load(path, **_opts) -> Recording:
         n = sum(1 for ln in b.read_text(m).split("\n")[1:] if ln.strip())
         meta["location_samples"] = str(n)
     meta["files"] = ",".join(sorted(found))
+    if meta.get("platform", "").strip().lower() == "ios":
+        # Sensor Logger on iOS writes Core Motion's sign convention by default (every acceleration axis
+        # negated: gravity reads -z lying flat); Android's (and ours) is the specific force, +z up.
+        for name in (ACCELEROMETER, LINEAR_ACCELERATION, GRAVITY):
+            if name in sensors:
+                sensors[name] = SensorSeries(sensors[name].t_s, -sensors[name].values)
     return Recording(sensors, format=NAME, source=str(p), meta=meta)
