@@ -20,16 +20,15 @@ member, as an ILC path file, so the demo also exercises two loaders and the cloc
 
 from __future__ import annotations
 
-import io
 import math
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import numpy as np
 
 from pdr.atomic import atomic_write_bytes, atomic_write_text
+from pdr.formats.writers import ilc_text, sensor_logger_zip_bytes
 
 from .scenario import BeaconLog, TruthLog, beacons_csv_text, scenario_toml_text, truth_csv_text
 
@@ -189,79 +188,8 @@ def _interp_xy(track: tuple[np.ndarray, np.ndarray], t_s: np.ndarray) -> np.ndar
 # ----------------------------------------------------------------------------- recording files
 
 
-def _csv_block(header: str, t_s: np.ndarray, cols: Sequence[np.ndarray], t0_s: float, t_ns: bool) -> str:
-    t = np.asarray(t_s, dtype=float)
-    out = io.StringIO()
-    out.write(header + "\n")
-    data = np.column_stack(cols)
-    if t_ns:
-        tns = np.round(t * 1e9).astype(np.int64)
-        el = t - t0_s
-        for k in range(t.size):
-            out.write(f"{tns[k]},{el[k]:.4f}," + ",".join(f"{x:.5g}" for x in data[k]) + "\n")
-    return out.getvalue()
-
-
-def _zip_info(name: str) -> zipfile.ZipInfo:
-    """A zip entry with a fixed date, so the same recording gives the same bytes."""
-    info = zipfile.ZipInfo(name, date_time=(2026, 1, 1, 0, 0, 0))
-    info.compress_type = zipfile.ZIP_DEFLATED
-    return info
-
-
-def sensor_logger_zip_bytes(recording) -> bytes:
-    """A Sensor Logger export (zip of CSVs, ``time`` in unix ns, axes written z, y, x) of a recording."""
-    from pdr.recording import ACCELEROMETER, GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR
-
-    files = {
-        ACCELEROMETER: ("TotalAcceleration.csv", ("z", "y", "x"), (2, 1, 0)),
-        GYROSCOPE: ("Gyroscope.csv", ("z", "y", "x"), (2, 1, 0)),
-        MAGNETOMETER: ("Magnetometer.csv", ("z", "y", "x"), (2, 1, 0)),
-        ROTATION_VECTOR: ("Orientation.csv", ("qz", "qy", "qx", "qw"), (2, 1, 0, 3)),
-    }
-    t0 = recording.t_start_s
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as z:
-        for sensor, (fname, names, order) in files.items():
-            s = recording.get(sensor)
-            if s is None or len(s) == 0:
-                continue
-            text = _csv_block("time,seconds_elapsed," + ",".join(names), s.t_s, [s.values[:, k] for k in order], t0, True)
-            z.writestr(_zip_info(fname), text)
-        z.writestr(_zip_info("Metadata.csv"), "device name,platform,appVersion\nclips synthetic phone,synthetic,clips-demo\n")
-    return buf.getvalue()
-
-
-def ilc_text(recording, truth_t_s=None, truth_xy_m=None) -> str:
-    """An ILC path file (``unix_ms<TAB>TYPE_...<TAB>values``) of a recording, with waypoints."""
-    from pdr.recording import ACCELEROMETER, GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR
-
-    types = {
-        ACCELEROMETER: "TYPE_ACCELEROMETER",
-        GYROSCOPE: "TYPE_GYROSCOPE",
-        MAGNETOMETER: "TYPE_MAGNETIC_FIELD",
-        ROTATION_VECTOR: "TYPE_ROTATION_VECTOR",
-    }
-    recs = []
-    for sensor, name in types.items():
-        s = recording.get(sensor)
-        if s is None or len(s) == 0:
-            continue
-        ms = np.round(s.t_s * 1000).astype(np.int64)
-        vals = s.values
-        if sensor == ROTATION_VECTOR:
-            # Android writes x, y, z (w implicit, >= 0) and an accuracy field: q and -q are the same
-            # rotation, so flip to w >= 0 first
-            q = vals[:, :4] * np.where(vals[:, 3:4] < 0, -1.0, 1.0)
-            vals = np.column_stack([q[:, :3], np.full(len(q), 3.0)])
-        for k in range(len(s)):
-            recs.append((ms[k], name + "\t" + "\t".join(f"{x:.5g}" for x in vals[k])))
-    if truth_t_s is not None:
-        for t, (x, y) in zip(np.round(np.asarray(truth_t_s) * 1000).astype(np.int64), truth_xy_m):
-            recs.append((t, f"TYPE_WAYPOINT\t{x:.3f}\t{y:.3f}"))
-    recs.sort(key=lambda r: r[0])
-    head = f"#\tstartTime:{recs[0][0] if recs else 0}\n#\tSiteID:clips-demo\tFloorId:demo\n"
-    return head + "\n".join(f"{t}\t{body}" for t, body in recs) + "\n"
+# Member recordings are written by pdr.formats.writers (the same writers the round-trip tests check);
+# the demo keeps them lean: no uncalibrated or Wi-Fi records.
 
 
 # ----------------------------------------------------------------------------- the scenario
@@ -306,7 +234,7 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
         truth_xy.append(xy[keep])
         if k == 1:
             rel = f"members/{name}.txt"
-            atomic_write_text(folder / rel, ilc_text(walk.recording))
+            atomic_write_text(folder / rel, ilc_text(walk.recording, extra_records=False))
         else:
             rel = f"members/{name}.zip"
             atomic_write_bytes(folder / rel, sensor_logger_zip_bytes(walk.recording))

@@ -66,12 +66,22 @@ at the full grid rate and summed per block; compass vectors are block-averaged. 
 :func:`fuse_heading_filterpy` is the same filter with ``filterpy.kalman.KalmanFilter``, kept as the
 reference the tests compare against.
 
-Placement.  The heading is that of the forward axis plus ``placement_offset_deg``.  For a phone
-held flat in front (the ILC data) the device ``y`` axis is the walking direction and the offset
-is 0.  In a trouser pocket or a bag the walking direction is a fixed but unknown angle from any
-device axis.  ``forward_axis="auto"`` (the default) keeps device ``y`` while it is within ~45° of
-horizontal on average, else takes the more horizontal of ``x`` and ``z``; give the offset if
-known.  Turns and the shape of a trajectory do not depend on it.
+Placement.  The sources above give the heading of a device axis: ``forward_axis="auto"`` (the
+default) keeps device ``y`` while it is within ~45° of horizontal on average, else takes the more
+horizontal of ``x`` and ``z``.  For a phone held flat in front (the ILC data) device ``y`` is the
+walking direction.  In a trouser pocket, a bag or on an arm band the walking direction is a
+slowly varying angle ``δ`` from that axis, which :mod:`pdr.walking_direction` estimates from
+the gait (the horizontal acceleration coherent with the vertical one at the step frequency, its
+180° ambiguity resolved by the gait phase or by continuity with the top edge).  With
+``walking_direction="auto"`` (the default) ``δ`` is added unless the phone is held flat (gravity
+along device z: there the device axis is the better estimate) or ``δ`` is typically below
+``min_gait_offset_deg``; ``Heading.source`` then ends in ``"+gait"`` and ``Heading.placement``
+says what was detected.  The gyroscope still gives the turns: ``δ`` varies only with the way the
+phone is carried.  Giving ``forward_axis`` or ``placement_offset_deg`` (the walking heading minus
+the axis' heading) says the offset is known: no gait offset is added then.
+Synthetic walks (``tests/test_walking_direction.py``, every placement of :mod:`pdr.synth`, with
+turns, rotation vector or compass only): median walking-heading error < 3°, 90th percentile
+< 5°, against ~90° (pocket, arm band) and ~30° (bag) for the device axis.
 The magnetic declination is a further constant (``declination_deg``, east positive) between
 magnetic north and a map's true north.
 """
@@ -87,6 +97,8 @@ from scipy import signal
 from .errors import DataError
 from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
 from .resample import resample_linear, uniform_grid
+from . import walking_direction as wd
+from .walking_direction import FLAT_MIN_UP
 
 TWO_PI = 2.0 * math.pi
 AUTO_Y_MAX_UP = 0.7  # forward_axis="auto" keeps device y while |mean up·y| is below this (tilt < ~45°)
@@ -147,11 +159,19 @@ class Heading:
         spread of ``z − ψ`` over √(usable seconds / ``ABS_CORRELATION_S``); the assumed sensor σ
         otherwise).
     source : str
-        ``"smoothed"``, ``"fused"``, ``"compass"``, ``"rotation_vector"`` or ``"gyro"``.
+        ``"smoothed"``, ``"fused"``, ``"compass"``, ``"rotation_vector"`` or ``"gyro"``, with
+        ``"+gait"`` appended when the walking direction was taken from the gait
+        (:mod:`pdr.walking_direction`) rather than the device axis.
     disturbed : ndarray of bool (n,) or None
         Samples where the magnetic field was flagged as disturbed.
     accepted : ndarray of bool (n,) or None
         Samples where the fusion used the measurement.
+    placement : str or None
+        How the phone was carried (:func:`pdr.walking_direction.classify_placement`), when it was
+        looked at.
+    walking_offset_rad : ndarray (n,) or None
+        The walking direction minus the forward axis' heading that was added (source
+        ``"…+gait"``), else ``None``.
     """
 
     t_s: np.ndarray
@@ -160,6 +180,8 @@ class Heading:
     source: str
     disturbed: np.ndarray | None = None
     accepted: np.ndarray | None = None
+    placement: str | None = None
+    walking_offset_rad: np.ndarray | None = None
 
     @property
     def heading_deg(self) -> np.ndarray:
@@ -240,6 +262,76 @@ def gravity_up(t_s: np.ndarray, accel_mps2: np.ndarray, cutoff_hz: float = 0.5) 
         g = signal.sosfiltfilt(sos, a, axis=0) if len(t_s) > 15 else np.repeat(a.mean(0, keepdims=True), len(a), 0)
     n = np.linalg.norm(g, axis=1, keepdims=True)
     return g / np.where(n > 0, n, 1.0)
+
+
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p ⊗ q`` of (…, 4) quaternions stored ``(x, y, z, w)``."""
+    px, py, pz, pw = np.moveaxis(np.asarray(p, float), -1, 0)
+    qx, qy, qz, qw = np.moveaxis(np.asarray(q, float), -1, 0)
+    return np.stack([pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx,
+                     pw * qz + px * qy - py * qx + pz * qw,
+                     pw * qw - px * qx - py * qy - pz * qz], axis=-1)
+
+
+def quat_prefix_product(q: np.ndarray) -> np.ndarray:
+    """``Q_k = q_0 ⊗ q_1 ⊗ … ⊗ q_k`` for (n, 4) unit quaternions, by a Hillis–Steele scan
+    (⌈log₂ n⌉ vectorised passes, renormalised after each)."""
+    out = np.array(q, float, copy=True)
+    s = 1
+    while s < len(out):
+        out[s:] = quat_multiply(out[:-s], out[s:])
+        out /= np.linalg.norm(out, axis=1, keepdims=True)
+        s *= 2
+    return out
+
+
+def quat_prefix_product_reference(q) -> np.ndarray:
+    """Plain-loop reference of :func:`quat_prefix_product`."""
+    q = np.asarray(q, float)
+    out = np.empty_like(q)
+    acc = np.array([0.0, 0.0, 0.0, 1.0])
+    for k in range(len(q)):
+        acc = quat_multiply(acc, q[k])
+        out[k] = acc
+    return out
+
+
+def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R(q) v`` row by row (q (n, 4) unit, xyzw; v (n, 3))."""
+    qv, w = q[:, :3], q[:, 3:4]
+    t = 2.0 * np.cross(qv, v)
+    return v + w * t + np.cross(qv, t)
+
+
+def gravity_up_gyro(t_s: np.ndarray, accel_mps2: np.ndarray, gyro_rad_s: np.ndarray,
+                    cutoff_hz: float = 0.5) -> np.ndarray:
+    """Unit "up" in the device frame that follows a swinging or turning phone: the accelerometer
+    low-passed in a gyroscope-stabilised frame.
+
+    With ``Q_k = q_1 ⊗ … ⊗ q_k``, ``q_k = exp(½ ω̄_k Δt)`` (``ω̄_k`` the mean rate over the
+    sample interval), ``R(Q_k)`` maps device-frame vectors at sample ``k`` to the device frame
+    at the first sample, a frame fixed in the world.  There gravity is constant, so
+    ``up_k = R(Q_k)ᵀ LP{R(Q_k) a_k} / |…|`` (``LP`` the zero-phase Butterworth of
+    :func:`gravity_up`).  Gyroscope drift only needs to be small over the low-pass' time
+    constant (~1/cutoff_hz), not over the recording.  A plain low-pass (:func:`gravity_up`)
+    lags a phone swinging ±35° at the stride frequency by tens of degrees, which wrecks the
+    tilt compensation of the compass.  ``t_s`` must be a uniform grid.
+    """
+    t_s = np.asarray(t_s, float)
+    a = np.asarray(accel_mps2, float)
+    w = np.asarray(gyro_rad_s, float)
+    if len(t_s) < 16:
+        return gravity_up(t_s, a, cutoff_hz)
+    dt = (t_s[-1] - t_s[0]) / (len(t_s) - 1)
+    rot = np.vstack([np.zeros((1, 3)), 0.5 * (w[1:] + w[:-1]) * dt])  # rotation vector per interval
+    ang = np.linalg.norm(rot, axis=1, keepdims=True)
+    axis = rot / np.where(ang > 0, ang, 1.0)
+    q = quat_prefix_product(np.hstack([axis * np.sin(0.5 * ang), np.cos(0.5 * ang)]))
+    g0 = gravity_up(t_s, quat_rotate(q, a), cutoff_hz)  # low-passed, normalised, in the first frame
+    qc = q * np.array([-1.0, -1.0, -1.0, 1.0])
+    up = quat_rotate(qc, g0)
+    return up / np.linalg.norm(up, axis=1, keepdims=True)
 
 
 def compass_heading(up: np.ndarray, mag_ut: np.ndarray, forward=(0.0, 1.0, 0.0)) -> np.ndarray:
@@ -634,11 +726,42 @@ def _pick_axis(up: np.ndarray, forward_axis: str) -> np.ndarray:
     return np.asarray(_AXES["x" if mean_up[0] <= mean_up[2] else "z"])
 
 
+def _walking_offset(recording, grid, up, up_tilt, acc_g, fwd, fs_hz, block, mode, lead_deg, window_s, min_deg,
+                    cutoff_hz):
+    """(placement, offset per output block or None): the walking-direction step of
+    :func:`estimate_heading` (see :mod:`pdr.walking_direction`); ``acc_g`` is the specific force
+    on ``grid``."""
+    if mode == "device" or acc_g is None:
+        return None, None
+    if mode == "auto" and float(np.abs(up.mean(axis=0))[2]) >= wd.FLAT_MIN_UP:
+        return "flat", None  # the common case, decided without filtering anything
+    gyro = resample_linear(recording.sensors[GYROSCOPE], grid) if recording.has(GYROSCOPE) else None
+    placement = wd.classify_placement(up, gyro, fs_hz)
+    # an up that follows a swinging phone: the rotation vector's, else the gyroscope-stabilised one
+    if recording.has(ROTATION_VECTOR):
+        up_fast = rotation_vector_up(resample_linear(recording.sensors[ROTATION_VECTOR], grid))
+    elif up_tilt is not up or gyro is None:
+        up_fast = up_tilt
+    else:
+        up_fast = gravity_up_gyro(grid, acc_g, gyro, cutoff_hz)
+    g = wd.gait_offset(up_fast, acc_g, fwd, fs_hz, window_s=window_s,
+                       forward_lead_deg=lead_deg)
+    if mode == "gait":
+        d, _ = wd.walking_offset("tilted" if placement == "flat" else placement, fwd, g, min_offset_deg=0.0)
+    else:
+        d, _ = wd.walking_offset(placement, fwd, g, min_offset_deg=min_deg)
+    if d is None:
+        return placement, None
+    return placement, np.arctan2(_block_mean(np.sin(d), block), _block_mean(np.cos(d), block))
+
+
 def estimate_heading(recording: Recording, source: str = "auto", *, measurement: str = "auto",
                      forward_axis: str = "auto", placement_offset_deg: float = 0.0,
                      declination_deg: float = 0.0, fs_hz: float = 50.0, fusion_hz: float = 10.0,
                      gravity_cutoff_hz: float = 0.5, params: FusionParams | None = None,
-                     anchor_window_s: float = 60.0) -> Heading:
+                     anchor_window_s: float = 60.0, walking_direction: str = "auto",
+                     gait_lead_deg: float = 90.0, gait_window_s: float = 20.0,
+                     min_gait_offset_deg: float = 15.0, gravity: str = "lowpass") -> Heading:
     """Walking heading of a recording (clockwise from north).
 
     Parameters
@@ -663,9 +786,33 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         Resampling grid and the (integer-divisor) rate of the output and of the filter.
     gravity_cutoff_hz : float
         Low-pass cut-off of the accelerometer for gravity.
+    gravity : {"lowpass", "gyro", "auto"}
+        The "up" of the compass' tilt compensation and dip check: ``lowpass`` = :func:`gravity_up`;
+        ``gyro`` = :func:`gravity_up_gyro` (follows a swinging phone: on a synthetic compass-only
+        walk with a phone swinging in the hand the walking heading's median error drops from 15°
+        to 1.4°); ``auto`` = ``gyro`` when there is a gyroscope and the phone is not held flat
+        (mean ``|up_z|`` below cos 25°), else ``lowpass``.  The yaw rate always uses the
+        low-passed up (a swing about a device-fixed horizontal axis is perpendicular to its mean
+        and adds no yaw); the gait offset uses the rotation vector's up, else the
+        gyroscope-stabilised one.
     params : FusionParams, optional
     anchor_window_s : float
         Window ``W`` of the ``smoothed`` source, seconds (5–3600).
+    walking_direction : {"auto", "device", "gait"}
+        ``device``: the walking heading is the forward axis' heading (+ ``placement_offset_deg``).
+        ``gait``: plus the gait offset ``δ`` of :func:`pdr.walking_direction.gait_offset`
+        (signed by :func:`pdr.walking_direction.walking_offset`). ``auto``: ``gait`` unless the
+        phone is held flat (gravity along device z) or ``|δ|`` is typically below
+        ``min_gait_offset_deg``, or the caller gave ``forward_axis`` or a non-zero
+        ``placement_offset_deg`` (then ``device``).  ``Heading.source`` gets ``"+gait"`` when ``δ`` was added and
+        ``Heading.placement`` says what was detected.
+    gait_lead_deg : float
+        ``β_0``, the phase lead of the forward over the vertical step-band acceleration (+90° for
+        real walkers; :mod:`pdr.synth` draws −107°).
+    gait_window_s : float
+        Window of the gait offset's coherent sums, seconds.
+    min_gait_offset_deg : float
+        ``auto`` keeps the device axis when the gait offset is typically smaller than this.
 
     Returns
     -------
@@ -687,6 +834,16 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     for name, v in (("fs_hz", fs_hz), ("fusion_hz", fusion_hz)):
         if not (math.isfinite(v) and 0 < v <= 1000):
             raise ValueError(f"{name} must be in (0, 1000] Hz, got {v!r}")
+    if gravity not in ("auto", "lowpass", "gyro"):
+        raise ValueError(f"gravity must be 'auto', 'lowpass' or 'gyro', got {gravity!r}")
+    if walking_direction not in ("auto", "device", "gait"):
+        raise ValueError(f"walking_direction must be 'auto', 'device' or 'gait', got {walking_direction!r}")
+    if not (isinstance(gait_lead_deg, (int, float)) and -180.0 <= gait_lead_deg <= 180.0):
+        raise ValueError(f"gait_lead_deg must be in [-180, 180] degrees, got {gait_lead_deg!r}")
+    if not (isinstance(gait_window_s, (int, float)) and 2.0 <= gait_window_s <= 600.0):
+        raise ValueError(f"gait_window_s must be in [2, 600] s, got {gait_window_s!r}")
+    if not (isinstance(min_gait_offset_deg, (int, float)) and 0.0 <= min_gait_offset_deg <= 180.0):
+        raise ValueError(f"min_gait_offset_deg must be in [0, 180] degrees, got {min_gait_offset_deg!r}")
     if not (isinstance(anchor_window_s, (int, float)) and 5.0 <= anchor_window_s <= 3600.0):
         raise ValueError(f"anchor_window_s must be in [5, 3600] s, got {anchor_window_s!r}")
     block = int(round(fs_hz / fusion_hz))
@@ -723,15 +880,35 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         raise DataError(f"only {t1 - t0:.2f} s of overlapping sensor data; the heading needs at least "
                         f"{2 / fusion_hz:g} s", recording.source or None)
     if acc is not None:
-        up = gravity_up(grid, resample_linear(acc, grid), gravity_cutoff_hz)
+        acc_g = resample_linear(acc, grid)
+        up = gravity_up(grid, acc_g, gravity_cutoff_hz)
     else:
         up = rotation_vector_up(resample_linear(recording.sensors[ROTATION_VECTOR], grid))
+    # "up" for the tilt compensation (compass, dip) and the gait: one that follows a swinging
+    # phone; the yaw rate keeps the low-passed up (a swing about a device-fixed horizontal axis
+    # is perpendicular to its mean, so it adds no yaw, where a small phase-locked error of the
+    # gyro-stabilised up would rectify into a yaw drift)
+    up_tilt = up
+    if acc is not None and has_gyro and (
+            gravity == "gyro" or (gravity == "auto" and float(np.abs(up.mean(axis=0))[2]) < FLAT_MIN_UP)):
+        up_tilt = gravity_up_gyro(grid, acc_g, resample_linear(recording.sensors[GYROSCOPE], grid), gravity_cutoff_hz)
     fwd = _pick_axis(up, forward_axis)
     offset = math.radians(placement_offset_deg)
     decl = math.radians(declination_deg)
     t_out = _block_mean(grid, block)
-    up_b = _block_mean(up, block)
+    up_b = _block_mean(up_tilt, block)
     n_out = len(t_out)
+    if walking_direction == "auto" and (forward_axis != "auto" or placement_offset_deg != 0.0):
+        walking_direction = "device"  # the caller said which way the phone points
+    placement, gait = _walking_offset(recording, grid, up, up_tilt, acc_g if acc is not None else None, fwd,
+                                      fs_hz, block, walking_direction, gait_lead_deg, gait_window_s,
+                                      min_gait_offset_deg, gravity_cutoff_hz)
+    if gait is not None:
+        offset = offset + gait
+
+    def _out(h, sigma, name, dist, acc_flags):
+        return Heading(t_out, wrap_2pi(h + offset), sigma, name + ("+gait" if gait is not None else ""), dist,
+                       acc_flags, placement, gait)
 
     z = np.full(n_out, np.nan)
     usable = np.ones(n_out, bool)
@@ -763,7 +940,7 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         # Android's rotation vector rejects disturbances itself; the field checks gate the raw compass
         usable = ~disturbed if kind == "compass" else np.ones(n_out, bool)
     if source in ("compass", "rotation_vector"):
-        return Heading(t_out, wrap_2pi(z + offset), np.full(n_out, sigma_abs), source, disturbed, None)
+        return _out(z, np.full(n_out, sigma_abs), source, disturbed, None)
 
     rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
     dpsi_fine = np.concatenate([[0.0], 0.5 * (rate[1:] + rate[:-1]) / fs_hz])  # trapezoid per fine step
@@ -782,9 +959,8 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
                 za = rotation_vector_heading(resample_linear(recording.sensors[ROTATION_VECTOR], t_out), fwd) + decl
             first = t_out < t_out[0] + 2.0
             h0 = float(circular_mean(za[first] - cum_b[first]))
-        h = h0 + cum_b + offset
         arw = math.radians(p.gyro_arw_deg_per_sqrt_s)
-        return Heading(t_out, wrap_2pi(h), arw * np.sqrt(t_out - t_out[0]), "gyro", None, None)
+        return _out(h0 + cum_b, arw * np.sqrt(t_out - t_out[0]), "gyro", None, None)
     if meas == "compass" and p.consistency_tol_deg is not None:
         inconsistent = gyro_inconsistent(z, cum_b, fusion_hz, p.consistency_tol_deg, p.consistency_window_s)
         disturbed = disturbed | inconsistent
@@ -792,6 +968,6 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     if source == "smoothed":
         gate = None if p.gate_sigma is None else p.gate_sigma * math.radians(p.compass_sigma_deg)
         h, s, used = smooth_heading(cum_b, z, usable, fusion_hz, anchor_window_s, gate)
-        return Heading(t_out, wrap_2pi(h + offset), s, "smoothed", disturbed, used)
+        return _out(h, s, "smoothed", disturbed, used)
     h, s, accepted = fuse_heading(dt, dpsi, z, usable, p)
-    return Heading(t_out, wrap_2pi(h + offset), s, "fused", disturbed, accepted)
+    return _out(h, s, "fused", disturbed, accepted)

@@ -30,11 +30,13 @@ a whole step: step ``i`` is the heel strike at ``φ = 2π i`` and its stride is
 .. math::
 
     a_{up} &= A_v\\, m_i \\big[\\cos φ + 0.25 \\cos(2φ - 0.6) + H\\,\\mathrm{pulse}(φ)\\big]\\\\
-    a_{fwd} &= 0.45\\, A_v\\, m_i \\sin(φ - 0.3),\\qquad
+    a_{fwd} &= -0.45\\, A_v\\, m_i \\sin(φ - 0.3),\\qquad
     a_{right} = 0.25\\, A_v \\sin(φ / 2)
 
 with ``A_v = 2.4 (f/1.8)^2`` m/s², a zero-mean heel-strike pulse ``exp(-(wrap(φ)/0.35)^2) - mean``
-of height ``H = 0.8``, per-step amplitude ``m_i`` (±8 % random, and left/right asymmetry per
+of height ``H = 0.8``; the forward component leads the vertical one by about 73° (the
+body decelerates at heel strike and is pushed forward in mid-stance, as in measured gait: the
+ILC walkers' forward acceleration leads by a median of about 50°), per-step amplitude ``m_i`` (±8 % random, and left/right asymmetry per
 placement).  Each heel strike also rings: ``I A_v m_i e^{-t'/25 ms} sin(2π 18 Hz t')`` (``t'``
 since the strike) up, and half of it forward, with the placement's impact ``I``.
 The device frame is ``R_wd = R_wb(h) R_x(θ(t)) R_bp`` with the placement's fixed mounting
@@ -613,7 +615,7 @@ def synthesize_walk(
     w_ring, tau_ring = 2 * math.pi * 18.0, 0.025
     ring = np.exp(-since / tau_ring) * np.sin(w_ring * since)
     ring -= f_t * w_ring * tau_ring**2 / (1 + (w_ring * tau_ring) ** 2)  # its mean over a step
-    a_fwd = 0.45 * amp * m * np.sin(phase - 0.3)
+    a_fwd = -0.45 * amp * m * np.sin(phase - 0.3)  # leads a_up by ~73°, as real gait does
     a_up = a_up + pl.impact * amp * m * ring
     a_fwd = a_fwd + 0.5 * pl.impact * amp * m * ring
     a_right = 0.25 * amp * np.sin(phase / 2)

@@ -23,7 +23,12 @@ from pdr.heading import (
     estimate_heading,
     fuse_heading,
     fuse_heading_filterpy,
+    gravity_up,
+    gravity_up_gyro,
     interp_heading,
+    quat_prefix_product,
+    quat_prefix_product_reference,
+    rotation_vector_up,
     rotation_vector_heading,
     smooth_heading,
     wrap_2pi,
@@ -264,3 +269,63 @@ def test_smoother_bridges_a_magnetic_disturbance():
     win = (sm.t_s - sm.t_s[0] > 40) & (sm.t_s - sm.t_s[0] < 55)
     assert np.max(ang_err_deg(sm.heading_rad, h[0])) < 3.0
     assert sm.disturbed[win].mean() > 0.8 and not sm.accepted[win].any()
+
+
+# --- the walking-direction keywords and the gyroscope-stabilised up ----------------------------
+@pytest.mark.parametrize("kw, msg", [
+    ({"walking_direction": "left"}, "walking_direction must be 'auto', 'device' or 'gait', got 'left'"),
+    ({"gait_lead_deg": 270.0}, r"gait_lead_deg must be in \[-180, 180\] degrees, got 270.0"),
+    ({"gait_window_s": 1.0}, r"gait_window_s must be in \[2, 600\] s, got 1.0"),
+    ({"min_gait_offset_deg": -5.0}, r"min_gait_offset_deg must be in \[0, 180\] degrees, got -5.0"),
+    ({"gravity": "moon"}, "gravity must be 'auto', 'lowpass' or 'gyro', got 'moon'"),
+])
+def test_walking_direction_parameter_errors(kw, msg):
+    rec, _, _ = flat_phone(lambda t: 0 * t, lambda t: 0 * t, duration_s=5.0)
+    with pytest.raises(ValueError, match=msg):
+        estimate_heading(rec, **kw)
+
+
+def test_flat_phone_keeps_the_device_axis_and_says_so():
+    rec, t, h = flat_phone(lambda t: np.radians(40.0) + 0.2 * np.sin(0.3 * t), lambda t: 0.06 * np.cos(0.3 * t),
+                           duration_s=30.0)
+    a = estimate_heading(rec)
+    b = estimate_heading(rec, walking_direction="device")
+    np.testing.assert_array_equal(a.heading_rad, b.heading_rad)
+    assert a.source == "smoothed" and a.placement == "flat" and a.walking_offset_rad is None
+    assert b.placement is None
+    # the record stays constructible as before (new fields have defaults)
+    old = Heading(a.t_s, a.heading_rad, a.sigma_rad, "gyro")
+    assert old.placement is None and old.walking_offset_rad is None
+
+
+def _rand_quats(rng, n):
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 70))
+def test_quat_prefix_product_agrees_with_reference(seed, n):
+    q = _rand_quats(np.random.default_rng(seed), n)
+    a, b = quat_prefix_product(q), quat_prefix_product_reference(q)
+    # q and −q are the same rotation
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", a, b)), 1.0, atol=1e-9)
+
+
+def test_gyro_stabilised_up_follows_a_swinging_phone():
+    from pdr.resample import resample_linear, uniform_grid
+    from pdr.synth import synthesize_walk
+
+    w = synthesize_walk([(0, 0), (0, 40), (30, 40)], 1.3, placement="swinging", seed=2)
+    acc = w.recording.sensors[ACCELEROMETER]
+    t = uniform_grid(acc.t_s[0], acc.t_s[-1], 50.0)
+    a = resample_linear(acc, t)
+    true_up = rotation_vector_up(resample_linear(w.recording.sensors[ROTATION_VECTOR], t))
+
+    def err(u):
+        return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", u, true_up), -1, 1)))
+
+    e_lp = err(gravity_up(t, a))
+    e_gy = err(gravity_up_gyro(t, a, resample_linear(w.recording.sensors[GYROSCOPE], t)))
+    assert np.median(e_lp) > 20.0  # a low-pass lags a ±35° swing
+    assert np.median(e_gy) < 6.0 and np.percentile(e_gy, 95) < 8.0

@@ -173,8 +173,9 @@ def test_placement_mounting(placement, axis, sign):
     w = synthesize_walk([(0, 0), (0, 30)], 1.3, placement=placement, **QUIET)
     mean = w.recording.sensors[ACCELEROMETER].values.mean(axis=0)
     assert sign * mean[axis] > 0.7 * G_MPS2
-    if placement == "swinging":
-        # a swinging arm adds its centripetal acceleration r θ'² along the arm, positive on average
+    if placement in ("swinging", "pocket"):
+        # a swinging arm or thigh adds its centripetal acceleration r θ'² along the limb, positive on
+        # average (pocket: r = 0.3 m, θ0 = 25°, stride 0.9 Hz -> up to r θ0² ω² / 2 ≈ 0.9 m/s²)
         assert G_MPS2 < np.linalg.norm(mean) < 1.5 * G_MPS2
     else:
         assert np.linalg.norm(mean) == pytest.approx(G_MPS2, rel=0.05)

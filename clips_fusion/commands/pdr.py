@@ -51,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sex", choices=("m", "f"), default=None, help="walker's sex for the static stride")
     parser.add_argument("--out", metavar="DIR", default=None, help="write steps.csv, trajectory.csv, turns.csv, trajectory.png, run.json here")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    parser.add_argument("--heading", choices=SOURCES, default="auto", help="heading source (default: auto = fused when possible)")
+    parser.add_argument("--heading", choices=SOURCES, default="auto", help="heading source (default: auto = smoothed: the gyroscope anchored to the rotation vector or compass averaged over 60 s, zero phase, so it reads up to 30 s of sensor data ahead; fused = the causal Kalman filter; compass, rotation_vector, gyro = one sensor). Whatever the source, a phone not held flat (pocket, bag, arm band) gets the walking direction from the gait added to its heading (not when --placement-offset-deg is given), shown as '+gait' in the heading source")
     parser.add_argument("--placement-offset-deg", type=float, default=0.0,
                         help="walking direction minus the phone's top-edge direction, degrees clockwise (default 0: hand-held)")
     parser.add_argument("--declination-deg", type=float, default=0.0, help="magnetic declination, east positive (default 0)")
