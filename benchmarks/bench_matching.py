@@ -4,9 +4,12 @@ Targets (issue 5, Performance):
   * 48 x 48 grid of walled rooms, a team of 30 (29 peers): a feasible_points query on an RssMap
     is >= 50x faster than feasible_points_reference on the plain matrix, same run;
   * 100 x 100 grid (>= 5,000 accessible cells), 30 members: one beacon round (30 queries) <= 1 s;
-  * the memory used.
+  * the memory used;
+  * the same figures with ``cell_capacity=2`` (two members may share a 2 m cell), and on a team
+    where pairs of members stand in one cell: how often the true cell stays feasible with the
+    paper's distinct points (c = 1) and with c = 2.
 
-Run:  python benchmarks/bench_matching.py [--seed 0] [--alpha-db 10] [--big]
+Run:  python benchmarks/bench_matching.py [--seed 0] [--alpha-db 10] [--capacity 2] [--big]
       (--big adds a >= 10,000-cell map build and its memory.)
 """
 
@@ -16,6 +19,7 @@ import argparse
 import statistics
 import sys
 import time
+from functools import partial
 import tracemalloc
 from pathlib import Path
 
@@ -55,6 +59,8 @@ def main(argv=None) -> int:
     ap.add_argument("--noise-db", type=float, default=3.0, help="std of the simulated RSS error, dB")
     ap.add_argument("--team", type=int, default=30)
     ap.add_argument("--reference-queries", type=int, default=3)
+    ap.add_argument("--capacity", type=int, default=2, help="cell_capacity of the extra rows (default 2)")
+    ap.add_argument("--pairs", type=int, default=10, help="co-located team: members placed in another member's cell")
     ap.add_argument("--big", action="store_true", help="also build a >= 10,000-cell map")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
@@ -90,6 +96,52 @@ def main(argv=None) -> int:
         ("  true cell among the feasible points", f"{hits}/{len(queries)}", f"alpha {args.alpha_db:g} dB, noise {args.noise_db:g} dB"),
         ("  RssMap memory", f"{rmap.nbytes / 1e6:.1f} MB", "float64 values"),
     ]
+
+    # ---- the same queries with cell_capacity = c: up to c members a cell
+    c = args.capacity
+    fast_c = partial(feasible_points, cell_capacity=c)
+    ref_c = partial(feasible_points_reference, cell_capacity=c)
+    fast_t, ref_t, agree, hits = [], [], True, 0
+    for q, (j, m) in enumerate(queries):
+        f, ts = timed(fast_c, rmap, m, args.alpha_db, repeat=3)
+        fast_t.append(min(ts))
+        hits += int(j in f.points)
+        if q < args.reference_queries:
+            r, (tr,) = timed(ref_c, L, m, args.alpha_db)
+            ref_t.append(tr)
+            agree &= bool(np.array_equal(r.points, f.points) and r.matched == f.matched and np.array_equal(r.counts, f.counts))
+    fast_med, ref_med = statistics.median(fast_t), statistics.median(ref_t)
+    rows += [
+        (f"  cell_capacity={c}: reference (baseline)", f"{ref_med * 1e3:.0f} ms/query", f"median of {len(ref_t)}"),
+        (f"  cell_capacity={c}: feasible_points", f"{fast_med * 1e3:.2f} ms/query", f"median of {len(fast_t)}"),
+        (f"  cell_capacity={c}: speed-up", f"{ref_med / fast_med:.0f}x", "target >= 50x: " + ("PASS" if ref_med / fast_med >= 50 else "FAIL")),
+        (f"  cell_capacity={c}: fast == reference", "yes" if agree else "NO", ""),
+        (f"  cell_capacity={c}: true cell feasible", f"{hits}/{len(queries)}", "members in distinct cells"),
+    ]
+
+    # ---- a team with pairs of members in one cell, every other member sharing its position
+    # (mobile anchors): with distinct points (c = 1) an anchor in j's own cell cannot match
+    n_cells = args.team - args.pairs
+    cells = rng.choice(n, size=n_cells, replace=False)
+    team = np.concatenate([cells, rng.choice(cells, size=args.pairs, replace=False)])
+    queries = team_queries(L, n, team, rng, args.noise_db)
+    in_shared = np.bincount(team, minlength=n)[team] > 1
+    for cap in (1, c):
+        res, ts = [], []
+        for q, (_, m) in enumerate(queries):
+            others = np.delete(np.arange(len(team)), q)
+            pc = [np.array([team[i]]) if i % 2 == 0 else None for i in others]
+            f, (t,) = timed(partial(feasible_points, cell_capacity=cap), rmap, m, args.alpha_db, pc)
+            res.append(f)
+            ts.append(t)
+        hits = np.array([j in f.points for (j, _), f in zip(queries, res)])
+        fcr = statistics.mean(len(f.points) / n for f in res)
+        rows.append((
+            f"  {args.pairs} pairs share a cell, half anchors, c={cap}: true cell feasible",
+            f"{int(hits.sum())}/{len(queries)}",
+            f"in a shared cell {int(hits[in_shared].sum())}/{int(in_shared.sum())}, mean FCR {100 * fcr:.2f} %, "
+            f"{statistics.median(ts) * 1e3:.2f} ms/query",
+        ))
     del L, rmap
 
     # ---------------------------------------------------------------- 100 x 100: a beacon round
@@ -110,12 +162,20 @@ def main(argv=None) -> int:
     hits = sum(int(j in f.points) for (j, _), f in zip(queries, results))
     fcr = statistics.mean(len(f.points) / n for f in results)
     rnd = min(rounds)
+    rounds_c = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        results_c = [feasible_points(rmap, m, args.alpha_db, cell_capacity=c) for _, m in queries]
+        rounds_c.append(time.perf_counter() - t0)
+    rnd_c = min(rounds_c)
+    hits_c = sum(int(j in f.points) for (j, _), f in zip(queries, results_c))
     rows += [
         ("100x100 grid: accessible cells N", f"{n}", ">= 5,000: " + ("yes" if n >= 5000 else "NO")),
         ("  model map + index build (float32)", f"{t_build:.1f} s", ""),
         (f"  one beacon round ({len(queries)} queries)", f"{rnd * 1e3:.0f} ms", "target <= 1 s: " + ("PASS" if rnd <= 1 else "FAIL")),
         ("  per query", f"{rnd / len(queries) * 1e3:.1f} ms", ""),
         ("  true cell among the feasible points", f"{hits}/{len(queries)}", f"mean FCR {100 * fcr:.1f} %"),
+        (f"  one beacon round, cell_capacity={c}", f"{rnd_c * 1e3:.0f} ms", f"true cell feasible {hits_c}/{len(queries)}"),
         ("  RssMap memory (values + ranks + buckets)", f"{rmap.nbytes / 1e6:.0f} MB", f"values {rmap.sorted_db.nbytes / 1e6:.0f} MB, ranks {rmap.rank.nbytes / 1e6:.0f} MB"),
         ("  peak extra memory during the rounds", f"{peak / 1e6:.1f} MB", "tracemalloc"),
     ]
