@@ -160,9 +160,9 @@ class StrideProfile:
         order = np.argsort(f, kind="stable")
         f, s = f[order], s[order]
         # average rows at (numerically) equal cadence so interpolation is well defined
-        uf, inv = np.unique(np.round(f, 6), return_inverse=True)
-        us = np.bincount(inv, weights=s) / np.bincount(inv)
-        return uf, us
+        _, inv = np.unique(np.round(f, 6), return_inverse=True)
+        count = np.bincount(inv)
+        return np.bincount(inv, weights=f) / count, np.bincount(inv, weights=s) / count
 
     def stride_at_cadence(self, cadence_hz) -> np.ndarray | float:
         """Stride (m) at step frequency ``cadence_hz`` (scalar or array): profile curve, else static."""
