@@ -42,6 +42,37 @@ DATA = ROOT.parent / "shared" / "data" / "ilc20" / "data" / "site2" / "F4"
 GOAL_ERROR_M = 3.0
 GOAL_DISTANCE_M = 50.0
 REFERENCE = "CLIPS, exact DR"  # reference: the same job fed displacements cut from the truth
+ORACLE = "oracle peers"  # upper bound: every sender's true cell is known to the receivers (soft mode)
+
+
+def run_oracle(sc, settings, displacements, rssmap):
+    """Upper bound of the sharing: the soft round is told every sender's true cell (as if every
+    peer were a perfect mobile anchor).  Diagnostic only: it reads the truth."""
+    from clips_fusion.locate import inflate_dr_covariance, locate_team, make_engine
+    from clips_fusion.scenario import group_rounds
+
+    fp = sc.floorplan
+    rounds = group_rounds(sc.beacons, sc.spec.tx_power_dbm, settings.round_s or sc.spec.round_s)
+    eng = make_engine(fp, rssmap, sc.spec.alpha_db, sc.spec.member_names, settings, t0_s=0.0)
+    base_round = eng.beacon_round
+    clock = {"t": 0.0}
+
+    def told(member):
+        xy = sc.truth.at(member, [clock["t"]])[0]
+        c = int(fp.cell_index_at_xy(xy[None])[0])
+        if c < 0:
+            c = int(np.argmin(np.hypot(*(fp.cell_xy_m - xy).T)))
+        return np.array([c]), np.ones(1)
+
+    def beacon_round(t_s, table):
+        clock["t"] = t_s
+        return base_round(t_s, table)
+
+    eng._peer_belief = told  # noqa: SLF001 (benchmark diagnostic)
+    eng.beacon_round = beacon_round
+    disp = {m: inflate_dr_covariance(d, settings.heading_sigma_deg, settings.stride_sigma_frac)
+            for m, d in displacements.items()}
+    return locate_team(eng, fp, sc.spec.member_names, disp, rounds, truth=sc.truth, n_snapshots=1)
 
 
 def select_walks(min_walk_m: float):
@@ -139,8 +170,12 @@ def main(argv=None) -> int:
         "CLIPS": LocateSettings(mode=args.mode, n_snapshots=1),
         "no sharing": LocateSettings(mode=args.mode, share_locations=False, share_feasible=False, n_snapshots=1),
         "DR only": LocateSettings(mode=args.mode, use_rss=False, n_snapshots=1),
+        "per-round soft": LocateSettings(mode=args.mode, rss_likelihood="gaussian", n_snapshots=1),
+        "binary RSS": LocateSettings(mode=args.mode, rss_likelihood="binary", n_snapshots=1),
         REFERENCE: LocateSettings(mode=args.mode, n_snapshots=1),
     }
+    if args.mode == "bayes":
+        variants[ORACLE] = LocateSettings(mode=args.mode, rss_likelihood="gaussian", n_snapshots=1)
     rows = []
     with tempfile.TemporaryDirectory(prefix="clips-bench-ilc-") as tmp:
         for k, team in enumerate(teams):
@@ -150,7 +185,10 @@ def main(argv=None) -> int:
             exact = {m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names}
             for label, settings in variants.items():
                 t0 = time.perf_counter()
-                res = run_locate(sc, settings, displacements=exact if label == REFERENCE else disp, rssmap=rssmap)
+                if label == ORACLE:
+                    res = run_oracle(sc, settings, disp, rssmap)
+                else:
+                    res = run_locate(sc, settings, displacements=exact if label == REFERENCE else disp, rssmap=rssmap)
                 dt = time.perf_counter() - t0
                 for (path, _, _, length), m in zip(team, sc.spec.member_names):
                     s = res.summaries[m]

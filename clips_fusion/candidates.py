@@ -27,7 +27,8 @@ not rounded to a whole cell, and every move is checked along its straight segmen
     weight is blurred over whole-cell shifts with a kernel of the event's variance; mass that the
     blur would push through a wall is lost too.  Update: the RSS feasible set is a likelihood with
     a floor ``rss_floor`` for outliers (per unexplained peer when the matched counts are given).
-    The reported set is the ``credible_mass`` set of the belief.
+    The reported set is the ``credible_mass`` set of the belief.  :func:`apply_likelihood` takes
+    any soft likelihood instead of a feasible set (the team engine's Gaussian RSS rounds).
 
 Glossary (filterpy style; arrays are over the N accessible cells, in cell-index order)
 
@@ -89,6 +90,7 @@ __all__ = [
     "propagate",
     "propagate_reference",
     "apply_scan",
+    "apply_likelihood",
     "candidate_cells",
     "find_cluster",
     "reseed_cells",
@@ -778,6 +780,39 @@ def apply_scan(state: CandidateState | None, floorplan: FloorPlan, feasible_cell
             raise ValueError(f"counts has {c.size} entries; expected one per accessible cell ({fp.n_accessible})")
         lam = params.rss_floor ** (c.max() - c)
     return _normalise_bayes(state, fp, state.weights * lam, params, common)
+
+
+def apply_likelihood(state: CandidateState, floorplan: FloorPlan, likelihood,
+                     params: EliminationParams = EliminationParams(mode="bayes"), *, t_s: float | None = None,
+                     scan_fraction: float = 0.1) -> CandidateState:
+    """Bayes update with a soft RSS likelihood: ``w⁺ = λ w⁻ / Σ λ w⁻`` (any λ ≥ 0 over the cells).
+
+    Unlike :func:`apply_scan` a disagreeing round does not re-seed the set (only a belief that
+    vanishes numerically does): the likelihood is soft, the posterior weighs it against the walk.
+    ``λ`` is, e.g., the product over the heard peers of :func:`clips_fusion.sharing.soft_rss_likelihood`.
+    The cells with ``λ ≥ scan_fraction · max λ`` are kept as the scan's set for re-seeding.
+    Bayes mode only (the hard set has no weights to multiply).
+    """
+    if params.mode != "bayes":
+        raise ValueError(f"apply_likelihood needs mode='bayes', got {params.mode!r}")
+    fp = floorplan
+    lam = np.asarray(likelihood, dtype=float).ravel()
+    if lam.shape != (fp.n_accessible,):
+        raise ValueError(f"likelihood has {lam.size} entries; expected one per accessible cell ({fp.n_accessible})")
+    if not (np.isfinite(lam).all() and (lam >= 0).all() and lam.max() > 0):
+        raise ValueError("likelihood must be finite, >= 0 and not all 0")
+    lam = lam / lam.max()
+    F = np.flatnonzero(lam >= scan_fraction)
+    t = state.t_s if t_s is None else float(t_s)
+    common = dict(t_s=t, scan_cells=F, walked_since_scan_m=0.0, reseeded=False)
+    w = state.weights * lam
+    total = w.sum()
+    if not (np.isfinite(total) and total > 1e-300):
+        return _reseed(state, fp, **common)
+    # a soft likelihood never empties the belief: no re-seed on disagreement, Bayes decides
+    w = w / total
+    w[w < params.prune_weight * w.max()] = 0.0
+    return replace(state, weights=w / w.sum(), misses=np.zeros(fp.n_accessible, np.int32), **common)
 
 
 def _hard_weights(alive: np.ndarray, misses: np.ndarray, params: EliminationParams) -> np.ndarray:

@@ -11,8 +11,12 @@ module (row 0 north, x east, y north, origin at the south-west corner of the gri
   diagonal wall cells.  Free cells connected to the image border (or transparent) are outside
   (0); enclosed free space is accessible (1).
 * ILC GeoJSON (``.json`` / ``.geojson`` with ``floor_info.json`` beside it): feature 0 is the
-  floor outline, the others shops.  Walkable = outline minus shops; cells whose centre is walkable
-  are 1, non-walkable cells touching them are W (walls, shop fronts), the rest 0.  Metres:
+  floor outline, the others shops.  Walkable = outline minus shops.  Each cell is sampled at
+  ``supersample`` x ``supersample`` points (default 4 x 4); a cell is 1 when at least
+  ``min_walkable_fraction`` of them (default: any) are walkable -- so a 1.5 m corridor or a
+  doorway narrower than a cell still gives a connected path of cells, and a walk's waypoints
+  (which lie on walkable ground) land on accessible cells.  Non-accessible cells touching them are
+  W (walls, shop fronts), the rest 0.  Metres:
   ``x = (lon - lon_min) 111319.49 cos(lat_mid)``, ``y = (lat - lat_min) 111319.49`` with the
   outline's bounding box; the grid's origin is one cell south-west of (0, 0) so that the
   boundary walls fit, and waypoints of the ILC files (metres, same frame) fall on the grid.
@@ -214,7 +218,8 @@ def _inside(rings_xy: list[list[np.ndarray]], pts: np.ndarray) -> np.ndarray:
     return inside
 
 
-def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None) -> FloorPlan:
+def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supersample: int = 4,
+                           min_walkable_fraction: float | None = None) -> FloorPlan:
     """ILC GeoJSON map (feature 0 the outline, the others shops) + ``floor_info.json`` beside it.
 
     Parameters
@@ -222,8 +227,25 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None) -> FloorP
     floor_info : path, optional
         The ``floor_info.json`` (default: beside ``path``).  Its ``map_info`` width/height (m) is
         checked against the outline's size (a warning when they differ by more than 1 %).
+    supersample : int
+        Each cell is tested at ``supersample x supersample`` points on a regular sub-grid (cell
+        centres of the sub-cells), 1 to 16; 1 = the cell centre only.
+    min_walkable_fraction : float, optional
+        A cell is accessible when the walkable fraction of its sample points is at least this, in
+        (0, 1]; default (None): any walkable point makes it accessible.
+
+    Notes
+    -----
+    With only the centre tested, a cell whose centre falls on a shop is inaccessible although a
+    person walks through most of it; a walk's waypoint polyline then crosses inaccessible cells
+    and dead reckoning eliminates the true candidate.  Supersampling keeps every cell that holds
+    walkable ground.
     """
     path = Path(path)
+    if not (isinstance(supersample, (int, np.integer)) and 1 <= supersample <= 16):
+        raise ValueError(f"supersample = {supersample!r} must be an integer in [1, 16]")
+    if min_walkable_fraction is not None and not (0.0 < min_walkable_fraction <= 1.0):
+        raise ValueError(f"min_walkable_fraction = {min_walkable_fraction!r} must be in (0, 1]")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
@@ -273,14 +295,18 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None) -> FloorP
     n_cols = int(math.ceil(width_m / cell_m)) + 2
     n_rows = int(math.ceil(height_m / cell_m)) + 2
     ox, oy = -cell_m, -cell_m
+    k = int(supersample)
+    sub = (np.arange(k) + 0.5) / k  # sub-point positions inside a cell, cell units
     rr, cc = np.mgrid[0:n_rows, 0:n_cols]
-    cx = ox + (cc + 0.5) * cell_m
-    cy = oy + (n_rows - rr - 0.5) * cell_m
+    cx = ox + (cc[..., None, None] + sub[None, None, None, :]) * cell_m
+    cy = oy + (n_rows - rr[..., None, None] - sub[None, None, :, None]) * cell_m
+    cx, cy = np.broadcast_arrays(cx, cy)
     pts = np.column_stack([cx.ravel(), cy.ravel()])
-    walk = _inside(outline_m, pts)
+    inside = _inside(outline_m, pts)
     if shops_m:
-        walk &= ~_inside(shops_m, pts)
-    walk = walk.reshape(n_rows, n_cols)
+        inside &= ~_inside(shops_m, pts)
+    frac = inside.reshape(n_rows, n_cols, k * k).mean(axis=2)
+    walk = frac >= min_walkable_fraction - 1e-12 if min_walkable_fraction is not None else frac > 0
     if not walk.any():
         raise FloorplanError(f"no walkable cell at {cell_m:g} m: the outline minus the shops is empty or too thin", path)
     from scipy import ndimage

@@ -70,8 +70,24 @@ class LocateSettings:
     estimate_spread_m : float
         Before convergence, a position is reported only when the candidates form one cluster with
         at most this RMS spread, m.
+    heading_sigma_deg : float or None
+        Dead-reckoning uncertainty model applied at the edge (:func:`inflate_dr_covariance`):
+        σ of the heading error of each displacement event, degrees (None = trust the tracker's
+        covariance as it is).  Real phone headings drift 10–40° per segment while trackers
+        report a few centimetres; the Bayes filter needs the realistic spread.
+    stride_sigma_frac : float or None
+        σ of the relative length error of each event (0.08 = 8 %), same model.
+    rss_likelihood : {"pairwise", "gaussian", "binary"}
+        Bayes mode: the pairwise batch likelihood of each pair's recent path losses (default),
+        the per-round soft likelihood, or the paper's binary feasible set (see
+        :class:`clips_fusion.team.TeamLocalizer`).
+    rss_sigma_db : float
+        σ of the soft likelihood, dB.
+    converge_radius_m, converge_hold, release_radius_m :
+        Convergence criterion and its hysteresis, passed to the engine.
     engine_options : Mapping
-        Extra keyword arguments for :class:`clips_fusion.team.TeamLocalizer`.
+        Extra keyword arguments for :class:`clips_fusion.team.TeamLocalizer` (they win over the
+        fields above).
     """
 
     round_s: float | None = None
@@ -82,6 +98,13 @@ class LocateSettings:
     n_snapshots: int = 4
     mode: str = "bayes"
     estimate_spread_m: float = 4.0
+    heading_sigma_deg: float | None = 12.0
+    stride_sigma_frac: float | None = 0.08
+    rss_likelihood: str = "pairwise"
+    rss_sigma_db: float = 6.0
+    converge_radius_m: float | None = 1.5
+    converge_hold: int = 3
+    release_radius_m: float | None = 3.0
     engine_options: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
@@ -91,6 +114,14 @@ class LocateSettings:
             raise ValueError(f"alpha_db = {self.alpha_db!r} must be a positive number of dB")
         if self.mode not in ("bayes", "hard"):
             raise ValueError(f"mode = {self.mode!r}; allowed: bayes, hard")
+        if self.heading_sigma_deg is not None and not (math.isfinite(self.heading_sigma_deg)
+                                                       and 0 <= self.heading_sigma_deg <= 90):
+            raise ValueError(f"heading_sigma_deg = {self.heading_sigma_deg!r} must be in [0, 90] degrees")
+        if self.stride_sigma_frac is not None and not (math.isfinite(self.stride_sigma_frac)
+                                                       and 0 <= self.stride_sigma_frac <= 1):
+            raise ValueError(f"stride_sigma_frac = {self.stride_sigma_frac!r} must be in [0, 1]")
+        if self.rss_likelihood not in ("gaussian", "binary", "pairwise"):
+            raise ValueError(f"rss_likelihood = {self.rss_likelihood!r}; allowed: gaussian, binary, pairwise")
         if not 1 <= int(self.n_snapshots) <= 12:
             raise ValueError(f"n_snapshots = {self.n_snapshots!r} must be in [1, 12]")
 
@@ -216,17 +247,57 @@ def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], sett
     """Build the team engine (:class:`clips_fusion.team.TeamLocalizer`) with every member joined at ``t0_s``."""
     from .team import TeamLocalizer
 
+    opts = {"mode": settings.mode, "converge_radius_m": settings.converge_radius_m,
+            "converge_hold": settings.converge_hold}
+    if settings.release_radius_m is not None:
+        opts["release_radius_m"] = max(settings.release_radius_m, settings.converge_radius_m or 1.0)
+    if settings.mode == "bayes":
+        opts.update(rss_likelihood=settings.rss_likelihood, rss_sigma_db=settings.rss_sigma_db)
+    opts.update(dict(settings.engine_options))
     engine = TeamLocalizer(
         floorplan,
         rssmap,
         alpha_db,
         share_locations=settings.share_locations,
         share_feasible_sets=settings.share_feasible,
-        **{"mode": settings.mode, **dict(settings.engine_options)},
+        **opts,
     )
     for m in members:
         engine.join(m, t0_s)
     return engine
+
+
+# ----------------------------------------------------------------------------- dead-reckoning uncertainty
+
+
+def inflate_dr_covariance(displacements: Sequence[Displacement], heading_sigma_deg: float | None = 12.0,
+                          stride_sigma_frac: float | None = 0.08) -> list[Displacement]:
+    """Add a realistic dead-reckoning error model to each event's covariance.
+
+    For an event of length ``ℓ`` along the unit vector ``e`` (normal ``n``):
+
+        Σ' = Σ + (σ_s ℓ)² e eᵀ + (ℓ σ_h)² n nᵀ
+
+    with ``σ_s = stride_sigma_frac`` (relative length error) and ``σ_h`` = ``heading_sigma_deg``
+    in radians (small-angle lateral error).  Independent per event, so the spread of the walked
+    position grows like sqrt(distance) — a model of the random part of the drift; the team
+    engine's Bayes blur uses Σ'.  None (or 0) leaves that term out.
+    """
+    sh = math.radians(heading_sigma_deg or 0.0)
+    ss = float(stride_sigma_frac or 0.0)
+    if sh == 0.0 and ss == 0.0:
+        return list(displacements)
+    out = []
+    for d in displacements:
+        ell = d.length_m
+        if ell <= 0:
+            out.append(d)
+            continue
+        e = np.array([d.dx_m, d.dy_m]) / ell
+        nrm = np.array([-e[1], e[0]])
+        cov = d.cov + (ss * ell) ** 2 * np.outer(e, e) + (ell * sh) ** 2 * np.outer(nrm, nrm)
+        out.append(replace(d, cov_m2=((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1])))))
+    return out
 
 
 # ----------------------------------------------------------------------------- the event loop
@@ -497,6 +568,8 @@ def run_locate(
     if displacements is None:
         displacements = member_displacements(scenario, progress=lambda name, k, n: say("pdr", (name, k, n)))
     timings["pdr_s"] = time.perf_counter() - t0
+    displacements = {m: inflate_dr_covariance(ds, settings.heading_sigma_deg, settings.stride_sigma_frac)
+                     for m, ds in displacements.items()}
     t0 = time.perf_counter()
     if rssmap is None:
         say("rssmap", None)

@@ -18,6 +18,21 @@ Feasible-set sharing (the paper's future work, Section VI-A)
     (L[u, v]: path loss from B's point u to A's point v, as in Algorithm 1).  Inside one beacon
     round the same constraint enters the matching jointly: ``peer_candidates[B] = F_B``.
 
+Soft sharing (Bayes engine, ``rss_likelihood="gaussian"``)
+    The binary objective ``|m − L| ≤ α`` throws away how well a point explains a measurement, so on
+    an open floor a round prunes little.  The soft form scores every point v of receiver A by the
+    likelihood of the path loss it measured from peer B, marginalised over where B may be:
+
+        λ_B(v) = ε + (1 − ε) Σ_u q_B(u) exp(−(m(B, A) − L(u, v))² / (2 σ²))                  (S)
+
+    with ``q_B`` B's belief (a converged member's is concentrated: a mobile anchor with a
+    tolerance; an unconverged member's is its soft feasible set; a member nobody knows anything
+    about is uniform), σ the RSS noise ``sigma_db`` and ε the outlier floor.  Rounds multiply
+    into the receiver's grid belief, so evidence accumulates as the members move.
+    :func:`belief_points` reduces a belief to at most ``k`` weighted cells (the exact top cells
+    when they hold the mass, else a deterministic systematic resample) so a round costs
+    ``k x N`` per heard peer.
+
 Symbols: ``L`` the (N, N) path-loss map (ndarray or :class:`clips_fusion.rssmap.RssMap`), ``α`` the
 slack ``alpha_db``, ``m`` measured path losses in dB, cells are cell indices of the floor plan.
 """
@@ -30,6 +45,9 @@ import numpy as np
 
 __all__ = [
     "anchor_cell",
+    "belief_points",
+    "soft_rss_likelihood",
+    "soft_rss_likelihood_reference",
     "dilate_cells",
     "peer_constraints",
     "prune_with_peer_set",
@@ -166,3 +184,95 @@ def prune_with_peer_set_reference(pathloss, candidates, peer_set, measured_db: f
                 out.append(int(v))
                 break
     return np.asarray(out, dtype=np.int64)
+
+
+def belief_points(weights, k: int = 64, mass: float = 0.999) -> tuple[np.ndarray, np.ndarray]:
+    """A belief over the cells reduced to at most ``k`` weighted cells ``(cells, q)``, ``Σ q = 1``.
+
+    When the heaviest cells holding ``mass`` of the belief are at most ``k``, they are returned with
+    their renormalised weights (exact for a concentrated belief); otherwise a systematic resample
+    of ``k`` points (offsets ``(i + 0.5) / k`` on the cumulative weights, deterministic) is merged
+    into unique cells with weight = share of the points.  A uniform belief gives ``k`` evenly
+    spaced cells.
+    """
+    w = np.asarray(weights, dtype=float).ravel()
+    if not (isinstance(k, (int, np.integer)) and k >= 1):
+        raise ValueError(f"k = {k!r} must be an integer >= 1")
+    if not (0.0 < mass <= 1.0):
+        raise ValueError(f"mass = {mass!r} must be in (0, 1]")
+    total = w.sum()
+    if not (np.isfinite(total) and total > 0 and (w >= 0).all()):
+        raise ValueError("weights must be finite, >= 0 and not all 0")
+    w = w / total
+    order = np.lexsort((np.arange(w.size), -w))
+    cum = np.cumsum(w[order])
+    n_top = int(np.searchsorted(cum, mass - 1e-12)) + 1
+    if n_top <= k:
+        cells = order[:n_top]
+        cells = cells[w[cells] > 0]
+        q = w[cells] / w[cells].sum()
+        srt = np.argsort(cells)
+        return cells[srt].astype(np.int64), q[srt]
+    c = np.cumsum(w)
+    picks = np.searchsorted(c, (np.arange(k) + 0.5) / k * c[-1])
+    picks = np.minimum(picks, w.size - 1)
+    cells, counts = np.unique(picks, return_counts=True)
+    return cells.astype(np.int64), counts / counts.sum()
+
+
+def _rows(pathloss, cells):
+    """(len(cells), N) rows ``L[u, :]`` of an ndarray or an RssMap (float64)."""
+    if hasattr(pathloss, "row"):
+        return np.stack([pathloss.row(int(u)) for u in cells]) if len(cells) else np.zeros((0, int(pathloss.n)))
+    return np.asarray(pathloss, dtype=float)[np.asarray(cells, dtype=np.int64)]
+
+
+def soft_rss_likelihood(pathloss, measured_db: float, peer_cells, peer_q, sigma_db: float,
+                        outlier: float = 0.05, *, rows=None) -> np.ndarray:
+    """Eq. (S): the likelihood of every point v of the receiver given one measured path loss.
+
+    Parameters
+    ----------
+    pathloss : (N, N) ndarray or RssMap
+        ``L[u, v]``, dB.
+    measured_db : float
+        ``m(B, A)``, dB.
+    peer_cells, peer_q : array_like
+        The sender's belief as weighted cells (:func:`belief_points`), ``Σ q = 1``.
+    sigma_db : float
+        σ of the RSS noise (measurement plus map error), dB, > 0.
+    outlier : float
+        ε in [0, 1): the floor for a beacon the model cannot explain (multipath, a body in the way).
+    rows : (len(peer_cells), N) ndarray, optional
+        ``L[peer_cells, :]`` if already at hand.
+
+    Returns
+    -------
+    (N,) ndarray in [ε, 1]
+    """
+    if not (np.isfinite(sigma_db) and sigma_db > 0):
+        raise ValueError(f"sigma_db = {sigma_db!r} must be a positive number of dB")
+    if not (0.0 <= outlier < 1.0):
+        raise ValueError(f"outlier = {outlier!r} must be in [0, 1)")
+    if not np.isfinite(measured_db):
+        raise ValueError(f"measured_db = {measured_db!r} must be finite")
+    cells = np.asarray(peer_cells, dtype=np.int64).ravel()
+    q = np.asarray(peer_q, dtype=float).ravel()
+    if cells.shape != q.shape or cells.size == 0:
+        raise ValueError("peer_cells and peer_q must be non-empty and of the same length")
+    R = _rows(pathloss, cells) if rows is None else np.asarray(rows, dtype=float)
+    z = (measured_db - R) / sigma_db
+    like = q @ np.exp(-0.5 * z * z)
+    return outlier + (1.0 - outlier) * like
+
+
+def soft_rss_likelihood_reference(pathloss, measured_db, peer_cells, peer_q, sigma_db, outlier=0.05) -> np.ndarray:
+    """Plain loop version of :func:`soft_rss_likelihood`, for tests."""
+    f, n = _lookup(pathloss)
+    out = np.zeros(n)
+    for v in range(n):
+        s = 0.0
+        for u, qu in zip(np.asarray(peer_cells).ravel(), np.asarray(peer_q).ravel()):
+            s += qu * float(np.exp(-0.5 * ((measured_db - float(f(int(u), v))) / sigma_db) ** 2))
+        out[v] = outlier + (1.0 - outlier) * s
+    return out

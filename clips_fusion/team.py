@@ -11,7 +11,11 @@ driven by two kinds of event, fed in time order:
     candidate set (Section VI-A).  All members match against the states from *before* the round,
     so the result does not depend on the order of the receivers.  The new feasible set is then
     intersected with (hard) or multiplied into (Bayes) the member's propagated candidates.
-    A member who hears nobody learns nothing from the round.
+    A member who hears nobody learns nothing from the round.  That is the paper's binary
+    objective (``rss_likelihood="binary"``, the default).  Bayes mode also offers soft rounds:
+    ``"gaussian"`` multiplies in a Gaussian likelihood marginalised over each sender's belief
+    (:func:`clips_fusion.sharing.soft_rss_likelihood`), ``"pairwise"`` the batch likelihood of each
+    pair's recent path losses given both walks (:meth:`TeamLocalizer._pair_round`).
 ``displacement(member, Displacement)``
     moves that member's candidates by one dead-reckoning event (Fig. 1e) and eliminates the ones
     that hit a wall.
@@ -74,7 +78,7 @@ from . import candidates as cand
 from .candidates import CandidateState, EliminationParams
 from .floorplan import FloorPlan
 from .matching import Feasible, feasible_points
-from .sharing import anchor_cell, dilate_cells, peer_constraints
+from .sharing import anchor_cell, belief_points, dilate_cells, peer_constraints, soft_rss_likelihood
 
 __all__ = ["MemberState", "TeamLocalizer"]
 
@@ -95,7 +99,8 @@ class MemberState:
         Belief of each reported candidate (sums to <= 1).
     n_candidates : int
     converged : bool
-        One cluster remains with spread <= ``converge_radius_m``.
+        One cluster remains with spread <= ``converge_radius_m`` (held for ``converge_hold``
+        events; once set, kept while the spread stays <= ``release_radius_m``).
     centre_xy_m : tuple[float, float] or None
         Weighted centre of the candidates (x east, y north), m.
     spread_m : float
@@ -144,6 +149,10 @@ class _Member:
     distance_at_convergence_m: float | None = None
     warned_reseed: bool = False
     exact: bool = False  # position given by set_position and not walked since: an exact anchor
+    streak: int = 0  # consecutive events meeting the convergence criterion
+    latched: bool = False  # the converged flag (with hysteresis)
+    dr: CandidateState | None = None  # pairwise mode: the walk-and-map-only belief
+    dr_xy_m: tuple[float, float] = (0.0, 0.0)  # pairwise mode: dead-reckoned position, own frame
 
 
 class TeamLocalizer:
@@ -183,12 +192,60 @@ class TeamLocalizer:
         Bayes mode: a member shares the cells holding this much of its belief (hard mode: every
         live cell, back-ups included) — a shared set is a hard constraint for the others, so it is
         kept conservative.
+    rss_likelihood : {"binary", "gaussian"}
+        How a beacon round enters the belief.  ``"binary"`` (default, the paper): Algorithm 1's
+        feasible set / matched counts (``|m − L| ≤ α``), anchors and shared sets as hard
+        constraints.  ``"gaussian"`` (Bayes mode only): the soft likelihood (S) of
+        :mod:`clips_fusion.sharing`, marginalised over each sender's belief — with
+        ``share_locations`` a stably converged sender's belief (an anchor with a tolerance), with
+        ``share_feasible_sets`` also a sender whose belief is one cluster of spread <=
+        ``soft_peer_spread_m``; the other senders (anywhere) enter through Algorithm 1's matched
+        counts as in binary mode.  Rounds multiply, so evidence accumulates as the members move.
+        ``"pairwise"`` (Bayes mode only): per pair of members, the batch likelihood of their last
+        ``history_rounds`` path losses given both walks (see :meth:`_pair_round`): the sender's
+        one unknown position is marginalised over its walk-only belief once for the whole
+        history, so a broad belief is shared without the echo and the per-round re-counting that
+        make ``"gaussian"`` talk a team into wrong fixes; keeps a second (walk-only) grid filter
+        per member.
+    rss_sigma_db : float
+        σ of (S), dB: RSS noise plus map error (gaussian and pairwise modes).
+    rss_outlier : float
+        ε of (S), in [0, 1): floor for a beacon the model cannot explain (gaussian mode).
+    peer_points : int
+        A sender's belief is reduced to at most this many weighted cells in (S)
+        (:func:`clips_fusion.sharing.belief_points`).
+    soft_peer_spread_m : float
+        Gaussian mode: largest RMS spread, m, of a sender's one-cluster belief used in (S);
+        ``inf``: every sender's belief, however broad (full soft feasible-set sharing).
+    history_rounds : int
+        Pairwise mode: rounds of a pair's history used (10 rounds of 2 s: about 25 m walked).
+    history_decay_m : float, optional
+        Pairwise mode: ``s0`` of the σ inflation of older rounds (None: no inflation).
+    dr_mass : float
+        Pairwise mode: the receiver's hypotheses are the cells holding this mass of its walk-only
+        belief.
+    rss_exponent : float
+        Gaussian mode: each round's likelihood is raised to this power β in (0, 1] (tempering):
+        consecutive rounds between the same two members are strongly correlated, and a sender's
+        belief already holds what the receiver told it, so multiplying them at full weight
+        counts the same evidence many times (over-confident wrong fixes).
+    converge_hold : int
+        Hysteresis on the converged flag: a member becomes converged after its candidates met the
+        criterion (one cluster, spread <= ``converge_radius_m``) at this many consecutive events
+        (1 = at once, the paper); only then does it broadcast its location.
+    release_radius_m : float, optional
+        Once converged, a member stays converged while its candidates form one cluster with
+        spread <= this (default: ``converge_radius_m``, no hysteresis).
     """
 
     def __init__(self, floorplan: FloorPlan, rssmap, alpha_db: float = 10.0, *, mode: str = "hard",
                  share_locations: bool = True, share_feasible_sets: bool = True,
                  params: EliminationParams | None = None, converge_radius_m: float | None = None,
-                 share_radius_cells: int | None = None, share_max_cells: int = 64, share_mass: float = 0.999):
+                 share_radius_cells: int | None = None, share_max_cells: int = 64, share_mass: float = 0.999,
+                 rss_likelihood: str = "binary", rss_sigma_db: float = 6.0, rss_outlier: float = 0.05,
+                 peer_points: int = 64, converge_hold: int = 1, release_radius_m: float | None = None,
+                 soft_peer_spread_m: float = 4.0, rss_exponent: float = 1.0,
+                 history_rounds: int = 10, dr_mass: float = 0.99, history_decay_m: float | None = None):
         if not isinstance(floorplan, FloorPlan):
             raise TypeError(f"floorplan must be a FloorPlan, got {type(floorplan).__name__}")
         if not (np.isfinite(alpha_db) and alpha_db >= 0):
@@ -225,6 +282,45 @@ class TeamLocalizer:
         if not (0.0 < share_mass <= 1.0):
             raise ValueError(f"share_mass = {share_mass!r} must be in (0, 1]")
         self.share_mass = float(share_mass)
+        if rss_likelihood not in ("binary", "gaussian", "pairwise"):
+            raise ValueError(f"rss_likelihood = {rss_likelihood!r}; allowed: binary, gaussian, pairwise")
+        if rss_likelihood != "binary" and params.mode != "bayes":
+            raise ValueError(f"rss_likelihood = {rss_likelihood!r} needs mode = 'bayes' (the hard set has no weights)")
+        if not (np.isfinite(rss_sigma_db) and 0.1 <= rss_sigma_db <= 50.0):
+            raise ValueError(f"rss_sigma_db = {rss_sigma_db!r} must be in [0.1, 50] dB")
+        if not (0.0 <= rss_outlier < 1.0):
+            raise ValueError(f"rss_outlier = {rss_outlier!r} must be in [0, 1)")
+        if not (isinstance(peer_points, (int, np.integer)) and 1 <= peer_points <= 4096):
+            raise ValueError(f"peer_points = {peer_points!r} must be an integer in [1, 4096]")
+        if not (isinstance(converge_hold, (int, np.integer)) and 1 <= converge_hold <= 1000):
+            raise ValueError(f"converge_hold = {converge_hold!r} must be an integer in [1, 1000]")
+        if release_radius_m is not None and not (np.isfinite(release_radius_m)
+                                                 and release_radius_m >= params.converge_radius_m):
+            raise ValueError(f"release_radius_m = {release_radius_m!r} must be >= converge_radius_m "
+                             f"({params.converge_radius_m})")
+        self.rss_likelihood = rss_likelihood
+        self.rss_sigma_db = float(rss_sigma_db)
+        self.rss_outlier = float(rss_outlier)
+        self.peer_points = int(peer_points)
+        if not soft_peer_spread_m >= 0:
+            raise ValueError(f"soft_peer_spread_m = {soft_peer_spread_m!r} must be >= 0 (inf: every sender's belief)")
+        self.soft_peer_spread_m = float(soft_peer_spread_m)
+        if not (np.isfinite(rss_exponent) and 0.0 < rss_exponent <= 1.0):
+            raise ValueError(f"rss_exponent = {rss_exponent!r} must be in (0, 1]")
+        self.rss_exponent = float(rss_exponent)
+        if not (isinstance(history_rounds, (int, np.integer)) and 1 <= history_rounds <= 200):
+            raise ValueError(f"history_rounds = {history_rounds!r} must be an integer in [1, 200]")
+        if not (0.0 < dr_mass <= 1.0):
+            raise ValueError(f"dr_mass = {dr_mass!r} must be in (0, 1]")
+        self.history_rounds = int(history_rounds)
+        self.dr_mass = float(dr_mass)
+        if history_decay_m is not None and not (np.isfinite(history_decay_m) and history_decay_m > 0):
+            raise ValueError(f"history_decay_m = {history_decay_m!r} must be a positive number of metres or None")
+        self.history_decay_m = np.inf if history_decay_m is None else float(history_decay_m)
+        self._pair_history: dict[tuple[str, str], list] = {}
+        self.converge_hold = int(converge_hold)
+        self.release_radius_m = params.converge_radius_m if release_radius_m is None else float(release_radius_m)
+        self._rows_cache: dict[int, np.ndarray] = {}
         self._members: dict[str, _Member] = {}
         self._views: dict[str, MemberState] = {}
 
@@ -239,7 +335,8 @@ class TeamLocalizer:
         if not isinstance(member, str) or not member:
             raise ValueError(f"member = {member!r} must be a non-empty string")
         if member not in self._members:
-            self._set(member, _Member(cand.seed_candidates(self.floorplan, t_s=t_s)))
+            seed = cand.seed_candidates(self.floorplan, t_s=t_s)
+            self._commit(member, _Member(seed, dr=seed if self.rss_likelihood == "pairwise" else None), seed)
 
     def _get(self, member: str) -> _Member:
         self.join(member)
@@ -262,7 +359,7 @@ class TeamLocalizer:
             raise ValueError(f"set_position of {member!r} at t_s={t} is older than its last event (t_s={m.cands.t_s})")
         new = replace(cand.seed_candidates(self.floorplan, [int(cell)], t_s=t),
                       distance_walked_m=m.cands.distance_walked_m, n_reseeds=m.cands.n_reseeds)
-        self._commit(member, replace(m, exact=True), new)
+        self._commit(member, replace(m, exact=True, dr=new if m.dr is not None else None), new)
         return self.state(member)
 
     # ------------------------------------------------------------------ events
@@ -276,6 +373,9 @@ class TeamLocalizer:
                 "feed events in time order"
             )
         new = cand.propagate(m.cands, self.floorplan, displacement, self.params)
+        if m.dr is not None:
+            m = replace(m, dr=cand.propagate(m.dr, self.floorplan, displacement, self.params),
+                        dr_xy_m=(m.dr_xy_m[0] + float(displacement.dx_m), m.dr_xy_m[1] + float(displacement.dy_m)))
         self._commit(member, replace(m, exact=False), new)
         return self.state(member)
 
@@ -331,6 +431,10 @@ class TeamLocalizer:
                 if 0 < shared.size <= self.share_max_cells and shared.size < n:
                     sets[name] = dilate_cells(self.floorplan, shared, self.share_radius_cells)
 
+        if self.rss_likelihood == "gaussian":
+            return self._soft_round(t_s, rounds)
+        if self.rss_likelihood == "pairwise":
+            return self._pair_round(t_s, rounds)
         results: dict[str, Feasible] = {}
         updates: dict[str, _Member] = {}
         for j, (peers, m_db) in rounds.items():
@@ -343,6 +447,141 @@ class TeamLocalizer:
             results[j] = feas
             new = cand.apply_scan(m.cands, self.floorplan, feas.points, self.params, t_s=t_s, counts=feas.counts)
             updates[j] = replace(m, cands=new, heard=len(peers), matched=int(feas.matched), n_scans=m.n_scans + 1)
+        for j, m in updates.items():
+            self._commit(j, m, m.cands)
+        return results
+
+    def _peer_belief(self, member: str):
+        """What the others assume about where ``member`` is, in the soft round: weighted cells, or
+        None when the member's belief is too broad to be used (it then enters through Algorithm
+        1's counts: re-using a broad belief round after round would count the same unknown
+        position many times over)."""
+        m = self._members[member]
+        if m.exact:
+            return np.array([int(cand.candidate_cells(m.cands, self.params)[0])]), np.ones(1)
+        s = self.state(member)
+        if self.share_locations and m.latched:
+            return belief_points(m.cands.weights, self.peer_points)
+        if self.share_feasible_sets and (self.soft_peer_spread_m == np.inf or (
+                s.n_components == 1 and np.isfinite(s.spread_m) and s.spread_m <= self.soft_peer_spread_m)):
+            return belief_points(m.cands.weights, self.peer_points)
+        return None
+
+    def _rows(self, cells: np.ndarray) -> np.ndarray:
+        """``L[u, :]`` for the cells u (cached: the same few cells come back round after round)."""
+        if len(self._rows_cache) > 4096:
+            self._rows_cache.clear()
+        out = []
+        for u in cells:
+            r = self._rows_cache.get(int(u))
+            if r is None:
+                r = np.asarray(self.rssmap.row(int(u)), dtype=np.float32)
+                self._rows_cache[int(u)] = r
+            out.append(r)
+        return np.stack(out).astype(np.float64)
+
+    def _soft_round(self, t_s: float, rounds) -> dict[str, Feasible]:
+        """The ``rss_likelihood="gaussian"`` round: ``w⁺ ∝ w⁻ Π_i λ_i`` with λ_i of Eq. (S)."""
+        n = self.floorplan.n_accessible
+        beliefs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        results: dict[str, Feasible] = {}
+        updates: dict[str, _Member] = {}
+        for j, (peers, m_db) in rounds.items():
+            m = self._members[j]
+            if not peers:
+                updates[j] = replace(m, cands=replace(m.cands, t_s=t_s), heard=0, matched=0)
+                continue
+            lam = np.ones(n)
+            broad = []
+            for k, (i, mi) in enumerate(zip(peers, m_db)):
+                if i not in beliefs:
+                    beliefs[i] = self._peer_belief(i)
+                if beliefs[i] is None:
+                    broad.append(k)
+                    continue
+                cells, q = beliefs[i]
+                lam *= soft_rss_likelihood(self.rssmap, float(mi), cells, q, self.rss_sigma_db,
+                                           self.rss_outlier, rows=self._rows(cells))
+                lam /= lam.max()
+            if broad:  # peers that may be anywhere: Algorithm 1's matched counts, as in binary mode
+                c = feasible_points(self.rssmap, m_db[broad], self.alpha_db, None).counts.astype(float)
+                lam *= self.params.rss_floor ** (c.max() - c)
+            if self.rss_exponent != 1.0:
+                lam = lam**self.rss_exponent
+            new = cand.apply_likelihood(m.cands, self.floorplan, lam, self.params, t_s=t_s)
+            results[j] = Feasible(points=new.scan_cells, matched=len(peers), counts=np.zeros(n, np.int16),
+                                  n_peers=len(peers))
+            updates[j] = replace(m, cands=new, heard=len(peers), matched=len(peers), n_scans=m.n_scans + 1)
+        for j, m in updates.items():
+            self._commit(j, m, m.cands)
+        return results
+
+    def _pair_round(self, t_s: float, rounds) -> dict[str, Feasible]:
+        """The ``rss_likelihood="pairwise"`` round: the batch likelihood of a pair's recent history.
+
+        For receiver j and sender i with the last ``H`` rounds ``(m_t, P_j(t), P_i(t))`` (P the
+        dead-reckoned positions in each member's own frame), hypothesis ``v`` for j now and ``u``
+        for i now put them at ``v − (P_j(T) − P_j(t))`` and ``u − (P_i(T) − P_i(t))`` at round t:
+
+            Λ_ij(v) = Σ_u q_i(u) Π_t [ε + (1 − ε) exp(−(m_t − L(u_t, v_t))² / 2σ_t²)]
+
+        with ``σ_t = σ sqrt(1 + (s_t / s0)²)``, ``s_t`` the distance both walked since round t
+        and ``s0 = history_decay_m`` (None: no decay, σ_t = σ): older rounds count less as the dead reckoning between then
+        and now drifts,
+
+        ``q_i`` i's walk-and-map-only belief (or its reported belief once it is a stable
+        anchor): one unknown position of i for the whole history, not a fresh draw per round, and
+        nothing of what j told i.  The reported belief is ``w_j^DR · Π_i Λ_ij`` (normalised) —
+        recomputed each round from the walk-only belief, so no evidence is counted twice.
+        """
+        n = self.floorplan.n_accessible
+        xy = self.floorplan.cell_xy_m
+        results: dict[str, Feasible] = {}
+        updates: dict[str, _Member] = {}
+        pre = {name: self._members[name] for name in self._members}
+        for j, (peers, m_db) in rounds.items():
+            for i, mi in zip(peers, m_db):
+                h = self._pair_history.setdefault((j, i), [])
+                h.append((float(mi), pre[j].dr_xy_m, pre[i].dr_xy_m,
+                          pre[j].cands.distance_walked_m + pre[i].cands.distance_walked_m))
+                del h[: max(0, len(h) - self.history_rounds)]
+        for j, (peers, m_db) in rounds.items():
+            m = pre[j]
+            if not peers:
+                updates[j] = replace(m, cands=replace(m.cands, t_s=t_s), heard=0, matched=0)
+                continue
+            wdr = m.dr.weights
+            V = cand.candidate_cells(m.dr, replace(self.params, credible_mass=self.dr_mass))
+            log_post = np.log(np.maximum(wdr[V], 1e-300))
+            for i in peers:
+                pi = pre[i]
+                if pi.exact or (self.share_locations and pi.latched):
+                    U, q = belief_points(pi.cands.weights, self.peer_points)
+                elif self.share_feasible_sets:
+                    U, q = belief_points(pi.dr.weights, self.peer_points)
+                else:  # nothing shared: the sender may be anywhere
+                    U, q = belief_points(np.ones(n), self.peer_points)
+                ll = np.zeros((U.size, V.size))
+                Pj, Pi = np.asarray(m.dr_xy_m), np.asarray(pi.dr_xy_m)
+                s_now = m.cands.distance_walked_m + pi.cands.distance_walked_m
+                for mt, pj_t, pi_t, s_t in self._pair_history[(j, i)]:
+                    sig = self.rss_sigma_db * np.hypot(1.0, (s_now - s_t) / self.history_decay_m)
+                    vt = self.floorplan.cell_index_at_xy(xy[V] - (Pj - np.asarray(pj_t)))
+                    ut = self.floorplan.cell_index_at_xy(xy[U] - (Pi - np.asarray(pi_t)))
+                    ok = (ut[:, None] >= 0) & (vt[None, :] >= 0)
+                    Lt = self.rssmap.pathloss_db(np.maximum(ut, 0)[:, None], np.maximum(vt, 0)[None, :])
+                    z = (mt - Lt) / sig
+                    term = self.rss_outlier + (1.0 - self.rss_outlier) * np.exp(-0.5 * z * z)
+                    ll += np.log(np.where(ok, term, self.rss_outlier))
+                mx = ll.max(axis=0)
+                lam = mx + np.log(q @ np.exp(ll - mx))
+                log_post += self.rss_exponent * lam
+            w = np.zeros(n)
+            w[V] = np.exp(log_post - log_post.max())
+            new = replace(m.dr, weights=w / w.sum(), t_s=t_s, scan_cells=V, walked_since_scan_m=0.0, reseeded=False)
+            results[j] = Feasible(points=V, matched=len(peers), counts=np.zeros(n, np.int16), n_peers=len(peers))
+            updates[j] = replace(m, cands=new, dr=replace(m.dr, t_s=t_s), heard=len(peers), matched=len(peers),
+                                 n_scans=m.n_scans + 1)
         for j, m in updates.items():
             self._commit(j, m, m.cands)
         return results
@@ -364,6 +603,15 @@ class TeamLocalizer:
             )
             m = replace(m, warned_reseed=True)
         m = replace(m, cands=new)
+        cl = cand.find_cluster(new, self.floorplan, self.params)
+        streak = m.streak + 1 if cl.converged else 0
+        if m.exact:
+            latched = cl.converged
+        elif m.latched:
+            latched = bool(cl.n_components == 1 and cl.spread_m <= self.release_radius_m)
+        else:
+            latched = streak >= self.converge_hold
+        m = replace(m, streak=streak, latched=latched)
         self._set(member, m)
         s = self.state(member)
         if s.converged and m.distance_at_convergence_m is None:
@@ -383,7 +631,7 @@ class TeamLocalizer:
         cells = cand.candidate_cells(st, self.params)
         cl = cand.find_cluster(st, self.floorplan, self.params)
         anchor = None
-        if cl.converged:
+        if m.latched:
             anchor = anchor_cell(self.floorplan.cell_xy_m, cells, cl.centre_xy_m)
         cells_ro = cells.copy()
         cells_ro.setflags(write=False)
@@ -391,7 +639,7 @@ class TeamLocalizer:
         w.setflags(write=False)
         view = MemberState(
             name=member, t_s=st.t_s, candidates=cells_ro, weights=w, n_candidates=int(cells.size),
-            converged=cl.converged, centre_xy_m=cl.centre_xy_m, spread_m=cl.spread_m,
+            converged=m.latched, centre_xy_m=cl.centre_xy_m, spread_m=cl.spread_m,
             n_components=cl.n_components, distance_walked_m=st.distance_walked_m,
             distance_at_convergence_m=m.distance_at_convergence_m, anchor=anchor, heard=m.heard,
             matched=m.matched, n_reseeds=st.n_reseeds, n_scans=m.n_scans,

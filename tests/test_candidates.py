@@ -342,3 +342,29 @@ def test_tolerance_is_capped_below_half_a_cell():
     assert p.tolerance_m(np.eye(2) * 4.0, 2.0) == pytest.approx(0.9)
     assert EliminationParams.paper().tolerance_m(np.eye(2), 2.0) == 0.0
     assert p.tolerance_m(np.zeros((2, 2)), 2.0) == pytest.approx(3.0 * 0.2)
+
+
+def test_apply_likelihood_is_bayes_and_never_reseeds_on_disagreement():
+    from clips_fusion.candidates import apply_likelihood
+
+    fp = parse_text_grid("WWWWWW\nW1111W\nW1111W\nWWWWWW\n")
+    n = fp.n_accessible
+    st0 = seed_candidates(fp)
+    lam = np.linspace(0.1, 1.0, n)
+    p = EliminationParams.bayes()
+    st1 = apply_likelihood(st0, fp, lam, p, t_s=2.0)
+    np.testing.assert_allclose(st1.weights, lam / lam.sum())
+    assert st1.t_s == 2.0 and not st1.reseeded
+    # a likelihood that all but rules out the belief's cells moves the mass, no re-seed
+    w = np.zeros(n)
+    w[0] = 1.0
+    lam2 = np.full(n, 1e-6)
+    lam2[0] = 1e-9
+    from dataclasses import replace
+
+    st2 = apply_likelihood(replace(st0, weights=w), fp, lam2, p)
+    assert not st2.reseeded and st2.weights[0] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="mode='bayes'"):
+        apply_likelihood(st0, fp, lam, EliminationParams())
+    with pytest.raises(ValueError, match="one per accessible cell"):
+        apply_likelihood(st0, fp, lam[:-1], p)

@@ -221,3 +221,48 @@ def test_draw_floorplan(tmp_path):
     assert len(fig.axes) == 2  # the plan and its colour bar
     with pytest.raises(ValueError, match="one value per accessible cell"):
         floorplan_figure(fp, cell_values=np.arange(3.0))
+
+
+def _geojson(tmp_path, shops):
+    """A 20 x 10 m outline (around lon/lat 0) with rectangular shops given in metres."""
+    k = 1.0 / 111319.49
+
+    def rect(x0, y0, x1, y1):
+        return {"type": "Polygon", "coordinates": [[[x0 * k, y0 * k], [x1 * k, y0 * k], [x1 * k, y1 * k], [x0 * k, y1 * k], [x0 * k, y0 * k]]]}
+
+    feats = [{"geometry": rect(0, 0, 20, 10)}] + [{"geometry": rect(*s)} for s in shops]
+    p = tmp_path / "geojson_map.json"
+    p.write_text(json.dumps({"features": feats}))
+    return p
+
+
+def test_geojson_supersampling_keeps_a_corridor_narrower_than_a_cell(tmp_path):
+    # two shops leave a 1.2 m corridor (y 5.4 .. 6.6) that no cell centre (y = 5, 7) falls in at 2 m cells
+    p = _geojson(tmp_path, [(2, 0, 18, 5.4), (2, 6.6, 18, 10)])
+    coarse = load_floorplan(p, cell_m=2.0, supersample=1)
+    fine = load_floorplan(p, cell_m=2.0)
+    line = np.column_stack([np.linspace(0.5, 19.5, 60), np.full(60, 6.0)])
+    assert (coarse.cell_index_at_xy(line) < 0).any()
+    assert (fine.cell_index_at_xy(line) >= 0).all()
+    lab, n = ndimage.label(fine.grid == ACCESSIBLE)
+    assert n == 1
+    half = load_floorplan(p, cell_m=2.0, min_walkable_fraction=0.5)
+    assert half.n_accessible < fine.n_accessible
+    with pytest.raises(ValueError, match="supersample"):
+        load_floorplan(p, supersample=0)
+    with pytest.raises(ValueError, match="min_walkable_fraction"):
+        load_floorplan(p, min_walkable_fraction=0.0)
+
+
+def test_ilc_geojson_walk_polylines_lie_on_accessible_cells():
+    gj = shared_path("ilc20", "data", "site2", "F4", "geojson_map.json")
+    from pdr.formats import load_recording
+
+    fp = load_floorplan(gj, cell_m=2.0)
+    off = []
+    for f in sorted((gj.parent / "path_data_files").glob("*.txt")):
+        xy = np.asarray(load_recording(f).truth.waypoints_xy_m, float)
+        assert (fp.cell_index_at_xy(xy) >= 0).all(), f.name  # every waypoint
+        pts = np.concatenate([a + np.linspace(0, 1, 40)[:, None] * (b - a) for a, b in zip(xy[:-1], xy[1:])])
+        off.append((fp.cell_index_at_xy(pts) < 0).mean())
+    assert max(off) < 0.01  # (centre-only raster: up to 23 % of a walk's polyline off)

@@ -218,3 +218,19 @@ def test_outputs_are_atomic(tmp_path, monkeypatch):
         locate_to(scenario, out, SimpleNamespace(no_figures=False), LocateSettings(), "locate", quiet=True)
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+
+
+def test_inflate_dr_covariance_adds_along_and_across_track_terms():
+    from clips_fusion.locate import inflate_dr_covariance
+    from pdr.displacement import Displacement
+
+    d = Displacement(1.0, 2.0, 0.0, ((0.01, 0.0), (0.0, 0.01)))
+    (e,) = inflate_dr_covariance([d], heading_sigma_deg=10.0, stride_sigma_frac=0.1)
+    np.testing.assert_allclose(e.cov, [[0.01 + 0.2**2, 0.0], [0.0, 0.01 + (2.0 * np.radians(10.0)) ** 2]], atol=1e-12)
+    assert (e.t_s, e.dx_m, e.dy_m) == (1.0, 2.0, 0.0)
+    (same,) = inflate_dr_covariance([d], None, None)
+    assert same is d
+    with pytest.raises(ValueError, match="heading_sigma_deg"):
+        LocateSettings(heading_sigma_deg=120.0)
+    with pytest.raises(ValueError, match="rss_likelihood"):
+        LocateSettings(rss_likelihood="soft")

@@ -138,3 +138,44 @@ def test_shared_sets_reduce_fcr_and_keep_truth():
             assert np.isin(shared.points, prune_with_peer_set(RMAP, shared.points, u_set, mm, alpha)).all()
         sizes += [free.points.size, shared.points.size]
     assert sizes[1] < 0.7 * sizes[0]
+
+
+# ---------------------------------------------------------------------------- soft sharing (S)
+from clips_fusion.sharing import belief_points, soft_rss_likelihood, soft_rss_likelihood_reference  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.floats(40.0, 110.0), st.floats(1.0, 12.0), st.floats(0.0, 0.5))
+def test_soft_likelihood_matches_reference(seed, m_db, sigma, eps):
+    rng = np.random.default_rng(seed)
+    cells = np.unique(rng.choice(PLAN.n_accessible, 4))
+    q = rng.random(cells.size) + 0.1
+    q /= q.sum()
+    fast = soft_rss_likelihood(RMAP, m_db, cells, q, sigma, eps)
+    ref = soft_rss_likelihood_reference(L, m_db, cells, q, sigma, eps)
+    np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-12)
+    assert (fast >= eps - 1e-12).all() and (fast <= 1 + 1e-12).all()
+
+
+def test_soft_likelihood_peaks_at_the_truth_for_a_known_peer():
+    u, v = 3, PLAN.n_accessible - 5
+    lam = soft_rss_likelihood(RMAP, float(L[u, v]), [u], [1.0], 2.0, 0.0)
+    assert lam[v] == pytest.approx(1.0)
+    assert (lam > 0.99).mean() < 0.2  # the ring of equal path loss, not the whole floor
+    with pytest.raises(ValueError, match="sigma_db"):
+        soft_rss_likelihood(RMAP, 80.0, [u], [1.0], 0.0)
+    with pytest.raises(ValueError, match="outlier"):
+        soft_rss_likelihood(RMAP, 80.0, [u], [1.0], 3.0, 1.0)
+
+
+def test_belief_points_exact_when_concentrated_resampled_when_broad():
+    n = PLAN.n_accessible
+    w = np.zeros(n)
+    w[[4, 9]] = [0.75, 0.25]
+    cells, q = belief_points(w, 8)
+    assert cells.tolist() == [4, 9] and q.tolist() == [0.75, 0.25]
+    cells, q = belief_points(np.ones(n), 16)
+    assert cells.size == 16 and q.sum() == pytest.approx(1.0)
+    assert np.diff(cells).min() >= n // 16 - 1  # evenly spread
+    with pytest.raises(ValueError, match="weights"):
+        belief_points(np.zeros(n))

@@ -225,3 +225,85 @@ def test_errors():
         TeamLocalizer(PLAN, RMAP, 6.0, mode="x")
     with pytest.raises(ValueError, match="share_radius_cells = -1"):
         TeamLocalizer(PLAN, RMAP, 6.0, share_radius_cells=-1)
+
+
+# ---------------------------------------------------------------------------- soft rounds, hysteresis
+def test_gaussian_rounds_keep_the_truth_and_converge():
+    kept_g, conv_g = [], []
+    for seed in range(3):
+        _, kept, conv, _ = run_team(seed, n_steps=15, mode="bayes", rss_likelihood="gaussian", rss_sigma_db=3.0)
+        kept_g.append(kept)
+        conv_g.append(conv)
+    assert np.mean(kept_g) >= 0.75
+    assert np.mean(conv_g) >= 0.5
+
+
+def test_gaussian_needs_bayes_and_validates():
+    with pytest.raises(ValueError, match="needs mode = 'bayes'"):
+        TeamLocalizer(PLAN, RMAP, 6.0, rss_likelihood="gaussian")
+    with pytest.raises(ValueError, match="rss_likelihood"):
+        TeamLocalizer(PLAN, RMAP, 6.0, rss_likelihood="soft")
+    with pytest.raises(ValueError, match="converge_hold"):
+        TeamLocalizer(PLAN, RMAP, 6.0, converge_hold=0)
+    with pytest.raises(ValueError, match="release_radius_m"):
+        TeamLocalizer(PLAN, RMAP, 6.0, release_radius_m=0.1)
+
+
+def test_converge_hold_delays_the_flag():
+    t1, _, _, _ = run_team(0, n_steps=15, mode="bayes")
+    t3, _, _, _ = run_team(0, n_steps=15, mode="bayes", converge_hold=3)
+    d1 = [t1.state(n).distance_at_convergence_m for n in t1.members]
+    d3 = [t3.state(n).distance_at_convergence_m for n in t3.members]
+    assert any(d is not None for d in d1)
+    for a, b in zip(d1, d3):  # same events: the held flag comes no earlier, and only after a first one
+        assert b is None or (a is not None and b >= a)
+    assert sum(d is None or d > a for a, d in zip(d1, d3) if a is not None) >= 1
+
+
+def test_release_radius_keeps_a_known_member_converged_through_a_blurry_step():
+    cell = int(PLAN.index_grid[1, 3])
+    team = TeamLocalizer(PLAN, RMAP, 6.0, mode="bayes", converge_hold=3, release_radius_m=3.0)
+    team.set_position("a", cell, t_s=0.0)
+    assert team.state("a").converged
+    team.displacement("a", Displacement(1.0, 2.0, 0.0, ((2.0, 0.0), (0.0, 2.0))))
+    s = team.state("a")
+    assert s.spread_m > team.params.converge_radius_m
+    assert s.converged == (s.n_components == 1 and s.spread_m <= 3.0)
+
+
+def test_tempered_and_full_soft_sharing_run_and_validate():
+    _, kept_t, _, _ = run_team(1, n_steps=12, mode="bayes", rss_likelihood="gaussian", rss_sigma_db=3.0, rss_exponent=0.5)
+    _, kept_f, _, _ = run_team(1, n_steps=12, mode="bayes", rss_likelihood="gaussian", rss_sigma_db=3.0,
+                               soft_peer_spread_m=np.inf)
+    assert kept_t >= 0.5 and kept_f >= 0.5
+    with pytest.raises(ValueError, match="rss_exponent"):
+        TeamLocalizer(PLAN, RMAP, 6.0, mode="bayes", rss_likelihood="gaussian", rss_exponent=0.0)
+    with pytest.raises(ValueError, match="soft_peer_spread_m"):
+        TeamLocalizer(PLAN, RMAP, 6.0, mode="bayes", rss_likelihood="gaussian", soft_peer_spread_m=-1.0)
+
+
+@pytest.mark.filterwarnings("ignore::pdr.errors.ClipsWarning")  # the no-sharing runs may re-seed
+def test_pairwise_history_keeps_the_truth_and_beats_no_sharing():
+    kept, conv, conv_alone = [], [], []
+    for seed in range(4):  # 4 steps: too short to converge alone
+        _, k, c, _ = run_team(seed, n_steps=4, mode="bayes", rss_likelihood="pairwise", rss_sigma_db=3.0)
+        _, _, c0, _ = run_team(seed, n_steps=4, mode="bayes", rss_likelihood="pairwise", rss_sigma_db=3.0,
+                               share_locations=False, share_feasible_sets=False)
+        kept.append(k)
+        conv.append(c)
+        conv_alone.append(c0)
+    assert np.mean(kept) >= 0.75
+    assert np.mean(conv) >= 0.9 and np.mean(conv) > np.mean(conv_alone)
+    with pytest.raises(ValueError, match="needs mode = 'bayes'"):
+        TeamLocalizer(PLAN, RMAP, 6.0, rss_likelihood="pairwise")
+    with pytest.raises(ValueError, match="history_rounds"):
+        TeamLocalizer(PLAN, RMAP, 6.0, mode="bayes", rss_likelihood="pairwise", history_rounds=0)
+    with pytest.raises(ValueError, match="history_decay_m"):
+        TeamLocalizer(PLAN, RMAP, 6.0, mode="bayes", rss_likelihood="pairwise", history_decay_m=0.0)
+
+
+def test_pairwise_is_independent_of_receiver_order():
+    a, _, _, _ = run_team(4, n_steps=8, mode="bayes", rss_likelihood="pairwise")
+    b, _, _, _ = run_team(4, n_steps=8, mode="bayes", rss_likelihood="pairwise", reverse=True)
+    for name in a.members:
+        np.testing.assert_allclose(a.candidate_state(name).weights, b.candidate_state(name).weights, atol=1e-12)
