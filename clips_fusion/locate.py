@@ -85,6 +85,9 @@ class LocateSettings:
         σ of the soft likelihood, dB.
     converge_radius_m, converge_hold, release_radius_m :
         Convergence criterion and its hysteresis, passed to the engine.
+    cell_capacity : int
+        Members one 2 m cell may hold in the matching (1 = the paper's distinct points; 2 by
+        default: team mates walk together).
     engine_options : Mapping
         Extra keyword arguments for :class:`clips_fusion.team.TeamLocalizer` (they win over the
         fields above).
@@ -105,6 +108,7 @@ class LocateSettings:
     converge_radius_m: float | None = 1.5
     converge_hold: int = 3
     release_radius_m: float | None = 3.0
+    cell_capacity: int = 2
     engine_options: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
@@ -248,6 +252,7 @@ def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], sett
     from .team import TeamLocalizer
 
     opts = {"mode": settings.mode, "converge_radius_m": settings.converge_radius_m,
+            "cell_capacity": settings.cell_capacity,
             "converge_hold": settings.converge_hold}
     if settings.release_radius_m is not None:
         opts["release_radius_m"] = max(settings.release_radius_m, settings.converge_radius_m or 1.0)

@@ -139,6 +139,9 @@ class SimConfig:
     converge_radius_m : float or None
         A member has converged (and, with location sharing, broadcasts its cell) when one cluster
         of spread at most this remains; None = the engine's default.
+    cell_capacity : int
+        Members one cell may hold in the matching (1 = the paper's distinct points; default 2,
+        since RRSM walkers share 2 m cells in corridors and doors).
     """
 
     n_members: int = 10
@@ -156,8 +159,11 @@ class SimConfig:
     share_locations: bool = True
     share_feasible_sets: bool = True
     converge_radius_m: float | None = None
+    cell_capacity: int = 2
 
     def __post_init__(self):
+        if not (isinstance(self.cell_capacity, int) and self.cell_capacity >= 1):
+            raise ValueError(f"cell_capacity = {self.cell_capacity!r} must be an integer >= 1")
         if self.elimination not in ELIMINATIONS:
             raise ValueError(f"elimination = {self.elimination!r} must be one of {', '.join(ELIMINATIONS)}")
         if int(self.n_members) < 1:
@@ -462,6 +468,7 @@ def _engine_new(fp, rssmap, cfg):
         share_feasible_sets=cfg.share_feasible_sets,
         params=elimination_params(cfg),
         converge_radius_m=cfg.converge_radius_m,
+        cell_capacity=cfg.cell_capacity,
     )
     for m in range(cfg.n_members):
         loc.join(_name(m), 0.0)

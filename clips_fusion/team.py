@@ -221,6 +221,10 @@ class TeamLocalizer:
         Pairwise mode: rounds of a pair's history used (10 rounds of 2 s: about 25 m walked).
     history_decay_m : float, optional
         Pairwise mode: ``s0`` of the σ inflation of older rounds (None: no inflation).
+    cell_capacity : int
+        Members one grid cell may hold in the matching (:func:`clips_fusion.matching.feasible_points`):
+        1 is the paper's distinct points u ≠ v; 2 lets two team mates share a 2 m cell, which
+        people walking together do (with c = 1 the receiver's true cell is then infeasible).
     dr_mass : float
         Pairwise mode: the receiver's hypotheses are the cells holding this mass of its walk-only
         belief.
@@ -245,7 +249,8 @@ class TeamLocalizer:
                  rss_likelihood: str = "binary", rss_sigma_db: float = 6.0, rss_outlier: float = 0.05,
                  peer_points: int = 64, converge_hold: int = 1, release_radius_m: float | None = None,
                  soft_peer_spread_m: float = 4.0, rss_exponent: float = 1.0,
-                 history_rounds: int = 10, dr_mass: float = 0.99, history_decay_m: float | None = None):
+                 history_rounds: int = 10, dr_mass: float = 0.99, history_decay_m: float | None = None,
+                 cell_capacity: int = 1):
         if not isinstance(floorplan, FloorPlan):
             raise TypeError(f"floorplan must be a FloorPlan, got {type(floorplan).__name__}")
         if not (np.isfinite(alpha_db) and alpha_db >= 0):
@@ -318,6 +323,9 @@ class TeamLocalizer:
             raise ValueError(f"history_decay_m = {history_decay_m!r} must be a positive number of metres or None")
         self.history_decay_m = np.inf if history_decay_m is None else float(history_decay_m)
         self._pair_history: dict[tuple[str, str], list] = {}
+        if not (isinstance(cell_capacity, (int, np.integer)) and not isinstance(cell_capacity, bool) and cell_capacity >= 1):
+            raise ValueError(f"cell_capacity = {cell_capacity!r} must be an integer >= 1 (members one cell may hold)")
+        self.cell_capacity = int(cell_capacity)
         self.converge_hold = int(converge_hold)
         self.release_radius_m = params.converge_radius_m if release_radius_m is None else float(release_radius_m)
         self._rows_cache: dict[int, np.ndarray] = {}
@@ -443,7 +451,7 @@ class TeamLocalizer:
                 updates[j] = replace(m, cands=replace(m.cands, t_s=t_s), heard=0, matched=0)
                 continue
             pc = peer_constraints(peers, anchors, sets)
-            feas = feasible_points(self.rssmap, m_db, self.alpha_db, pc)
+            feas = feasible_points(self.rssmap, m_db, self.alpha_db, pc, cell_capacity=self.cell_capacity)
             results[j] = feas
             new = cand.apply_scan(m.cands, self.floorplan, feas.points, self.params, t_s=t_s, counts=feas.counts)
             updates[j] = replace(m, cands=new, heard=len(peers), matched=int(feas.matched), n_scans=m.n_scans + 1)
@@ -504,7 +512,8 @@ class TeamLocalizer:
                                            self.rss_outlier, rows=self._rows(cells))
                 lam /= lam.max()
             if broad:  # peers that may be anywhere: Algorithm 1's matched counts, as in binary mode
-                c = feasible_points(self.rssmap, m_db[broad], self.alpha_db, None).counts.astype(float)
+                c = feasible_points(self.rssmap, m_db[broad], self.alpha_db, None,
+                                    cell_capacity=self.cell_capacity).counts.astype(float)
                 lam *= self.params.rss_floor ** (c.max() - c)
             if self.rss_exponent != 1.0:
                 lam = lam**self.rss_exponent

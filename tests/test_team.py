@@ -307,3 +307,22 @@ def test_pairwise_is_independent_of_receiver_order():
     b, _, _, _ = run_team(4, n_steps=8, mode="bayes", rss_likelihood="pairwise", reverse=True)
     for name in a.members:
         np.testing.assert_allclose(a.candidate_state(name).weights, b.candidate_state(name).weights, atol=1e-12)
+
+
+@pytest.mark.parametrize("capacity", [1, 2])
+def test_team_mates_in_one_cell_match_only_with_capacity_2(capacity):
+    """Two members in the same 2 m cell: with the paper's distinct points (c = 1) the anchor's beacon
+    matches nowhere (every cell ties at 0 matched); cell_capacity = 2 compares it with the diagonal
+    L(v, v) and pins the receiver to the anchor's cell."""
+    v = int(PLAN.index_grid[7, 5])
+    eng = TeamLocalizer(PLAN, RMAP, alpha_db=3.0, mode="hard", cell_capacity=capacity)
+    eng.join("a", 0.0)
+    eng.join("b", 0.0)
+    eng.set_position("a", v, t_s=0.0)
+    feas = eng.beacon_round(1.0, {"b": {"a": float(RMAP.pathloss_db(v, v))}})
+    if capacity == 1:
+        assert feas["b"].matched == 0 and len(feas["b"].points) == PLAN.n_accessible
+    else:
+        assert feas["b"].matched == 1 and list(feas["b"].points) == [v]
+    with pytest.raises(ValueError, match="cell_capacity = 0 must be an integer >= 1"):
+        TeamLocalizer(PLAN, RMAP, cell_capacity=0)

@@ -100,6 +100,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="candidate elimination: hard (default: tolerant, one RSS miss allowed), paper (plain intersection), bayes (grid filter)",
     )
     parser.add_argument("--no-share-locations", action="store_true", help="converged members do not act as mobile anchors")
+    parser.add_argument("--cell-capacity", type=int, default=2, metavar="C",
+                        help="members one cell may hold in the matching (1 = the paper's distinct points; default 2)")
     parser.add_argument(
         "--no-share-feasible", action="store_true",
         help="no feasible-set sharing (Section VI-A, the paper's future work, on by default); the paper's plain scheme",
@@ -248,6 +250,7 @@ def run(args) -> int:
             share_locations=not args.no_share_locations,
             share_feasible_sets=not args.no_share_feasible,
             converge_radius_m=args.converge_radius,
+            cell_capacity=args.cell_capacity,
         )
         plan = {}
         for kind in kinds:
