@@ -405,7 +405,7 @@ def locate_team(
         for m in touched:
             record(m, t)
         while snaps_t and t >= snaps_t[0]:
-            ts = snaps_t.pop(0)
+            snaps_t.pop(0)
             for m in members:
                 st = _as_state(engine.state(m), estimate_spread_m)
                 snapshots.append(Snapshot(t, m, st.candidates.copy(), st.xy_m, truth_at(m, t)))

@@ -23,24 +23,10 @@ from clips_fusion.floorplan import FloorPlan, parse_text_grid
 from clips_fusion.metrics import is_hit
 from pdr.displacement import Displacement
 
+from conftest import SMALL_PLAN_TEXT
+
 # Rooms, corridors and dead ends; 2 m cells.
-PLAN = parse_text_grid(
-    """
-WWWWWWWWWWWWWWWW
-W11111111111111W
-W1WWW1WWWW1WWW1W
-W1W11111W111W11W
-W1W1W11WW1W1W11W
-W111W11W11W1111W
-W1WWWWW1WWWW1WWW
-W11111111111111W
-W1WW1WWW1WWWW11W
-W1W0011W111W011W
-W1W0011W1W1W011W
-W11111111111111W
-WWWWWWWWWWWWWWWW
-"""
-)
+PLAN = parse_text_grid(SMALL_PLAN_TEXT)
 
 PAPER = EliminationParams.paper()
 HARD = EliminationParams()
@@ -277,7 +263,6 @@ def test_find_cluster_components_and_spread():
 
 
 def test_credible_set():
-    fp = parse_text_grid("1111\n")
     s = CandidateState(weights=np.array([0.05, 0.5, 0.15, 0.3]), misses=np.zeros(4))
     assert candidate_cells(s, EliminationParams.bayes(credible_mass=0.9)).tolist() == [1, 2, 3]
     assert candidate_cells(s, EliminationParams.bayes(credible_mass=0.5)).tolist() == [1]

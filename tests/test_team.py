@@ -17,23 +17,9 @@ from clips_fusion.team import TeamLocalizer
 from pdr.displacement import Displacement
 from pdr.errors import ClipsWarning
 
-PLAN = parse_text_grid(
-    """
-WWWWWWWWWWWWWWWW
-W11111111111111W
-W1WWW1WWWW1WWW1W
-W1W11111W111W11W
-W1W1W11WW1W1W11W
-W111W11W11W1111W
-W1WWWWW1WWWW1WWW
-W11111111111111W
-W1WW1WWW1WWWW11W
-W1W0011W111W011W
-W1W0011W1W1W011W
-W11111111111111W
-WWWWWWWWWWWWWWWW
-"""
-)
+from conftest import SMALL_PLAN_TEXT
+
+PLAN = parse_text_grid(SMALL_PLAN_TEXT)
 L = model_pathloss_db(PLAN, PathLossModel())
 RMAP = RssMap.from_matrix(L)
 
