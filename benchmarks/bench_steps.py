@@ -11,6 +11,11 @@ accuracy = 1 - |est - truth| / truth:
 * ``hardware``    — the phone's own step counter (validation column 7; user2 files only).
 
 then mean / median / worst of each column and the detector's speed (real-time ratio).
+
+A second table counts the steps found in synthetic hand shaking (:func:`pdr.synth.synthesize_shaking`,
+10 s at 50 Hz, seeds 0–39, at the generator's random 3–6 Hz and at fixed 2–6 Hz; the truth is 0
+steps): recordings with any step and total steps, for ``pdr.steps`` and ``lp3+peaks``.  Target:
+no step anywhere.
 ``--sweep`` also reruns the detector with each main parameter moved off its default (how much
 the figures depend on the defaults: they were not fitted to these files).
 
@@ -19,7 +24,7 @@ windowed peak detection 93.7 % mean, the ILC baseline 97.8 % mean / 89.3 % worst
 
 Usage::
 
-    python benchmarks/bench_steps.py [--data ../shared/data/oxford-steps] [--sweep]
+    python benchmarks/bench_steps.py [--data ../shared/data/oxford-steps] [--sweep] [--no-shake]
 """
 
 from __future__ import annotations
@@ -35,7 +40,9 @@ from scipy import signal as sps
 from pdr.formats import load_recording
 from pdr.formats.oxford import hardware_step_times
 from pdr.resample import uniform_grid
+from pdr.recording import ACCELEROMETER
 from pdr.steps import StepParams, detect_steps_in
+from pdr.synth import synthesize_shaking
 
 SWEEP = [
     {},
@@ -47,7 +54,11 @@ SWEEP = [
     {"threshold_factor": 0.15}, {"threshold_factor": 0.5},
     {"interval_fraction": 0.5}, {"interval_fraction": 0.7},
     {"stride_fold_min": -0.5}, {"stride_fold_min": -0.1},
+    {"max_sinusoid_fraction": 0.88}, {"max_sinusoid_fraction": 1.0}, {"fill_gaps": False},
 ]
+
+SHAKE_HZ = [None, 2.0, 2.5, 3.0, 3.25, 3.5, 4.0, 5.0, 6.0]  # None: the generator's random 3–6 Hz
+SHAKE_SEEDS = range(40)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = ROOT.parent / "shared" / "data" / "oxford-steps"
@@ -79,10 +90,35 @@ def _fmt(a: float | None) -> str:
     return "     —" if a is None else f"{100 * a:6.1f}"
 
 
+def shaking_table() -> None:
+    """Steps found in synthetic hand shaking (truth 0), ours vs the baseline, per shake frequency."""
+    head = f"{'ours: recs>0':>12s} {'steps':>6s} {'lp3pk: recs>0':>14s} {'steps':>6s}"
+    print(f"\n{'hand shaking, 10 s, 40 seeds':34s} {head}")
+    tot = [0, 0, 0, 0]
+    for hz in SHAKE_HZ:
+        ours_n = ours_s = base_n = base_s = 0
+        for seed in SHAKE_SEEDS:
+            rec = synthesize_shaking(10.0, shake_hz=hz, fs_hz=50.0, seed=seed)
+            acc = rec.sensors[ACCELEROMETER]
+            c = detect_steps_in(rec).count
+            b = baseline_lowpass_peaks(acc.t_s, acc.values)
+            ours_n += c > 0
+            ours_s += c
+            base_n += b > 0
+            base_s += b
+        for i, v in enumerate((ours_n, ours_s, base_n, base_s)):
+            tot[i] += v
+        label = "random 3–6 Hz" if hz is None else f"{hz:g} Hz"
+        print(f"{label:34s} {ours_n:12d} {ours_s:6d} {base_n:14d} {base_s:6d}")
+    print(f"{'all ' + str(len(SHAKE_HZ) * len(SHAKE_SEEDS)) + ' recordings':34s} {tot[0]:12d} {tot[1]:6d} {tot[2]:14d} "
+          f"{tot[3]:6d}   (target: 0 steps)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="oxford-steps folder")
     ap.add_argument("--sweep", action="store_true", help="also rerun with each main parameter moved off its default")
+    ap.add_argument("--no-shake", action="store_true", help="skip the synthetic hand-shaking table")
     args = ap.parse_args(argv)
     paths = recordings(args.data)
     if not paths:
@@ -127,6 +163,8 @@ def main(argv=None) -> int:
         print(f"{name:34s} {100 * a.mean():7.2f} {100 * np.median(a):8.2f} {100 * a.min():7.2f} {len(a):4d}")
     print(f"\ntarget: mean >= 99 %, worst >= 95 %   "
           f"speed: {total_s:.0f} s of recordings in {total_run_s:.2f} s = {total_s / total_run_s:,.0f}x real time")
+    if not args.no_shake:
+        shaking_table()
     if args.sweep:
         print(f"\n{'parameter change (pdr.steps)':34s} {'mean%':>7s} {'median%':>8s} {'worst%':>7s}")
         for change in SWEEP:

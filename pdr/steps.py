@@ -30,17 +30,33 @@ not depend on the sample rate, the phone's placement or its orientation:
    A window is *walking* when ``r* ≥ min_periodicity``, its RMS amplitude is within
    ``[min_rms_mps2, max_rms_mps2]`` (standing still is too weak) and at least
    ``min_band_fraction`` of the dynamic RMS of the unfiltered signal lies in the band (a phone
-   shaken at 3–6 Hz puts nearly all of it above: its in-band residue is periodic too).
-   Its step period is ``T = τ*`` (parabolic refinement).  A grid point is walking when any walking
-   window covers it.
+   shaken at 3–6 Hz puts nearly all of it above: its in-band residue is periodic too) and the
+   window is not *shaking*: less than ``max_sinusoid_fraction`` of the 3-D dynamic acceleration
+   (Hann-tapered spectrum ``X_f``, mean removed) is one linearly polarised sinusoid,
+
+   .. math:: ρ = λ_{max}\\big(\\mathrm{Re}\\textstyle\\sum_{|f - f^*| ≤ b f^* + 0.3} X_f X_f^H\\big)
+             \\big/ \\textstyle\\sum_{f ≥ f_{lo}} \\lVert X_f\\rVert^2
+
+   (``f*`` the strongest frequency, ``b = sinusoid_band_frac``).  A hand shake at 2–3.5 Hz
+   overlaps running cadences and the band, but it moves the phone along one axis at one
+   frequency (ρ ≥ 0.97), while gait is elliptical — vertical bounce and forward surge in
+   quadrature — and rich in heel-strike harmonics (ρ ≤ 0.85 on the Oxford and ILC walks).
+   Its step period is ``T = τ*`` (parabolic refinement), divided by ``k ∈ {2, 3}`` when a walking
+   window within ``window_s`` has a higher ``r*`` and a period ``T / k`` (±10 %): a window that
+   straddles a start or a stop can lock onto a stride or a multiple of it, cadence does not
+   change that fast.  A grid point is walking when any walking window covers it.
 4. **Peak picking.**  Candidate steps are the local maxima of ``x`` above the adaptive threshold
-   ``θ[k] = threshold_factor · max(RMS_walk[k], RMS_w[k])``: ``RMS_walk`` is the RMS of the
+   ``θ[k] = threshold_factor · max(RMS_walk[k], M[k])``: ``RMS_walk`` is the RMS of the
    walking windows interpolated between their centres (so the noise of a still phone next to a
-   walking bout stays below it), ``RMS_w`` the RMS in a centred window of ``window_s``.  They are
+   walking bout stays below it), ``M`` the median of ``|x|`` in each window (the RMS of a
+   sinusoid, but not raised by the transient of a start or a stop) likewise.  They are
    accepted greedily, highest first, when no accepted step lies closer than
    ``max(min_interval_s, interval_fraction · T[k])`` (the minimum step interval, relative to the
-   local step period).  Steps outside walking regions or in invalid data are dropped, and so are
-   bouts of fewer than ``min_bout_steps`` steps.
+   local step period).  An interval of 1.6–2.4 ``T`` between accepted steps has missed one (the
+   weaker foot of an asymmetric gait, below ``θ``): the highest local maximum within ``T/4`` of
+   its midpoint above ``fill_threshold_factor · max(RMS_walk, M)`` is added (``fill_gaps``).
+   Steps outside walking regions or in invalid data are dropped, and so are bouts of fewer than
+   ``min_bout_steps`` steps.
 5. **Cadence** at each step is ``1 / T`` with ``T`` the step period of the walking windows around
    it (linear interpolation between window centres).
 
@@ -59,7 +75,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import fft as sp_fft
@@ -78,6 +94,8 @@ __all__ = [
     "box_resample_reference",
     "window_periodicity",
     "window_periodicity_reference",
+    "window_sinusoid_fraction",
+    "window_sinusoid_fraction_reference",
 ]
 
 
@@ -125,6 +143,21 @@ class StepParams:
     stride_fold_min : float
         A period ``T`` is halved (a stride folded to a step) when ``r(T/2) ≥ stride_fold_min``
         (-1–1).
+    max_sinusoid_fraction : float
+        A window is *shaking*, not walking, when at least this share of its 3-D dynamic
+        acceleration is one linearly polarised sinusoid (one device axis, one frequency):
+        ``ρ = λ_max(Re Σ_{f∈B} X_f X_fᴴ) / Σ_f ‖X_f‖²`` (0–1; 1 disables).  Gait is elliptical
+        (vertical bounce and forward surge in quadrature) and rich in heel-strike harmonics:
+        ρ ≤ 0.85 on the Oxford and ILC walks, ≥ 0.97 for a phone shaken by hand.
+    sinusoid_band_frac : float
+        Half-width of the band ``B`` around the dominant frequency ``f*``:
+        ``|f − f*| ≤ sinusoid_band_frac · f* + 0.3 Hz`` (0–0.5).
+    fill_gaps : bool
+        Add the missed step of an interval of 1.6–2.4 local step periods between accepted steps:
+        the highest local maximum within ``T/4`` of its midpoint above
+        ``fill_threshold_factor · max(RMS_walk, M)``.
+    fill_threshold_factor : float
+        Lower threshold factor of the gap filling (0 – ``threshold_factor``).
     """
 
     fs_hz: float = 50.0
@@ -147,6 +180,10 @@ class StepParams:
     bout_gap_periods: float = 2.5
     multiple_ratio: float = 0.8
     stride_fold_min: float = -0.3
+    max_sinusoid_fraction: float = 0.92
+    sinusoid_band_frac: float = 0.15
+    fill_gaps: bool = True
+    fill_threshold_factor: float = 0.2
 
     def __post_init__(self):
         object.__setattr__(self, "band_hz", tuple(float(v) for v in self.band_hz))
@@ -198,6 +235,11 @@ class StepParams:
         rng("multiple_ratio", self.multiple_ratio, 0.0, 1.0, lo_open=True)
         rng("bout_gap_periods", self.bout_gap_periods, 1.5, 20.0)
         rng("stride_fold_min", self.stride_fold_min, -1.0, 1.0)
+        rng("max_sinusoid_fraction", self.max_sinusoid_fraction, 0.0, 1.0, lo_open=True)
+        rng("sinusoid_band_frac", self.sinusoid_band_frac, 0.0, 0.5)
+        if not isinstance(self.fill_gaps, bool):
+            raise ValueError(f"StepParams.fill_gaps = {self.fill_gaps!r} must be True or False")
+        rng("fill_threshold_factor", self.fill_threshold_factor, 0.0, self.threshold_factor)
         if isinstance(self.min_bout_steps, bool) or not isinstance(self.min_bout_steps, int) or self.min_bout_steps < 1:
             raise ValueError(f"StepParams.min_bout_steps = {self.min_bout_steps!r} must be an integer >= 1")
 
@@ -226,6 +268,9 @@ class Steps:
         Share of each window's dynamic RMS that lies in the gait band.
     fs_hz : float
         Grid rate.
+    window_sinusoid_fraction : ndarray (w,)
+        Share ``ρ`` of each window's 3-D dynamic power in one linear sinusoid (NaN for scalar
+        input); windows with ``ρ ≥ max_sinusoid_fraction`` are shaking.
     """
 
     t_s: np.ndarray
@@ -240,10 +285,12 @@ class Steps:
     window_rms_mps2: np.ndarray
     window_band_fraction: np.ndarray
     fs_hz: float
+    window_sinusoid_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self):
         for name in ("t_s", "cadence_hz", "grid_t_s", "gait_mps2", "threshold_mps2", "walking", "window_t_s",
-                     "window_periodicity", "window_cadence_hz", "window_rms_mps2", "window_band_fraction"):
+                     "window_periodicity", "window_cadence_hz", "window_rms_mps2", "window_band_fraction",
+                     "window_sinusoid_fraction"):
             a = np.array(getattr(self, name))
             a.setflags(write=False)
             object.__setattr__(self, name, a)
@@ -444,6 +491,30 @@ def _pick_periods(r: np.ndarray, lag_lo: int, lag_hi: int, *, multiple_ratio: fl
     return r_star, lag
 
 
+def _harmonic_consistency(lag: np.ndarray, r_star: np.ndarray, walk_w: np.ndarray, reach: int,
+                          tol: float = 0.1) -> np.ndarray:
+    """Divide a walking window's period by ``k`` (2 or 3) when a walking window within ``reach``
+    windows has a higher periodicity ``r*`` and ``τ / τ_n`` within ``tol`` of ``k`` (a window
+    straddling a start or stop can lock onto a stride or a multiple of it; cadence does not
+    change that fast)."""
+    lag = lag.copy()
+    w = len(lag)
+    best_k = np.ones(w)
+    best_r = np.full(w, -np.inf)
+    for off in range(-reach, reach + 1):
+        if off == 0:
+            continue
+        i = np.arange(max(0, -off), min(w, w - off))
+        j = i + off
+        ok = walk_w[i] & walk_w[j] & (r_star[j] > r_star[i]) & np.isfinite(lag[i]) & np.isfinite(lag[j])
+        ratio = np.where(ok, lag[i] / np.where(ok, lag[j], 1.0), 0.0)
+        k = np.round(ratio)
+        hit = ok & (k >= 2) & (k <= 3) & (np.abs(ratio - k) <= tol * k) & (r_star[j] > best_r[i])
+        best_k[i[hit]] = k[hit]
+        best_r[i[hit]] = r_star[j][hit]
+    return lag / best_k
+
+
 def window_periodicity(x: np.ndarray, win: int, hop: int, lag_lo: int, lag_hi: int, **pick):
     """Normalised unbiased autocorrelation peak per window (vectorised: FFT and array picking).
 
@@ -487,8 +558,99 @@ def window_periodicity_reference(x, win, hop, lag_lo, lag_hi, **pick):
     return starts, np.array(r_star), np.array(lag), np.array(rms)
 
 
+def window_sinusoid_fraction(a: np.ndarray, starts: np.ndarray, win: int, fs_hz: float, f_lo_hz: float,
+                             band_frac: float = 0.15) -> np.ndarray:
+    """Share of each window's 3-D dynamic power in one linearly polarised sinusoid (vectorised).
+
+    For the window ``a[s : s + win]`` (k axes, mean removed, Hann taper ``h``) with spectrum
+    ``X_f = Σ_n h_n a_n e^{-2πi f n / f_s}`` (k-vectors), the power ``P_f = ‖X_f‖²`` above
+    ``f_lo_hz`` has its maximum at ``f*``; with ``B = {f : |f − f*| ≤ band_frac · f* + 0.3 Hz}``
+
+    .. math:: ρ = λ_{max}\\big(\\mathrm{Re} \\textstyle\\sum_{f∈B} X_f X_f^H\\big) \\big/ \\sum_{f ≥ f_{lo}} P_f
+
+    The real part of the cross-spectral matrix splits an elliptical motion (components in
+    quadrature, as the vertical and forward accelerations of gait) over two eigenvalues, so ρ
+    near 1 means one axis, one frequency: a phone shaken by hand.  Returns (w,) values in [0, 1]
+    (0 for a window without dynamic power).
+    """
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[:, None]
+    win = min(int(win), a.shape[0])
+    seg = a[np.asarray(starts)[:, None] + np.arange(win)[None, :]]  # (w, win, k)
+    seg = seg - seg.mean(axis=1, keepdims=True)
+    x = sp_fft.rfft(seg * np.hanning(win)[None, :, None], axis=1)  # (w, nf, k)
+    f = sp_fft.rfftfreq(win, 1.0 / fs_hz)
+    pw = np.sum(x.real ** 2 + x.imag ** 2, axis=2) * (f >= f_lo_hz)[None, :]
+    total = pw.sum(axis=1)
+    f_star = f[np.argmax(pw, axis=1)]
+    in_b = (np.abs(f[None, :] - f_star[:, None]) <= band_frac * f_star[:, None] + 0.3) & (f >= f_lo_hz)[None, :]
+    # Re Σ_B X Xᴴ = Σ_B (Re X Re Xᵀ + Im X Im Xᵀ): one batched matrix product over [Re, Im] bins
+    xr = np.concatenate([x.real, x.imag], axis=1)  # (w, 2 nf, k)
+    wb = np.concatenate([in_b, in_b], axis=1)[:, :, None]
+    c = np.matmul(np.swapaxes(xr * wb, 1, 2), xr)
+    lam = np.linalg.eigvalsh(c)[:, -1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = np.where(total > 0, lam / total, 0.0)
+    return np.clip(rho, 0.0, 1.0)
+
+
+def window_sinusoid_fraction_reference(a, starts, win, fs_hz, f_lo_hz, band_frac=0.15) -> np.ndarray:
+    """Plain reference of :func:`window_sinusoid_fraction`: a DFT sum and a loop per window and bin."""
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[:, None]
+    win = min(int(win), a.shape[0])
+    n = np.arange(win)
+    h = 0.5 - 0.5 * np.cos(2 * np.pi * n / (win - 1)) if win > 1 else np.ones(1)
+    out = []
+    for s in starts:
+        w = a[s : s + win] - a[s : s + win].mean(axis=0)
+        freqs, spec = [], []
+        for m in range(win // 2 + 1):
+            freqs.append(m * fs_hz / win)
+            spec.append(np.sum((h * np.exp(-2j * np.pi * m * n / win))[:, None] * w, axis=0))
+        p = [float(np.sum(np.abs(v) ** 2)) if fr >= f_lo_hz else 0.0 for fr, v in zip(freqs, spec)]
+        total = sum(p)
+        if total <= 0:
+            out.append(0.0)
+            continue
+        f_star = freqs[int(np.argmax(p))]
+        c = np.zeros((a.shape[1], a.shape[1]))
+        for fr, v in zip(freqs, spec):
+            if fr >= f_lo_hz and abs(fr - f_star) <= band_frac * f_star + 0.3:
+                c += np.real(np.outer(v, np.conj(v)))
+        out.append(min(1.0, max(0.0, float(np.linalg.eigvalsh(c)[-1]) / total)))
+    return np.array(out)
+
+
 # ---------------------------------------------------------------------------------------------
 # 4. peak picking
+
+
+def _fill_gaps(keep: np.ndarray, low: np.ndarray, x: np.ndarray, period: np.ndarray, *,
+               gap_periods: tuple[float, float] = (1.6, 2.4), tol_periods: float = 0.25) -> np.ndarray:
+    """Add one step in each interval of about two local step periods between accepted steps.
+
+    An interval ``k_{i+1} - k_i`` within ``gap_periods`` of the local period ``T`` (mean at its
+    ends) misses one step: the highest peak of ``low`` (the local maxima above the lower fill
+    threshold) within ``tol_periods · T`` of its midpoint is added.  ``keep`` and ``low`` are
+    sorted sample indices; returns the sorted union.
+    """
+    if len(keep) < 2 or len(low) == 0:
+        return keep
+    d = np.diff(keep)
+    T = 0.5 * (period[keep[:-1]] + period[keep[1:]])
+    g = np.flatnonzero((d >= gap_periods[0] * T) & (d <= gap_periods[1] * T))
+    if len(g) == 0:
+        return keep
+    mid = 0.5 * (keep[g] + keep[g + 1])
+    a = np.searchsorted(low, mid - tol_periods * T[g], side="left")
+    b = np.searchsorted(low, mid + tol_periods * T[g], side="right")
+    add = [int(low[i + int(np.argmax(x[low[i:j]]))]) for i, j in zip(a, b) if j > i]
+    if not add:
+        return keep
+    return np.union1d(keep, np.array(add, dtype=keep.dtype))
 
 
 def _greedy_spacing(cand: np.ndarray, height: np.ndarray, spacing: np.ndarray) -> np.ndarray:
@@ -507,15 +669,6 @@ def _greedy_spacing(cand: np.ndarray, height: np.ndarray, spacing: np.ndarray) -
         acc_pos.insert(j, p)
         accepted[i] = True
     return np.flatnonzero(accepted)
-
-
-def _moving_rms(x: np.ndarray, n: int) -> np.ndarray:
-    n = max(1, int(n))
-    c = np.concatenate([[0.0], np.cumsum(x * x)])
-    k = np.arange(len(x))
-    lo = np.clip(k - n // 2, 0, len(x))
-    hi = np.clip(k + n // 2 + 1, 0, len(x))
-    return np.sqrt(np.maximum(c[hi] - c[lo], 0.0) / np.maximum(hi - lo, 1))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -657,8 +810,15 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
     m1 = (c1[starts + wlen] - c1[starts]) / wlen
     var_total = np.maximum((c2[starts + wlen] - c2[starts]) / wlen - m1 * m1, 1e-12)
     band_fraction = np.minimum(rms / np.sqrt(var_total), 1.0)
+    if ag.shape[1] == 3:
+        sinus = window_sinusoid_fraction(ag, starts, wlen, fs, p.band_hz[0], p.sinusoid_band_frac)
+        not_shaking = sinus < p.max_sinusoid_fraction
+    else:  # a scalar signal cannot show polarisation; the band fraction alone rejects shaking
+        sinus = np.full(len(starts), np.nan)
+        not_shaking = np.ones(len(starts), dtype=bool)
     walk_w = (
-        win_valid
+        not_shaking
+        & win_valid
         & (r_star >= p.min_periodicity)
         & (rms >= p.min_rms_mps2)
         & (rms <= p.max_rms_mps2)
@@ -675,6 +835,9 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
     walking = (np.cumsum(d)[:-1] > 0) & valid
 
     # local step period (samples) from the walking windows (0.5 s when there are none)
+    # a window straddling a start or a stop can lock onto a stride or a multiple of it
+    lag = _harmonic_consistency(lag, r_star, walk_w, max(1, int(round(p.window_s / p.hop_s))))
+    cad = fs / lag
     if walk_w.any():
         period = np.interp(np.arange(len(x)), centres[walk_w], lag[walk_w])
     else:
@@ -682,20 +845,25 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
 
     # 4. candidate peaks above the adaptive threshold: a fraction of the gait amplitude of the
     # walking windows around (the noise of a still phone next to a walking bout stays below it)
-    if walk_w.any():
-        walk_rms = np.interp(np.arange(len(x)), centres[walk_w], rms[walk_w])
-    else:
-        walk_rms = _moving_rms(x, win)
-    thr = p.threshold_factor * np.maximum(walk_rms, _moving_rms(x, win))
+    kk = np.arange(len(x))
+    # local amplitude: median |x| of each window (the RMS of a sinusoid, robust to transients),
+    # between window centres
+    local = np.interp(kk, centres, np.median(np.abs(x[starts[:, None] + np.arange(wlen)[None, :]]), axis=1))
+    walk_rms = np.interp(kk, centres[walk_w], rms[walk_w]) if walk_w.any() else local
+    scale = np.maximum(walk_rms, local)
+    thr = p.threshold_factor * scale
     is_pk = np.zeros(len(x), dtype=bool)
     is_pk[1:-1] = (x[1:-1] > x[:-2]) & (x[1:-1] >= x[2:])
     cand = np.flatnonzero(is_pk & walking & (x > thr))
     if len(cand) == 0:
         return Steps(np.zeros(0), np.zeros(0), grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms,
-                     band_fraction, fs)
+                     band_fraction, fs, sinus)
     spacing = np.maximum(p.min_interval_s * fs, p.interval_fraction * period[cand])
     keep = cand[_greedy_spacing(cand, x[cand], spacing)]
     keep.sort()
+    if p.fill_gaps:  # one step missed in a two-period interval (the weaker foot of an asymmetric gait)
+        low = np.flatnonzero(is_pk & walking & (x > p.fill_threshold_factor * scale))
+        keep = _fill_gaps(keep, low, x, period)
 
     # bouts: split where an interval exceeds bout_gap_periods local step periods
     if len(keep):
@@ -711,7 +879,8 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
         off = np.where(den < 0, 0.5 * (y0 - y2) / den, 0.0)
     t_steps = grid[0] + (keep + np.clip(off, -0.5, 0.5)) / fs
     cadence = fs / period[keep]
-    return Steps(t_steps, cadence, grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms, band_fraction, fs)
+    return Steps(t_steps, cadence, grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms, band_fraction, fs,
+                 sinus)
 
 
 def detect_steps_in(recording: Recording, params: StepParams | None = None) -> Steps:

@@ -18,6 +18,8 @@ from pdr.steps import (
     detect_steps_in,
     window_periodicity,
     window_periodicity_reference,
+    window_sinusoid_fraction,
+    window_sinusoid_fraction_reference,
 )
 from pdr.synth import synthesize_shaking, synthesize_standing, synthesize_walk
 from conftest import shared_path
@@ -142,6 +144,74 @@ def test_shaking_above_the_cadence_range_has_no_steps(shake_hz):
         assert detect_steps_in(rec).count == 0
 
 
+@pytest.mark.parametrize("seed", [3, 34])
+def test_shaking_inside_the_cadence_range_has_no_steps(seed):
+    """Shaken at 3.26 Hz (seed 3) and 3.01 Hz (seed 34): running cadences, partly in band, but one
+    axis, one frequency (the old detector counted 33 and 29 steps here)."""
+    rec = synthesize_shaking(10.0, fs_hz=50.0, seed=seed)
+    assert 3.0 <= float(rec.meta["shake_hz"]) <= 3.3
+    s = detect_steps_in(rec)
+    assert s.count == 0
+    assert np.all(s.window_sinusoid_fraction > 0.95)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.floats(2.0, 6.0), st.floats(0.02, 0.10), st.integers(0, 10_000), st.sampled_from([50.0, 100.0]))
+def test_property_shaking_has_no_steps(shake_hz, displacement_m, seed, fs_hz):
+    rec = synthesize_shaking(10.0, shake_hz=shake_hz, displacement_m=displacement_m, fs_hz=fs_hz, seed=seed)
+    assert detect_steps_in(rec).count == 0
+
+
+@pytest.mark.parametrize("placement", ["hand", "swinging"])
+def test_walk_then_shaking_counts_only_the_walk(placement):
+    w = synthesize_walk([(0, 0), (0, 40)], 1.3, placement=placement, seed=7, pause_s=2.0)
+    acc = w.recording.sensors[ACCELEROMETER]
+    sh = synthesize_shaking(10.0, shake_hz=2.2, seed=7, t0_s=acc.t_s[-1] + 0.5).sensors[ACCELEROMETER]
+    s = detect_steps(np.concatenate([acc.t_s, sh.t_s]), np.concatenate([acc.values, sh.values]))
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+    assert not np.any(s.t_s > acc.t_s[-1] + 0.5)
+
+
+@pytest.mark.parametrize("placement", ["hand", "pocket", "bag", "armband", "swinging"])
+@pytest.mark.parametrize("speed_mps", [2.5, 3.0])
+def test_running_counts(placement, speed_mps):
+    """Runs up to 2.9 Hz cadence, all placements (the swinging arm needs the harmonic check of
+    the window periods and the gap filling: its two steps differ a lot)."""
+    w = synthesize_walk(ROUTE, speed_mps, placement=placement, seed=1, pause_s=3.0)
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+
+
+def test_sinusoid_fraction_separates_linear_from_elliptical_motion():
+    fs = 50.0
+    t = np.arange(400) / fs
+    ph = 2 * np.pi * 2.0 * t
+    starts = np.array([0, 100, 200])
+    line = np.outer(np.sin(ph), [0.6, 0.0, 0.8]) + [0.0, 0.0, 9.8]
+    circle = np.column_stack([np.sin(ph), np.cos(ph), np.zeros_like(ph)])
+    gait = np.column_stack([0.45 * np.sin(ph - 0.3), np.zeros_like(ph), np.cos(ph) + 0.25 * np.cos(2 * ph - 0.6)])
+    assert np.all(window_sinusoid_fraction(line, starts, 200, fs, 0.5) > 0.98)
+    assert np.all(np.abs(window_sinusoid_fraction(circle, starts, 200, fs, 0.5) - 0.5) < 0.02)
+    assert np.all(window_sinusoid_fraction(gait, starts, 200, fs, 0.5) < 0.85)
+    assert np.all(window_sinusoid_fraction(np.zeros((400, 3)), starts, 200, fs, 0.5) == 0.0)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(40, 160), st.floats(0.5, 5.0), st.floats(0.0, 0.3), st.floats(0.0, 1.0), st.integers(0, 2**31 - 1))
+def test_window_sinusoid_fraction_matches_reference(win, f_hz, band_frac, noise, seed):
+    rng = np.random.default_rng(seed)
+    fs = 50.0
+    n = 300
+    t = np.arange(n) / fs
+    a = np.outer(np.sin(2 * np.pi * f_hz * t), rng.normal(size=3)) + noise * rng.normal(size=(n, 3))
+    starts = np.arange(0, n - win + 1, max(1, win // 3))
+    np.testing.assert_allclose(
+        window_sinusoid_fraction(a, starts, win, fs, 0.5, band_frac),
+        window_sinusoid_fraction_reference(a, starts, win, fs, 0.5, band_frac),
+        atol=1e-9,
+    )
+
+
 def test_short_or_empty_input():
     s = detect_steps(np.arange(10) / 50.0, np.ones((10, 3)))
     assert s.count == 0 and s.cadence_hz.shape == (0,)
@@ -166,6 +236,10 @@ def test_short_or_empty_input():
         (dict(interval_fraction=-0.1), "interval_fraction"),
         (dict(min_bout_steps=0), "min_bout_steps"),
         (dict(stride_fold_min=2.0), "stride_fold_min"),
+        (dict(max_sinusoid_fraction=0.0), r"max_sinusoid_fraction = 0.0 is outside the allowed range \(0.0, 1.0\]"),
+        (dict(sinusoid_band_frac=0.8), "sinusoid_band_frac"),
+        (dict(fill_gaps=1), "fill_gaps"),
+        (dict(fill_threshold_factor=0.5), "fill_threshold_factor"),
     ],
 )
 def test_params_are_validated(kwargs, match):
