@@ -17,8 +17,19 @@ One *run* places a team on the floor plan, walks every member by random room sea
 
 At every ``report_every_m`` metres walked the run records, for each member that is not an anchor,
 the feasible coordinate ratio (FCR), whether the true cell is among the candidates (hit), and the
-positioning error (mean distance from the candidates to the truth) — the metrics of
-:mod:`clips_fusion.metrics`.  :func:`summarize` averages them over runs and members.
+positioning error — the metrics of :mod:`clips_fusion.metrics`.  The paper's error is "the average
+distance error from the feasible coordinates to true coordinates", ``e = (1/|F|) Σ_v ||x_v − x||``;
+for an engine that weighs its candidates (the Bayes grid filter) we use the belief-weighted mean
+``e = Σ w_v ||x_v − x|| / Σ w_v`` over the reported cells, which is the paper's plain mean when
+the cells weigh the same (the hard engines); the plain mean is kept too (``error_set_m``).
+:func:`summarize` averages them over runs and members.
+
+Engines (``SimConfig.elimination`` × ``rss_likelihood``, the presets of :data:`ENGINES`): ``hard``
+(default), ``paper``, ``bayes`` with Algorithm 1's binary feasible sets, and ``bayes-gaussian``,
+``bayes-pairwise`` with the soft RSS likelihoods of :class:`~clips_fusion.team.TeamLocalizer`
+(pairwise is what ``clips locate`` uses; it uses the peers' broad beliefs from the first rounds
+and closes most of the 10–20 m gap to the paper's Table III).  The paper's plain scheme is
+``SimConfig(elimination="paper", cell_capacity=1, share_feasible_sets=False, beacon_every_m=None)``.
 
 Runs are independent; :func:`run_sweep` spreads (configuration, run) tasks over any
 ``concurrent.futures.Executor`` (a ``ProcessPoolExecutor`` by default, Dask's ``Client.get_executor()``
@@ -33,6 +44,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import warnings
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Sequence
@@ -47,6 +59,15 @@ from .mobility import PathPlanner, Rooms, find_rooms, team_walks
 SIGMA_PAPER_DB = math.sqrt(5.0)  # "variance = 5 dB" read as written
 TABLE3_DISTANCES_M = (10, 20, 30, 40, 50, 60, 70, 80)
 ELIMINATIONS = ("hard", "paper", "bayes")
+RSS_LIKELIHOODS = ("binary", "gaussian", "pairwise")
+#: ``--engine`` presets: name -> (elimination, rss_likelihood)
+ENGINES = {
+    "hard": ("hard", "binary"),
+    "paper": ("paper", "binary"),
+    "bayes": ("bayes", "binary"),
+    "bayes-gaussian": ("bayes", "gaussian"),
+    "bayes-pairwise": ("bayes", "pairwise"),
+}
 
 
 # --------------------------------------------------------------------------- configuration
@@ -122,7 +143,9 @@ class SimConfig:
         Walking speed (2.5 m/s); sets the clock, ``cell_m / speed_mps`` seconds per cell.
     beacon_every_m : float or None
         A beacon round every this many metres walked (rounded to whole cells; default 2 m = one
-        round per displacement event, 0.8 s at 2.5 m/s); None = only the initial scan at t = 0.
+        round per displacement event, 0.8 s at 2.5 m/s); below a cell, ``round(cell_m /
+        beacon_every_m)`` rounds per cell walked (members stay at their cells, each round draws
+        fresh noise; 0.25 m = 10 rounds/s at 2.5 m/s); None = only the initial scan at t = 0.
     max_pathloss_db : float or None
         Beacons with a larger true path loss are not heard (receiver sensitivity); None = all heard.
     dr_noise : DrNoise
@@ -142,6 +165,15 @@ class SimConfig:
     cell_capacity : int
         Members one cell may hold in the matching (1 = the paper's distinct points; default 2,
         since RRSM walkers share 2 m cells in corridors and doors).
+    rss_likelihood : {"binary", "gaussian", "pairwise"}
+        How a beacon round enters the belief (:class:`~clips_fusion.team.TeamLocalizer`):
+        ``binary`` is Algorithm 1's feasible set (the paper); ``gaussian`` and ``pairwise`` are
+        the soft likelihoods of the Bayes engine (need ``elimination="bayes"``).
+    rss_model_sigma_db : float
+        σ the soft likelihoods assume (RSS noise plus map error), dB; the engine's default 6.
+    converge_hold : int
+        Events a member must meet the convergence criterion before it counts as converged and
+        broadcasts its cell (1 = at once, the paper).
     """
 
     n_members: int = 10
@@ -160,8 +192,19 @@ class SimConfig:
     share_feasible_sets: bool = True
     converge_radius_m: float | None = None
     cell_capacity: int = 2
+    rss_likelihood: str = "binary"
+    rss_model_sigma_db: float = 6.0
+    converge_hold: int = 1
 
     def __post_init__(self):
+        if self.rss_likelihood not in RSS_LIKELIHOODS:
+            raise ValueError(f"rss_likelihood = {self.rss_likelihood!r} must be one of {', '.join(RSS_LIKELIHOODS)}")
+        if self.rss_likelihood != "binary" and self.elimination != "bayes":
+            raise ValueError(f"rss_likelihood = {self.rss_likelihood!r} needs elimination = 'bayes' (the hard set has no weights)")
+        if not (math.isfinite(self.rss_model_sigma_db) and 0.1 <= self.rss_model_sigma_db <= 50.0):
+            raise ValueError(f"rss_model_sigma_db = {self.rss_model_sigma_db!r} must be in [0.1, 50] dB")
+        if not (isinstance(self.converge_hold, int) and 1 <= self.converge_hold <= 1000):
+            raise ValueError(f"converge_hold = {self.converge_hold!r} must be an integer in [1, 1000]")
         if not (isinstance(self.cell_capacity, int) and self.cell_capacity >= 1):
             raise ValueError(f"cell_capacity = {self.cell_capacity!r} must be an integer >= 1")
         if self.elimination not in ELIMINATIONS:
@@ -188,6 +231,19 @@ class SimConfig:
             raise ValueError(f"max_pathloss_db = {self.max_pathloss_db!r} must be a finite dB value or None")
         if not isinstance(self.dr_noise, DrNoise):
             raise ValueError(f"dr_noise = {self.dr_noise!r} must be a DrNoise")
+
+    @property
+    def engine(self) -> str:
+        """The ``--engine`` preset name of (elimination, rss_likelihood)."""
+        return next(k for k, v in ENGINES.items() if v == (self.elimination, self.rss_likelihood))
+
+    @classmethod
+    def with_engine(cls, name: str, **kw) -> "SimConfig":
+        """A configuration with the ``--engine`` preset ``name`` (see :data:`ENGINES`)."""
+        if name not in ENGINES:
+            raise ValueError(f"engine = {name!r} must be one of {', '.join(ENGINES)}")
+        elim, lik = ENGINES[name]
+        return cls(elimination=elim, rss_likelihood=lik, **kw)
 
     def params(self) -> dict:
         """Plain dict of the parameters (for JSON / CSV)."""
@@ -271,7 +327,10 @@ class RunResult:
     hit : ndarray of bool, (K, M)
         The member's true cell is among its candidates.
     error_m : ndarray, (K, M)
-        Mean distance from the member's candidates to its true position.
+        Positioning error (Table III): the mean distance from the member's candidates to its true
+        position, each candidate weighted by the engine's belief ``w_v`` (renormalised over the
+        reported set), ``e = Σ w_v ||x_v − x|| / Σ w_v``.  The hard engines report equally
+        weighted cells, so there it is the paper's plain mean over the feasible cells.
     converged : ndarray of bool, (K, M)
         The engine reports the member converged (one cluster left).
     grid_fraction : float
@@ -282,6 +341,9 @@ class RunResult:
     collocated : ndarray of bool, (K, M), optional
         Another member stands in the same cell at that moment (Algorithm 1 puts the peers at
         points other than the receiver's, so a scan then cannot keep the true cell).
+    error_set_m : ndarray, (K, M), optional
+        The unweighted mean distance over the reported set (the Bayes engines report the cells
+        holding ``credible_mass`` of the belief); equals ``error_m`` for the hard engines.
     """
 
     distance_m: np.ndarray
@@ -292,6 +354,7 @@ class RunResult:
     grid_fraction: float = 1.0
     reseeded: np.ndarray | None = None
     collocated: np.ndarray | None = None
+    error_set_m: np.ndarray | None = None
 
 
 def _report_ticks(cfg: SimConfig, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -360,8 +423,6 @@ def simulate_run(source: MapSource, cfg: SimConfig, seed: np.random.SeedSequence
     The engine's re-seed warnings are silenced here (a Monte-Carlo expects them); they are
     counted instead (``RunResult.reseeded``).
     """
-    import warnings
-
     from pdr.errors import ClipsWarning
 
     with warnings.catch_warnings():
@@ -393,16 +454,19 @@ def _simulate_run(source: MapSource, cfg: SimConfig, seed: np.random.SeedSequenc
     scored = members[cfg.n_anchors :]
     loc = _engine_new(fp, rssmap, cfg)
     beacon_ticks = set()
+    per_tick = 1
     if cfg.use_rss:
         beacon_ticks.add(0)
         if cfg.beacon_every_m is not None:
             every = max(1, int(round(cfg.beacon_every_m / fp.cell_m)))
             beacon_ticks.update(range(0, n_ticks + 1, every))
+            per_tick = max(1, int(round(fp.cell_m / cfg.beacon_every_m)))
 
     K, M = dist.size, len(scored)
     fcr = np.zeros((K, M))
     hit = np.zeros((K, M), dtype=bool)
     err = np.zeros((K, M))
+    err_set = np.zeros((K, M))
     conv = np.zeros((K, M), dtype=bool)
     reseeded = np.zeros((K, M), dtype=bool)
     coloc = np.zeros((K, M), dtype=bool)
@@ -418,19 +482,23 @@ def _simulate_run(source: MapSource, cfg: SimConfig, seed: np.random.SeedSequenc
             true_db = _true_pathloss(rssmap, cells)
             for a in anchors:
                 _engine_anchor(loc, a, int(cells[a]), t_s)
-            _engine_beacons(loc, t_s, measured_pathloss(true_db, cfg.sigma_db, rng, cfg.max_pathloss_db))
+            for i in range(per_tick):  # several rounds per cell: same positions, fresh noise
+                _engine_beacons(loc, t_s + i * dt_s / per_tick,
+                                measured_pathloss(true_db, cfg.sigma_db, rng, cfg.max_pathloss_db))
         k = report_at.get(t)
         if k is not None:
             for col, mbr in enumerate(scored):
-                cand, is_conv, n_reseeds = _engine_candidates(loc, mbr)
+                cand, w, is_conv, n_reseeds = _engine_candidates(loc, mbr)
                 reseeded[k, col] = n_reseeds > 0
                 coloc[k, col] = bool((walks[:, t] == walks[mbr, t]).sum() > 1)
                 truth_xy = xy[mbr, t]
                 fcr[k, col] = metrics.feasible_coordinate_ratio(cand.size, fp)
                 hit[k, col] = metrics.is_hit(cand, truth_xy, fp)
-                err[k, col] = metrics.positioning_error_m(cand, truth_xy, fp)
+                err_set[k, col] = metrics.positioning_error_m(cand, truth_xy, fp)
+                ok = w is not None and cand.size and np.all(w >= 0) and w.sum() > 0
+                err[k, col] = metrics.positioning_error_m(cand, truth_xy, fp, weights=w) if ok else err_set[k, col]
                 conv[k, col] = is_conv
-    return RunResult(dist, fcr, hit, err, conv, fp.n_accessible / float(np.prod(fp.shape)), reseeded, coloc)
+    return RunResult(dist, fcr, hit, err, conv, fp.n_accessible / float(np.prod(fp.shape)), reseeded, coloc, err_set)
 
 
 # --------------------------------------------------------------- engine adapter (team.py)
@@ -469,6 +537,9 @@ def _engine_new(fp, rssmap, cfg):
         params=elimination_params(cfg),
         converge_radius_m=cfg.converge_radius_m,
         cell_capacity=cfg.cell_capacity,
+        converge_hold=cfg.converge_hold,
+        **({} if cfg.rss_likelihood == "binary" else
+           {"rss_likelihood": cfg.rss_likelihood, "rss_sigma_db": cfg.rss_model_sigma_db}),
     )
     for m in range(cfg.n_members):
         loc.join(_name(m), 0.0)
@@ -497,7 +568,8 @@ def _engine_beacons(loc, t_s, rounds):
 
 def _engine_candidates(loc, member):
     st = loc.state(_name(member))
-    return np.asarray(st.candidates, dtype=np.int64), bool(st.converged), int(st.n_reseeds)
+    w = None if st.weights is None else np.asarray(st.weights, dtype=float)
+    return np.asarray(st.candidates, dtype=np.int64), w, bool(st.converged), int(st.n_reseeds)
 
 
 # ------------------------------------------------------------------------------- sweeps
@@ -506,7 +578,12 @@ class SummaryRow:
     """Averages over runs and scored members at one distance of one configuration.
 
     ``fcr`` divides by the accessible cells (1 = nothing known), ``fcr_grid`` by all grid cells
-    (the paper's testbed definition); ``converged`` is the fraction of converged members,
+    (the paper's testbed definition); ``error_mean_m`` / ``error_std_m`` are over the belief-weighted
+    errors (:attr:`RunResult.error_m`) of every (run, member) sample, ``error_std_runs_m`` the
+    standard deviation over runs of each run's team-mean error (smaller by about √members; which
+    one the paper's Table III std is, it does not say), ``error_set_mean_m`` the mean of the
+    unweighted errors;
+    ``converged`` is the fraction of converged members,
     ``reseeded`` of members re-seeded at least once so far, ``collocated`` of members sharing their
     cell with another member at that moment.
     """
@@ -522,6 +599,8 @@ class SummaryRow:
     fcr_grid: float = math.nan
     reseeded: float = math.nan
     collocated: float = math.nan
+    error_set_mean_m: float = math.nan
+    error_std_runs_m: float = math.nan
 
     def as_dict(self) -> dict:
         d = {
@@ -533,6 +612,8 @@ class SummaryRow:
             "hit_ratio": self.hit_ratio,
             "error_mean_m": self.error_mean_m,
             "error_std_m": self.error_std_m,
+            "error_set_mean_m": self.error_set_mean_m,
+            "error_std_runs_m": self.error_std_runs_m,
             "converged": self.converged,
             "n_runs": self.n_runs,
         }
@@ -554,9 +635,14 @@ def summarize(cfg: SimConfig, results: Sequence[RunResult]) -> list[SummaryRow]:
     shape = results[0].fcr.shape
     res = np.concatenate([r.reseeded if r.reseeded is not None else np.full(shape, np.nan) for r in results], axis=1)
     col = np.concatenate([r.collocated if r.collocated is not None else np.full(shape, np.nan) for r in results], axis=1)
+    es = np.concatenate([r.error_set_m if r.error_set_m is not None else np.full(shape, np.nan) for r in results], axis=1)
+    with warnings.catch_warnings():  # a run whose errors are all NaN (empty sets) gives a NaN mean
+        warnings.simplefilter("ignore", RuntimeWarning)
+        run_means = np.array([np.nanmean(r.error_m, axis=1) for r in results])  # (runs, K)
     rows = []
     for k, d in enumerate(results[0].distance_m):
         e = err[k][np.isfinite(err[k])]
+        rm = run_means[:, k][np.isfinite(run_means[:, k])]
         rows.append(
             SummaryRow(
                 cfg,
@@ -570,6 +656,8 @@ def summarize(cfg: SimConfig, results: Sequence[RunResult]) -> list[SummaryRow]:
                 float(fcr[k].mean() * results[0].grid_fraction),
                 float(np.mean(res[k])),
                 float(np.mean(col[k])),
+                float(np.nanmean(es[k])) if np.isfinite(es[k]).any() else math.nan,
+                float(rm.std()) if rm.size else math.nan,
             )
         )
     return rows

@@ -151,6 +151,7 @@ def test_summarize_pools_runs_and_members():
     assert rows[0].fcr == pytest.approx(0.625) and rows[0].hit_ratio == 0.5
     assert rows[0].error_mean_m == pytest.approx(25.0) and rows[0].error_std_m == pytest.approx(np.std([10, 20, 30, 40]))
     assert rows[1].converged == 0.5 and rows[1].n_runs == 2
+    assert rows[0].error_std_runs_m == pytest.approx(np.std([15.0, 35.0]))  # std of the runs' team means
 
 
 # ---------------------------------------------------------------------------------- CLI
@@ -235,3 +236,83 @@ def test_default_executor_honours_jobs():
         pool.shutdown()
     with pytest.raises(ValueError, match="jobs"):
         default_executor(0)
+
+
+# ------------------------------------------------------------------- engines and metrics
+def test_engine_presets_and_validation():
+    from clips_fusion.simulate import ENGINES
+
+    c = SimConfig.with_engine("bayes-pairwise", n_members=3)
+    assert (c.elimination, c.rss_likelihood, c.engine) == ("bayes", "pairwise", "bayes-pairwise")
+    assert all(SimConfig.with_engine(name).engine == name for name in ENGINES)
+    assert SimConfig().engine == "hard" and SimConfig().params()["rss_likelihood"] == "binary"
+    with pytest.raises(ValueError, match="needs elimination = 'bayes'"):
+        SimConfig(rss_likelihood="pairwise")
+    with pytest.raises(ValueError, match="rss_likelihood"):
+        SimConfig(elimination="bayes", rss_likelihood="magic")
+    with pytest.raises(ValueError, match="engine"):
+        SimConfig.with_engine("quantum")
+    with pytest.raises(ValueError, match="rss_model_sigma_db"):
+        SimConfig(rss_model_sigma_db=0.0)
+    with pytest.raises(ValueError, match="converge_hold"):
+        SimConfig(converge_hold=0)
+
+
+def test_error_is_belief_weighted(small):
+    cfg = SimConfig.with_engine("bayes-pairwise", n_members=3, max_distance_m=10.0)
+    r = simulate_run(small, cfg, np.random.SeedSequence(5))
+    assert r.error_set_m is not None and r.error_m.shape == r.error_set_m.shape
+    assert np.isfinite(r.error_m).all() and not np.allclose(r.error_m, r.error_set_m)  # weights matter
+    hard = simulate_run(small, replace(cfg, elimination="hard", rss_likelihood="binary"), np.random.SeedSequence(5))
+    np.testing.assert_allclose(hard.error_m, hard.error_set_m)  # equally weighted cells: the paper's plain mean
+
+
+def test_pairwise_engine_converges_sooner_than_hard_sets(small):
+    # the 10-20 m gap of Table III: the soft pairwise likelihood uses the peers' broad beliefs
+    hard, pair = run_sweep(
+        small, [SimConfig.with_engine(e, n_members=4, max_distance_m=20.0) for e in ("hard", "bayes-pairwise")],
+        runs=6, seed=3, jobs=1,
+    )
+    assert pair[-1].error_mean_m < 0.5 * hard[-1].error_mean_m
+    assert pair[-1].hit_ratio >= 0.9
+
+
+def test_beacon_rate_above_one_round_per_cell(small, monkeypatch):
+    import clips_fusion.simulate as sim
+
+    times = []
+    real = sim._engine_beacons
+    monkeypatch.setattr(sim, "_engine_beacons", lambda loc, t_s, rounds: (times.append(t_s), real(loc, t_s, rounds)))
+    cfg = SimConfig(n_members=2, max_distance_m=4.0, report_every_m=2.0)
+    simulate_run(small, cfg, np.random.SeedSequence(0))
+    assert len(times) == 3  # ticks 0, 1, 2: one round per 2 m cell
+    times.clear()
+    simulate_run(small, replace(cfg, beacon_every_m=0.5), np.random.SeedSequence(0))
+    assert len(times) == 12 and times == sorted(times) and len(set(times)) == 12  # 4 rounds per cell, in time order
+    times.clear()
+    simulate_run(small, replace(cfg, beacon_every_m=4.0), np.random.SeedSequence(0))
+    assert len(times) == 2  # ticks 0 and 2
+
+
+def test_bundled_floorplans_are_reproducible():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_floorplans", ROOT / "recordings" / "make_floorplans.py")
+    mk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mk)
+    for name, p in mk.PLANS.items():
+        text = mk.to_text(mk.building(*p["args"], **p["kw"]), p["header"])
+        assert text == (ROOT / "recordings" / "floorplans" / f"{name}.txt").read_text(encoding="utf-8"), name
+    fp = parse_text_grid((ROOT / "recordings" / "floorplans" / "corridors48.txt").read_text())
+    assert fp.shape == (48, 48) and fp.n_accessible > 1000
+
+
+def test_cli_engine_flag(run_clips):
+    code, stdout, err = run_clips(
+        "simulate", "--floorplan", SMALL, "--team", 3, "--runs", 1, "--distance", 4, "--jobs", 1,
+        "--engine", "bayes-pairwise", "--rss-model-sigma", "4", "--json",
+    )
+    assert code == 0, err
+    row = json.loads(stdout)["rows"][0]
+    assert (row["elimination"], row["rss_likelihood"], row["rss_model_sigma_db"]) == ("bayes", "pairwise", 4.0)
+    assert "error_set_mean_m" in row

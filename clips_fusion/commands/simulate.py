@@ -11,6 +11,14 @@ with --no-share-feasible).  Dead reckoning is exact (the paper) or noisy (--dr-n
 displacement event per 2 m cell.  Rooms are found from the floor plan (connected regions behind
 doors); the RSS map is the ITU-R P.1238 multi-wall model unless --rssmap names one.
 
+Engines (--engine): hard (default; tolerant hard candidate sets), paper (plain intersection),
+bayes (grid filter, binary feasible sets), bayes-gaussian and bayes-pairwise (grid filter with a
+soft RSS likelihood; pairwise is the one `clips locate` uses).  The paper's plain scheme is
+--engine paper --cell-capacity 1 --no-share-feasible --initial-scan-only.  The positioning
+error is the mean distance from the candidates to the truth, each weighted by the engine's
+belief (plain mean for the hard engines, whose cells weigh the same); error_set_mean_m in the
+CSV is the unweighted mean over the reported set.
+
 Sweeps (--sweep, comma separated, or "all"):
   table    positioning error mean/std and FCR against distance, with and without RSS (Table III);
            the default.  --no-rss runs only the w/o RSS column.
@@ -30,6 +38,7 @@ Examples:
   clips simulate --floorplan recordings/floorplans/building48.txt --team 10 --runs 50 --out sim48
   clips simulate --floorplan recordings/floorplans/building48.txt --sweep alpha,team --runs 20 --jobs 4 --out figs
   clips simulate --floorplan plan.txt --team 5 --anchors 1 --sigma 5 --dr-noise stride=0.1,heading=10 --json
+  clips simulate --floorplan recordings/floorplans/building48.txt --team 5 --engine bayes-pairwise --runs 20
 """
 
 from __future__ import annotations
@@ -99,6 +108,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--elimination", default="hard", choices=("hard", "paper", "bayes"),
         help="candidate elimination: hard (default: tolerant, one RSS miss allowed), paper (plain intersection), bayes (grid filter)",
     )
+    parser.add_argument(
+        "--engine", default=None, choices=("hard", "paper", "bayes", "bayes-gaussian", "bayes-pairwise"),
+        help="engine preset, wins over --elimination: bayes-gaussian / bayes-pairwise = Bayes grid filter with the soft "
+             "per-round / pairwise batch RSS likelihood (bayes-pairwise closes the 10-20 m gap of Table III)",
+    )
+    parser.add_argument("--rss-model-sigma", type=float, default=6.0, metavar="DB",
+                        help="σ the soft likelihoods assume, dB (RSS noise plus map error; default 6)")
+    parser.add_argument("--converge-hold", type=int, default=1, metavar="K",
+                        help="events a member must meet the convergence criterion before it broadcasts its cell (default 1)")
     parser.add_argument("--no-share-locations", action="store_true", help="converged members do not act as mobile anchors")
     parser.add_argument("--cell-capacity", type=int, default=2, metavar="C",
                         help="members one cell may hold in the matching (1 = the paper's distinct points; default 2)")
@@ -188,10 +206,11 @@ def _table(rows_by_sweep) -> str:
     lines = []
     for kind, groups in rows_by_sweep.items():
         lines.append(f"[{kind}]")
-        lines.append(f"{'config':34s} {'dist_m':>6s} {'FCR_%':>7s} {'hit_%':>6s} {'err_m':>7s} {'std_m':>6s}  paper")
+        lines.append(f"{'config':48s} {'dist_m':>6s} {'FCR_%':>7s} {'hit_%':>6s} {'err_m':>7s} {'std_m':>6s}  paper")
         for rows in groups:
             c = rows[0].config
-            name = f"N={c.n_members} a={c.alpha_db:g} σ={c.sigma_db:.2f} anc={c.n_anchors} {'RSS' if c.use_rss else 'noRSS'}"
+            name = (f"{c.engine} N={c.n_members} a={c.alpha_db:g} σ={c.sigma_db:.2f} anc={c.n_anchors} "
+                    f"{'RSS' if c.use_rss else 'noRSS'}")
             for r in rows:
                 paper = ""
                 if kind == "table" and r.distance_m in TABLE3_DISTANCES_M and c.n_anchors == 0:
@@ -199,7 +218,7 @@ def _table(rows_by_sweep) -> str:
                     key = "with" if c.use_rss else "without"
                     paper = f"{PAPER[f'table3_{key}_rss_mean_m'][k]:.2f} ± {PAPER[f'table3_{key}_rss_std_m'][k]:.2f}"
                 lines.append(
-                    f"{name:34s} {r.distance_m:6.0f} {100 * r.fcr:7.2f} {100 * r.hit_ratio:6.1f} "
+                    f"{name:48s} {r.distance_m:6.0f} {100 * r.fcr:7.2f} {100 * r.hit_ratio:6.1f} "
                     f"{r.error_mean_m:7.2f} {r.error_std_m:6.2f}  {paper}"
                 )
     return "\n".join(lines)
@@ -234,7 +253,13 @@ def run(args) -> int:
             )
     try:
         noise = DrNoise.parse(args.dr_noise)
+        from ..simulate import ENGINES
+
+        elimination, rss_likelihood = ENGINES[args.engine] if args.engine else (args.elimination, "binary")
         base = SimConfig(
+            rss_likelihood=rss_likelihood,
+            rss_model_sigma_db=args.rss_model_sigma,
+            converge_hold=args.converge_hold,
             n_members=args.team,
             alpha_db=args.alpha,
             sigma_db=args.sigma,
@@ -246,7 +271,7 @@ def run(args) -> int:
             beacon_every_m=None if args.initial_scan_only else args.beacon_every,
             max_pathloss_db=args.max_pathloss,
             dr_noise=noise,
-            elimination=args.elimination,
+            elimination=elimination,
             share_locations=not args.no_share_locations,
             share_feasible_sets=not args.no_share_feasible,
             converge_radius_m=args.converge_radius,
