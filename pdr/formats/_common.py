@@ -230,6 +230,33 @@ class Bundle:
 _NUM_COMMA = re.compile(r"\d,\d")
 
 
+def record_frame(text: str, sep: str, width: int) -> pd.DataFrame:
+    """Split a log of records (``TYPE<sep>v1<sep>v2...``, rows of varying length) into a string frame
+    of ``width`` columns, one row per line, blank lines and quotes kept as they are (row i = line i + 1).
+
+    The C parser does it fast; a line longer than ``width`` falls back to a plain split, cut at ``width``.
+    """
+    try:
+        return pd.read_csv(
+            io.StringIO(text),
+            sep=sep,
+            header=None,
+            names=list(range(width)),
+            dtype=str,
+            na_filter=False,
+            quoting=3,  # csv.QUOTE_NONE: SSIDs and names may hold quotes
+            skip_blank_lines=False,
+            engine="c",
+            index_col=False,
+            on_bad_lines="error",
+        )
+    except pd.errors.ParserError:
+        rows = [ln.split(sep)[:width] for ln in text.split("\n")]
+        if rows and rows[-1] == [""]:
+            rows.pop()
+        return pd.DataFrame(rows).reindex(columns=range(width)).fillna("")
+
+
 def sniff_delimiter(header: str, sample_lines: list[str]) -> tuple[str, str]:
     """(delimiter, decimal) from a header line and a few data lines.
 

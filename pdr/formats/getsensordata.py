@@ -20,7 +20,6 @@ north; floor and building IDs go to ``meta``.
 
 from __future__ import annotations
 
-import io
 import re
 
 import numpy as np
@@ -46,36 +45,13 @@ def sniff(head: str) -> bool:
     return "GetSensorData" in head[:2000] or len(_RECORD.findall(head)) >= 3
 
 
-def _frame(text: str) -> pd.DataFrame:
-    width = 32
-    try:
-        return pd.read_csv(
-            io.StringIO(text),
-            sep=";",
-            header=None,
-            names=list(range(width)),
-            dtype=str,
-            na_filter=False,
-            quoting=3,
-            skip_blank_lines=False,
-            engine="c",
-            index_col=False,
-            on_bad_lines="error",
-        )
-    except pd.errors.ParserError:
-        rows = [ln.split(";")[:width] for ln in text.split("\n")]
-        if rows and rows[-1] == [""]:
-            rows.pop()
-        return pd.DataFrame(rows).reindex(columns=range(width)).fillna("")
-
-
 def load(path, **_opts) -> Recording:
     p = C.check_exists(path)
     text = C.read_text(p)
     label = str(p)
     if not sniff(text[:65536]):
         raise FormatError("not a GetSensorData logfile (no 'ACCE;...' style records)", p)
-    df = _frame(text)
+    df = C.record_frame(text, ";", 32)
     kind = df[0].str.strip().to_numpy()
     line_no = np.arange(1, len(df) + 1)
     lines = text.split("\n")

@@ -20,7 +20,6 @@ Every other type (``*_UNCALIBRATED``, ``TYPE_WIFI``, ``TYPE_BEACON``, ``TYPE_BLU
 
 from __future__ import annotations
 
-import io
 import re
 
 import numpy as np
@@ -45,36 +44,12 @@ def sniff(head: str) -> bool:
     return bool(_LINE.search(head)) or head.lstrip().startswith("#\tstartTime")
 
 
-def _frame(text: str, label) -> pd.DataFrame:
-    width = 24
-    try:
-        df = pd.read_csv(
-            io.StringIO(text),
-            sep="\t",
-            header=None,
-            names=list(range(width)),
-            dtype=str,
-            na_filter=False,
-            quoting=3,  # csv.QUOTE_NONE: SSIDs may hold quotes
-            skip_blank_lines=False,
-            engine="c",
-            index_col=False,
-            on_bad_lines="error",
-        )
-    except pd.errors.ParserError:
-        rows = [ln.split("\t")[:width] for ln in text.split("\n")]
-        if rows and rows[-1] == [""]:
-            rows.pop()
-        df = pd.DataFrame(rows).reindex(columns=range(width)).fillna("")
-    return df
-
-
 def load(path, **_opts) -> Recording:
     text = C.read_text(path)
     label = str(path)
     if not sniff(text[:65536]):
         raise FormatError("not an Indoor Location Competition path file (no 'unix_ms<TAB>TYPE_...' lines)", label)
-    df = _frame(text, label)
+    df = C.record_frame(text, "\t", 24)
     kind = df[1].to_numpy()
     line_no = np.arange(1, len(df) + 1)
     meta = {}
