@@ -52,6 +52,21 @@ def timed(fn, *args, repeat=1):
     return res, ts
 
 
+def race(fast, reference, rmap, L, queries, args):
+    """Time ``fast`` on the RssMap (best of 3 per query) and ``reference`` on the plain matrix (first
+    ``args.reference_queries`` queries); check they agree.  Returns (fast_s, ref_s, agree, hits)."""
+    fast_t, ref_t, agree, hits = [], [], True, 0
+    for q, (j, m) in enumerate(queries):
+        f, ts = timed(fast, rmap, m, args.alpha_db, repeat=3)
+        fast_t.append(min(ts))
+        hits += int(j in f.points)
+        if q < args.reference_queries:
+            r, (tr,) = timed(reference, L, m, args.alpha_db)
+            ref_t.append(tr)
+            agree &= bool(np.array_equal(r.points, f.points) and r.matched == f.matched and np.array_equal(r.counts, f.counts))
+    return fast_t, ref_t, agree, hits
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=0)
@@ -75,15 +90,7 @@ def main(argv=None) -> int:
     rmap, (t_index,) = timed(RssMap.from_matrix, L)
     team = rng.choice(n, size=args.team, replace=False)
     queries = team_queries(L, n, team, rng, args.noise_db)
-    fast_t, ref_t, agree, hits = [], [], True, 0
-    for q, (j, m) in enumerate(queries):
-        f, ts = timed(feasible_points, rmap, m, args.alpha_db, repeat=3)
-        fast_t.append(min(ts))
-        hits += int(j in f.points)
-        if q < args.reference_queries:
-            r, (tr,) = timed(feasible_points_reference, L, m, args.alpha_db)
-            ref_t.append(tr)
-            agree &= bool(np.array_equal(r.points, f.points) and r.matched == f.matched and np.array_equal(r.counts, f.counts))
+    fast_t, ref_t, agree, hits = race(feasible_points, feasible_points_reference, rmap, L, queries, args)
     fast_med, ref_med = statistics.median(fast_t), statistics.median(ref_t)
     rows += [
         ("48x48 grid: accessible cells N", f"{n}", ""),
@@ -101,15 +108,7 @@ def main(argv=None) -> int:
     c = args.capacity
     fast_c = partial(feasible_points, cell_capacity=c)
     ref_c = partial(feasible_points_reference, cell_capacity=c)
-    fast_t, ref_t, agree, hits = [], [], True, 0
-    for q, (j, m) in enumerate(queries):
-        f, ts = timed(fast_c, rmap, m, args.alpha_db, repeat=3)
-        fast_t.append(min(ts))
-        hits += int(j in f.points)
-        if q < args.reference_queries:
-            r, (tr,) = timed(ref_c, L, m, args.alpha_db)
-            ref_t.append(tr)
-            agree &= bool(np.array_equal(r.points, f.points) and r.matched == f.matched and np.array_equal(r.counts, f.counts))
+    fast_t, ref_t, agree, hits = race(fast_c, ref_c, rmap, L, queries, args)
     fast_med, ref_med = statistics.median(fast_t), statistics.median(ref_t)
     rows += [
         (f"  cell_capacity={c}: reference (baseline)", f"{ref_med * 1e3:.0f} ms/query", f"median of {len(ref_t)}"),
