@@ -224,6 +224,24 @@ def _table(rows_by_sweep) -> str:
     return "\n".join(lines)
 
 
+# SimConfig field -> the option that sets it, so an error names what the user typed
+_FLAGS = {
+    "n_members": "--team", "alpha_db": "--alpha", "sigma_db": "--sigma", "n_anchors": "--anchors",
+    "max_distance_m": "--distance", "report_every_m": "--every", "speed_mps": "--speed",
+    "beacon_every_m": "--beacon-every", "max_pathloss_db": "--max-pathloss", "cell_capacity": "--cell-capacity",
+    "converge_radius_m": "--converge-radius",
+}
+
+
+def _in_flag_terms(message: str) -> str:
+    """``n_members = 0 must be >= 1`` -> ``--team 0: n_members = 0 must be >= 1``."""
+    for field_name, flag in _FLAGS.items():
+        if message.startswith(f"{field_name} = "):
+            value = message[len(field_name) + 3 :].split(" ", 1)[0]
+            return f"{flag} {value}: {message}"
+    return message
+
+
 def run(args) -> int:
     from .. import __version__
     from ..simulate import PAPER, DrNoise, MapSource, SimConfig, run_sweep, sweep_configs
@@ -284,7 +302,7 @@ def run(args) -> int:
                 cfgs = [c for c in cfgs if not c.use_rss]
             plan[kind] = cfgs
     except ValueError as e:
-        raise ClipsError(f"{e}") from None
+        raise ClipsError(_in_flag_terms(str(e))) from None
 
     source = MapSource(fp, None if args.rssmap is None else str(Path(args.rssmap).resolve()))
     results = {}
