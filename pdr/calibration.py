@@ -11,6 +11,18 @@ profile can be fitted from recordings that already carry ground truth:
   A segment is used when ``D_k ≥ min_segment_m`` and ``n_k ≥ min_steps``; with
   ``max_heading_std_deg`` given, only when the walker also went straight (the circular std of the
   step headings ≤ ``max_heading_std_deg``; a curved walk is longer than its chord).
+* **GPS tracks** (Sensor Logger ``Location.csv``, ``meta["truth_source"] == "gps"``; the end of
+  Section IV-C.1: "find a set of straight line segments from the GPS traces"): the fixes are
+  ~1 Hz and carry metres of noise, so consecutive fixes (~1.3 m apart) are no laps, and summing
+  them would add the jitter to the length.  :func:`straight_gps_segments` averages the track over
+  ``gps_smooth_s`` (5 s), splits it with Douglas–Peucker at ``gps_tolerance_m`` (every fix of a piece within that distance of its chord:
+  the walker went straight, corners become split points), drops pieces along which the walker
+  went back more than ``gps_tolerance_m`` (out and back, or jitter while standing), and keeps
+  those with a chord ≥ ``gps_min_segment_m``, measured half a window inside the piece's ends
+  (the average cuts corners).  Each kept piece is a lap of its *chord* length —
+  only the two end fixes' errors enter it, which average out over the pool, where the path
+  length of noisy fixes is biased long.  Steps outside the kept pieces (corners, the start
+  before the first good fix) are not used.
 * **A walk of known length** (``distance_m``): the whole recording is one lap.
 
 Laps are then pooled by cadence into at most ``max_rows`` rows (3, like the paper's three speeds)
@@ -104,6 +116,96 @@ def laps_from_waypoints(step_t_s, cadence_hz, waypoints_t_s, waypoints_xy_m, ste
     return laps, skipped
 
 
+def douglas_peucker(xy_m, tolerance_m: float) -> np.ndarray:
+    """Indices of the vertices Douglas–Peucker keeps of the polyline ``xy_m`` (n, 2).
+
+    Every dropped point lies within ``tolerance_m`` of the segment between the kept vertices
+    around it (distance to the segment, not the infinite line).  Iterative (no recursion limit).
+    """
+    xy = np.asarray(xy_m, float).reshape(-1, 2)
+    n = len(xy)
+    if n <= 2:
+        return np.arange(n)
+    keep = np.zeros(n, bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, ab, p = xy[i], xy[j] - xy[i], xy[i + 1:j]
+        l2 = float(ab @ ab)
+        u = np.clip((p - a) @ ab / l2, 0.0, 1.0) if l2 > 0 else np.zeros(len(p))
+        d = np.hypot(*(p - (a + u[:, None] * ab)).T)
+        k = int(np.argmax(d))
+        if d[k] > tolerance_m:
+            m = i + 1 + k
+            keep[m] = True
+            stack += [(i, m), (m, j)]
+    return np.flatnonzero(keep)
+
+
+def smooth_track(t_s, xy_m, window_s: float) -> np.ndarray:
+    """Centred moving average of positions over ``±window_s / 2`` seconds (irregular times)."""
+    t = np.asarray(t_s, float)
+    xy = np.asarray(xy_m, float).reshape(-1, 2)
+    if window_s <= 0 or len(t) < 3:
+        return xy.copy()
+    c = np.vstack([np.zeros((1, 2)), np.cumsum(xy, axis=0)])
+    lo = np.searchsorted(t, t - 0.5 * window_s, side="left")
+    hi = np.searchsorted(t, t + 0.5 * window_s, side="right")
+    return (c[hi] - c[lo]) / (hi - lo)[:, None]
+
+
+def straight_gps_segments(t_s, xy_m, *, tolerance_m: float = 3.0, min_length_m: float = 25.0,
+                          smooth_s: float = 5.0) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Straight pieces of a GPS track: ``(t_ab_s (k, 2), length_m (k,), skipped)``.
+
+    The track (times ``t_s``, positions ``xy_m`` in metres) is first averaged over ``smooth_s``
+    seconds (:func:`smooth_track`; fix-to-fix jitter would otherwise exceed the tolerance and
+    split straight lines; on a straight line the average is unbiased), then split at the Douglas–Peucker
+    vertices of tolerance ``tolerance_m``; a piece is kept when its chord
+    ``D = |P_b − P_a| ≥ min_length_m`` and no fix in it falls back along the chord by more than
+    ``tolerance_m`` (``max(cummax(u) − u) ≤ tolerance_m`` with ``u`` the projection on the chord).
+    ``skipped`` counts pieces dropped as ``short`` and ``back`` (went back).
+    """
+    if not (math.isfinite(tolerance_m) and tolerance_m > 0):
+        raise ValueError(f"tolerance_m must be > 0 metres, got {tolerance_m!r}")
+    if not (math.isfinite(min_length_m) and min_length_m > 0):
+        raise ValueError(f"min_length_m must be > 0 metres, got {min_length_m!r}")
+    t = np.asarray(t_s, float)
+    xy = np.asarray(xy_m, float).reshape(-1, 2)
+    if len(t) != len(xy):
+        raise ValueError(f"t_s has {len(t)} times but xy_m {len(xy)} positions")
+    if not (math.isfinite(smooth_s) and 0 <= smooth_s <= 60):
+        raise ValueError(f"smooth_s must be in [0, 60] seconds, got {smooth_s!r}")
+    xy = smooth_track(t, xy, smooth_s)
+    v = douglas_peucker(xy, tolerance_m)
+    ab, lengths, skipped = [], [], {"short": 0, "back": 0}
+    half_s = 0.5 * smooth_s
+    for i, j in zip(v[:-1], v[1:]):
+        # the average cuts the corners at the piece's ends: measure between the smoothed positions
+        # half a window inside them (on the straight, where the average is unbiased)
+        ta, tb = t[i] + half_s, t[j] - half_s
+        if tb <= ta:
+            skipped["short"] += 1
+            continue
+        pa = np.array([np.interp(ta, t, xy[:, k]) for k in range(2)])
+        pb = np.array([np.interp(tb, t, xy[:, k]) for k in range(2)])
+        chord = pb - pa
+        d = float(np.hypot(*chord))
+        if d < min_length_m:
+            skipped["short"] += 1
+            continue
+        u = (xy[i:j + 1] - pa) @ (chord / d)
+        if float(np.max(np.maximum.accumulate(u) - u)) > tolerance_m:
+            skipped["back"] += 1
+            continue
+        ab.append((ta, tb))
+        lengths.append(d)
+    return np.asarray(ab, float).reshape(-1, 2), np.asarray(lengths, float), skipped
+
+
 def pool_laps(laps, max_rows: int = 3, min_row_m: float = 20.0) -> list[StrideRow]:
     """Pool laps into at most ``max_rows`` profile rows of increasing cadence.
 
@@ -146,7 +248,9 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
                       height_m=None, sex=None,
                       min_segment_m: float = 3.0, max_rows: int = 3, min_row_m: float = 20.0,
                       max_heading_std_deg: float | None = None, step_params=None,
-                      smooth_steps: int = 9) -> tuple[StrideProfile, CalibrationReport]:
+                      smooth_steps: int = 9, gps: bool | None = None, gps_tolerance_m: float = 3.0,
+                      gps_min_segment_m: float = 25.0, gps_min_row_m: float = 100.0,
+                      gps_smooth_s: float = 5.0) -> tuple[StrideProfile, CalibrationReport]:
     """Fit a :class:`StrideProfile` from recordings (waypoint truth, or a known ``distance_m`` each).
 
     Parameters
@@ -164,6 +268,20 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
     step_params : pdr.steps.StepParams, optional
     smooth_steps : int
         Running-median length (steps) of the cadence, as in :func:`pdr.pipeline.stride_per_step`.
+    gps : bool or None
+        Treat the waypoints as a GPS track (laps are its straight pieces, see the module notes);
+        ``None`` (default): when ``rec.meta["truth_source"] == "gps"``.
+    gps_tolerance_m, gps_min_segment_m, gps_smooth_s :
+        ``tolerance_m``, ``min_length_m`` and ``smooth_s`` of :func:`straight_gps_segments`.  3 m is about the
+        accuracy of a good fix (a drift slower than that stays inside a piece); 25 m makes one
+        end-fix error of ~3 m worth ≈ 10 % of a piece, averaged down by the pooling.
+    gps_min_row_m : float
+        ``min_row_m`` when a recording's truth is GPS (the larger of the two is used): a row of
+        ``k`` pieces totalling ``D`` metres carries ≈ σ·√(2k)/D of end-fix error (σ ≈ 3 m), ≈ 6 % at
+        100 m in 4 pieces; rows of 20 m would give the profile a slope made of GPS noise.  On
+        the sensorlogger-eth walk (held-out half, PDR vs its straight GPS pieces) 20 m rows gave
+        +0.2 % / −10.9 % (A→B / B→A; B's two-row slope extrapolated to A's slower cadence),
+        100 m rows −4.8 % / +6.6 % (``benchmarks/bench_pdr_gps.py``).
 
     Raises
     ------
@@ -179,7 +297,10 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
 
     if not (isinstance(smooth_steps, int) and 1 <= smooth_steps <= 101):
         raise ValueError(f"smooth_steps must be an integer in [1, 101], got {smooth_steps!r}")
+    if not (math.isfinite(gps_min_row_m) and gps_min_row_m >= 0):
+        raise ValueError(f"gps_min_row_m must be >= 0 metres, got {gps_min_row_m!r}")
     all_laps: list[Lap] = []
+    any_gps = False
     skipped = {"short": 0, "curved": 0, "few_steps": 0}
     for rec in recordings:
         src = rec.source or None
@@ -200,6 +321,22 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
         if max_heading_std_deg is not None and any(rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
             h = estimate_heading(rec).at(steps.t_s)
         cad = smooth_cadence(steps.cadence_hz, smooth_steps)
+        is_gps = (rec.meta.get("truth_source") == "gps") if gps is None else bool(gps)
+        if is_gps:
+            any_gps = True
+            ab, seg_m, sk_gps = straight_gps_segments(tr.waypoints_t_s, tr.waypoints_xy_m,
+                                                      tolerance_m=gps_tolerance_m, min_length_m=gps_min_segment_m,
+                                                      smooth_s=gps_smooth_s)
+            skipped["short"] += sk_gps["short"]
+            skipped["curved"] += sk_gps["back"]
+            for (ta, tb), d in zip(ab, seg_m):
+                laps, sk = laps_from_waypoints(steps.t_s, cad, [ta, tb], [[0.0, 0.0], [d, 0.0]], h,
+                                               min_segment_m=min(min_segment_m, gps_min_segment_m),
+                                               max_heading_std_deg=max_heading_std_deg, source=rec.source)
+                all_laps.extend(laps)
+                for k in skipped:
+                    skipped[k] += sk[k]
+            continue
         laps, sk = laps_from_waypoints(steps.t_s, cad, tr.waypoints_t_s, tr.waypoints_xy_m, h,
                                        min_segment_m=min_segment_m, max_heading_std_deg=max_heading_std_deg,
                                        source=rec.source)
@@ -207,11 +344,12 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
         for k in skipped:
             skipped[k] += sk[k]
     if not all_laps:
-        raise DataError(f"no usable segment of ≥ {min_segment_m:g} m between waypoints "
+        raise DataError(f"no usable segment of ≥ {min_segment_m:g} m between waypoints (GPS: straight pieces "
+                        f"of ≥ {gps_min_segment_m:g} m) "
                         f"({skipped['short']} short, {skipped['curved']} curved, {skipped['few_steps']} with "
                         "too few steps); record longer straight walks or use --distance-m")
     try:
-        rows = pool_laps(all_laps, max_rows, min_row_m)
+        rows = pool_laps(all_laps, max_rows, max(min_row_m, gps_min_row_m) if any_gps else min_row_m)
     except ProfileError as e:
         raise ProfileError(f"the calibration gives an implausible profile row: {e.message}") from None
     profile = StrideProfile(name=name, height_m=height_m, sex=sex, rows=tuple(rows))

@@ -4,6 +4,9 @@ With ground truth in the recordings (ILC TYPE_WAYPOINT, GetSensorData POSI): eve
 segment of at least --min-segment-m between consecutive waypoints is a lap of known length,
 walked in the steps detected between the two waypoint times at their cadence; the laps are pooled
 by cadence into at most --rows rows (stride = distance / steps, speed, cadence).
+With GPS (a Sensor Logger export with Location.csv: the paper's outdoor auto-calibration), the
+track is smoothed over 5 s and split at its corners; straight pieces of at least 25 m are the laps
+(fixes worse than 10 m horizontal accuracy are dropped; --min-segment-m does not apply).
 Without ground truth give --distance-m D: each RECORDING is then one walk of D metres (e.g. one
 100 m lap per speed, as in the paper's profiling app).
 

@@ -15,14 +15,30 @@ file                      sensor                   columns
 ``Barometer.csv``         ``pressure``             pressure hPa (``relativeAltitude`` is ignored)
 ========================  =======================  ==========================================
 
-``Metadata.csv`` fills ``meta`` (device, platform, app version); ``Location.csv`` (GPS) is counted
-in ``meta["location_samples"]`` but is not ground truth.  Uncalibrated sensors, ``Annotation.csv``
-and unknown files are skipped.  The clock is unix seconds (``time`` / 1e9).
+``Metadata.csv`` fills ``meta`` (device, platform, app version).  Uncalibrated sensors,
+``Annotation.csv`` and unknown files are skipped.  The clock is unix seconds (``time`` / 1e9).
+
+GPS as (noisy) ground truth.  ``Location.csv`` (``time``, ``latitude``, ``longitude``,
+``horizontalAccuracy`` m, ``altitude``, ``speed``, ``bearing`` ...; by name) is counted in
+``meta["location_samples"]`` and becomes the recording's waypoints, in local metres about the
+first kept fix (φ₀, λ₀), x east and y north, by the equirectangular approximation
+
+    x = (λ − λ₀) · R° · cos φ₀,   y = (φ − φ₀) · R°,   R° = 111 319.49 m per degree
+
+(error < 0.1 % over a few km).  Fixes with a NaN, a position outside ±90°/±180°, or a horizontal
+accuracy (the 68 % radius the phone reports) worse than ``gps_max_accuracy_m`` (default
+:data:`GPS_MAX_ACCURACY_M` = 10 m) are dropped with a warning giving the counts; a file without an
+accuracy column keeps every finite fix.  ``meta["truth_source"] = "gps"`` then tells users (and
+:func:`pdr.calibration.calibrate_profile`) that the waypoints are 1 Hz GPS fixes with metres of
+noise, not surveyed points.  A ``Location.csv`` that cannot be read is skipped with a warning (it
+carries no sensor).
 """
 
 from __future__ import annotations
 
-from ..errors import FormatError
+import numpy as np
+
+from ..errors import ClipsError, FormatError, warn
 from ..recording import (
     ACCELEROMETER,
     GRAVITY,
@@ -31,12 +47,21 @@ from ..recording import (
     MAGNETOMETER,
     PRESSURE,
     ROTATION_VECTOR,
+    GroundTruth,
     Recording,
     SensorSeries,
 )
 from . import _common as C
 
 NAME = "sensor_logger"
+
+#: Fixes whose reported horizontal accuracy is worse (larger) than this many metres are dropped.
+#: Phones report ~3-8 m walking in the open; 10 m keeps those and drops the start-up fixes
+#: (20-25 m) and urban-canyon jumps.
+GPS_MAX_ACCURACY_M = 10.0
+
+#: Metres per degree of latitude (WGS-84 mean, equirectangular approximation).
+M_PER_DEG = 111319.49
 
 FILES = {
     "totalacceleration.csv": (ACCELEROMETER, ("x", "y", "z")),
@@ -100,7 +125,66 @@ def _metadata(text: str) -> dict[str, str]:
     return out
 
 
-def load(path, **_opts) -> Recording:
+def gps_to_local_m(lat_deg, lon_deg, lat0_deg: float, lon0_deg: float) -> np.ndarray:
+    """Equirectangular projection to local metres about (``lat0_deg``, ``lon0_deg``).
+
+    ``x = (λ − λ₀)·111319.49·cos φ₀`` (east), ``y = (φ − φ₀)·111319.49`` (north); returns (n, 2).
+    """
+    lat = np.asarray(lat_deg, float)
+    lon = np.asarray(lon_deg, float)
+    x = (lon - lon0_deg) * M_PER_DEG * np.cos(np.radians(lat0_deg))
+    y = (lat - lat0_deg) * M_PER_DEG
+    return np.column_stack([x, y])
+
+
+def _location_truth(text: str, label, max_accuracy_m: float) -> tuple[GroundTruth | None, int]:
+    """GPS fixes of ``Location.csv`` as waypoints (see the module notes); returns (truth, rows)."""
+    table = C.parse_table(text, label, 0)
+    n = len(table)
+    names = list(table.df.columns)
+    tcol = C.find_column(names, "time")
+    ecol = C.find_column(names, "seconds_elapsed")
+    cols = {"latitude": C.find_column(names, "latitude", "lat"),
+            "longitude": C.find_column(names, "longitude", "lon", "lng")}
+    if tcol is None and ecol is None:
+        cols["time"] = None
+    C.require_columns(table, cols, "GPS")
+    if n == 0:
+        return None, 0
+    t = table.numeric(tcol) / 1e9 if tcol is not None else table.numeric(ecol)
+    lat = table.numeric(cols["latitude"])
+    lon = table.numeric(cols["longitude"])
+    acol = C.find_column(names, "horizontalAccuracy", "horizontal_accuracy", "accuracy",
+                         contains=("horizontal", "accuracy"))
+    acc = table.numeric(acol) if acol is not None else np.zeros(n)
+    bad = ~(np.isfinite(t) & np.isfinite(lat) & np.isfinite(lon)) | (np.abs(lat) > 90) | (np.abs(lon) > 180)
+    with np.errstate(invalid="ignore"):
+        # an accuracy of NaN is unknown: not dropped for it; a negative one (Android: none) is kept too
+        coarse = ~bad & np.isfinite(acc) & (acc > max_accuracy_m)
+    keep = ~bad & ~coarse
+    first_bad = int(np.flatnonzero(bad | coarse)[0]) if (bad | coarse).any() else None
+    if first_bad is not None:
+        parts = []
+        if coarse.any():
+            parts.append(f"{int(coarse.sum())} with horizontal accuracy worse than {max_accuracy_m:g} m")
+        if bad.any():
+            parts.append(f"{int(bad.sum())} with a NaN or impossible position/time")
+        warn(f"dropped {int((bad | coarse).sum())} of {n} GPS fixes ({', '.join(parts)}); "
+             f"{int(keep.sum())} kept as waypoints", label, int(table.line_no[first_bad]))
+    if keep.sum() < 2:
+        return None, n
+    t, lat, lon = t[keep], lat[keep], lon[keep]
+    order = np.argsort(t, kind="stable")
+    t, lat, lon = t[order], lat[order], lon[order]
+    uniq = np.concatenate([[True], np.diff(t) > 0])
+    t, lat, lon = t[uniq], lat[uniq], lon[uniq]
+    if len(t) < 2:
+        return None, n
+    xy = gps_to_local_m(lat, lon, float(lat[0]), float(lon[0]))
+    return GroundTruth(waypoints_t_s=t, waypoints_xy_m=xy), n
+
+
+def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Recording:
     p = C.check_exists(path)
     sensors, meta = {}, {}
     if p.is_file() and not C.looks_like_zip(p):
@@ -135,10 +219,22 @@ def load(path, **_opts) -> Recording:
     m = b.find("metadata.csv")
     if m is not None and b.size(m):
         meta.update(_metadata(b.read_text(m)))
+    if not (isinstance(gps_max_accuracy_m, (int, float)) and gps_max_accuracy_m > 0):
+        raise ValueError(f"gps_max_accuracy_m must be > 0 metres, got {gps_max_accuracy_m!r}")
+    truth = GroundTruth()
     m = b.find("location.csv")
     if m is not None and b.size(m):
-        n = sum(1 for ln in b.read_text(m).split("\n")[1:] if ln.strip())
+        text = b.read_text(m)
+        n = sum(1 for ln in text.split("\n")[1:] if ln.strip())
         meta["location_samples"] = str(n)
+        try:
+            gps, _ = _location_truth(text, b.label(m), float(gps_max_accuracy_m))
+        except ClipsError as e:
+            warn(f"Location.csv skipped, no GPS truth: {e.message}", b.label(m), getattr(e, "line", None))
+            gps = None
+        if gps is not None:
+            truth = gps
+            meta["truth_source"] = "gps"
     meta["files"] = ",".join(sorted(found))
     if meta.get("platform", "").strip().lower() == "ios":
         # Sensor Logger on iOS writes Core Motion's sign convention by default (every acceleration axis
@@ -146,4 +242,4 @@ def load(path, **_opts) -> Recording:
         for name in (ACCELEROMETER, LINEAR_ACCELERATION, GRAVITY):
             if name in sensors:
                 sensors[name] = SensorSeries(sensors[name].t_s, -sensors[name].values)
-    return Recording(sensors, format=NAME, source=str(p), meta=meta)
+    return Recording(sensors, format=NAME, source=str(p), truth=truth, meta=meta)

@@ -425,8 +425,28 @@ def write_ilc(recording: Recording, path, waypoints=None, *, mess: Mess | None =
 _SL_PLATFORMS = ("android", "ios")
 
 
+def _location_csv(location, t_ref: float) -> str:
+    """Sensor Logger ``Location.csv`` (Android column order) from (n, 4) rows (t_s, lat°, lon°, accuracy m)."""
+    loc = np.asarray(location, float)
+    if loc.ndim != 2 or loc.shape[1] != 4:
+        raise ValueError(f"location must be an (n, 4) array of (t_s, latitude_deg, longitude_deg, "
+                         f"horizontal_accuracy_m), got shape {loc.shape}")
+    t, lat, lon, acc = loc.T
+    k = np.cos(np.radians(lat))
+    dx = np.diff(lon, prepend=lon[:1]) * 111319.49 * k
+    dy = np.diff(lat, prepend=lat[:1]) * 111319.49
+    dt = np.diff(t, prepend=t[:1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        speed = np.where(dt > 0, np.hypot(dx, dy) / np.where(dt > 0, dt, 1.0), 0.0)
+    bearing = np.degrees(np.arctan2(dx, dy)) % 360.0
+    ns = np.round(t * 1e9).astype(np.int64)
+    return "time,seconds_elapsed,horizontalAccuracy,speed,bearing,altitude,longitude,latitude\n" + _rows(
+        "%d,%.15g,%.10g,%.10g,%.10g,%.10g,%.10g,%.10g\n",
+        [ns, t - t_ref, acc, speed, bearing, np.full(len(t), 500.0), lon, lat])
+
+
 def _sl_files(recording: Recording, *, platform: str = "android", mess: Mess | None = None,
-              uncalibrated: bool = False) -> dict[str, str]:
+              uncalibrated: bool = False, location=None) -> dict[str, str]:
     if platform not in _SL_PLATFORMS:
         raise ValueError(f"platform = {platform!r}; choose from {_SL_PLATFORMS}")
     _check_rec(recording)
@@ -490,6 +510,8 @@ def _sl_files(recording: Recording, *, platform: str = "android", mess: Mess | N
             f"3,iPhone clips,2026-01-01_00-00-00,ios,1.11,00000000-0000-4000-8000-000000000000,"
             f"{'|'.join(names)},{rates}\n"
         )
+    if location is not None:
+        files["Location.csv"] = _location_csv(location, t_ref)
     files["Annotation.csv"] = ""
     return files
 
@@ -501,7 +523,7 @@ def sensor_logger_zip_bytes(recording: Recording, **options) -> bytes:
 
 
 def write_sensor_logger(recording: Recording, folder_or_zip, *, platform: str = "android",
-                        mess: Mess | None = None, uncalibrated: bool = False) -> Path:
+                        mess: Mess | None = None, uncalibrated: bool = False, location=None) -> Path:
     """Write a Sensor Logger (Kelvin Choi) CSV export: a folder, or a zip when the name ends ``.zip``.
 
     Parameters
@@ -518,9 +540,13 @@ def write_sensor_logger(recording: Recording, folder_or_zip, *, platform: str = 
     mess : Mess, optional
     uncalibrated : bool
         Also write ``AccelerometerUncalibrated.csv`` / ``GyroscopeUncalibrated.csv`` (skipped by loaders).
+    location : array (n, 4), optional
+        GPS fixes ``(t_s unix, latitude_deg, longitude_deg, horizontal_accuracy_m)`` written as
+        ``Location.csv`` (Android column order; speed and bearing from consecutive fixes, altitude
+        500 m).  Not listed in ``Metadata.csv``'s sensors (the loaders do not read that list).
     """
-    return _write_bundle(_sl_files(recording, platform=platform, mess=mess, uncalibrated=uncalibrated),
-                         folder_or_zip)
+    return _write_bundle(_sl_files(recording, platform=platform, mess=mess, uncalibrated=uncalibrated,
+                                   location=location), folder_or_zip)
 
 
 # ----------------------------------------------------------------------------- phyphox
