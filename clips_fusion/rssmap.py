@@ -370,13 +370,6 @@ class RssMap:
                 out[same] = self.diag_db[v[same]]
         out = out.reshape(shape)
         return out[()] if out.ndim == 0 else out
-        rk = self.rank[v, u].astype(np.int64)  # rank[v, v] = N - 1: one past the row
-        np.minimum(rk, self.n - 2, out=rk)
-        out = self.sorted_db[v, rk].astype(np.float64)
-        same = u == v
-        if same.any():
-            out[same] = self.diag_db[v[same]]
-        return out[()] if out.ndim == 0 else out
 
     def column(self, v: int) -> np.ndarray:
         """Column v of L: ``L[:, v]`` (N,) float64, the path loss from every point to point v."""
