@@ -15,6 +15,7 @@ from pdr.formats import FORMAT_NAMES, detect_format, load_recording
 from pdr.formats import _common as C
 from pdr.formats.generic_csv import normalise_columns, parse_columns_arg, parse_units_arg
 from pdr.formats.oxford import foot_switch_steps, foot_switch_steps_reference, hardware_step_times
+from pdr.formats.androsensor import fresh_rows, fresh_rows_reference
 from pdr.formats.physics_toolbox import held_changes, held_changes_reference
 from pdr.quality import check_step_detectable
 from pdr.recording import (
@@ -277,6 +278,44 @@ def test_androsensor_sep_line_and_units(tmp_path):
     assert rec.sensors[ACCELEROMETER].mean_rate_hz == pytest.approx(2.0)
     with pytest.raises(DataError, match=r"sampled at 2 Hz, too slowly for step detection"):
         check_step_detectable(rec)
+
+
+def test_androsensor_held_over_values_are_not_samples(tmp_path):
+    """A 50 Hz magnetometer and a 5 Hz barometer on 100 Hz rows keep their own rates; a barometer
+    that reads a constant while the phone stands keeps a sample every two periods (no gap)."""
+    header = ("ACCELEROMETER X (m/s²);ACCELEROMETER Y (m/s²);ACCELEROMETER Z (m/s²);MAGNETIC FIELD X (μT);"
+              "MAGNETIC FIELD Y (μT);MAGNETIC FIELD Z (μT);ATMOSPHERIC PRESSURE (hPa);Time since start in ms ;"
+              "YYYY-MO-DD HH-MI-SS_SSS")
+    rows = ["sep=;", header]
+    rng = np.random.default_rng(3)
+    mag, baro = None, None
+    for k in range(1000):  # 10 s at 100 Hz
+        if k % 2 == 0:
+            mag = 20 + rng.normal(0, 1, 3)
+        if k % 20 == 0:
+            baro = 990.0 + (0.01 * k if k < 500 else 5.0)  # constant for the last 5 s
+        a = 9.8 + rng.normal(0, 0.3, 3)
+        rows.append(f"{a[0]:.4f};{a[1]:.4f};{a[2]:.4f};{mag[0]:.4f};{mag[1]:.4f};{mag[2]:.4f};{baro:.2f};"
+                    f"{10 * k};2022-10-02 18:09:00:359")
+    f = tmp_path / "andro.csv"
+    f.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    rec, caught = _quiet_load(f)
+    assert rec.sensors[ACCELEROMETER].mean_rate_hz == pytest.approx(100.0, rel=0.01)
+    assert rec.sensors[MAGNETOMETER].mean_rate_hz == pytest.approx(50.0, rel=0.02)
+    p = rec.sensors[PRESSURE]
+    assert np.diff(p.t_s[:25]).max() == pytest.approx(0.2)  # 5 Hz while the value changes
+    assert np.diff(p.t_s).max() <= 0.4 + 0.01 + 1e-9  # held constant: a sample every 2 periods (+ one row)
+    assert not any("gap" in w for w in caught)
+    assert rec.meta["held_rows"][MAGNETOMETER] == 500
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.001, 0.2), st.sampled_from([0.0, 1.0, 2.0, float("nan")])),
+                min_size=0, max_size=60))
+def test_fresh_rows_matches_reference(rows):
+    t = np.cumsum([r[0] for r in rows]) if rows else np.zeros(0)
+    v = np.array([[r[1], 1.0] for r in rows], dtype=float).reshape(-1, 2)
+    np.testing.assert_array_equal(fresh_rows(t, v), fresh_rows_reference(t, v))
 
 
 # --------------------------------------------------------------------------- GetSensorData

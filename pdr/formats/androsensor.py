@@ -8,10 +8,17 @@ one row per logging interval (500 ms by default, so ~2 Hz: too slow for step det
 ``Time since start in ms``.  Units in the header are honoured (g, °/s).  Orientation angles,
 light, sound, location and the rest are skipped.  The clock is seconds since the start; the
 wall-clock start is ``meta["start"]``.
+
+Every row carries *every* sensor's latest value, so a sensor slower than the logging interval
+(a 1 Hz barometer on 50 Hz rows, a 50 Hz magnetometer on 100 Hz rows) repeats its last sample.
+Such held-over repeats are not samples: a row whose values equal the previous row's in every
+axis is dropped for that sensor (the sample is dated by the row where its value first appeared),
+so each series keeps its own rate.  The counts are in ``meta["held_rows"]``.
 """
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -46,6 +53,59 @@ def sniff(head: str) -> bool:
     return first.strip().lower().startswith("sep=") or ("ACCELEROMETER X" in head and "Time since start" in head)
 
 
+def fresh_rows(t_s: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Rows (n,) that are real samples of a sensor logged sample-and-hold, the rest held-over copies.
+
+    Row ``i`` repeats when ``v[i, :] == v[i-1, :]`` in every column (NaN equal to NaN); the first
+    row never does.  Let ``dt`` be the median interval between non-repeating rows (the sensor's own
+    period).  A repeat is still kept when a time of ``t_start + 2 k dt`` (k = 1, 2, ...) has passed
+    since the start ``t_start`` of its run of repeats, so a sensor that really reads a constant (a
+    barometer while standing) keeps one sample every ``2 dt`` and shows no gap.  With fewer than two
+    non-repeating rows there is no evidence of holding and every row is kept.
+    """
+    t = np.asarray(t_s, dtype=float)
+    v = np.asarray(values, dtype=float)
+    n = len(v)
+    fresh = np.ones(n, dtype=bool)
+    if n < 2:
+        return fresh
+    same = (v[1:] == v[:-1]) | (np.isnan(v[1:]) & np.isnan(v[:-1]))
+    fresh[1:] = ~same.all(axis=1)
+    if fresh.sum() < 2:
+        return np.ones(n, dtype=bool)
+    dt = float(np.median(np.diff(t[fresh])))
+    if not dt > 0:
+        return fresh
+    run = np.cumsum(fresh) - 1  # index of the fresh row each row repeats
+    k = np.floor((t - t[fresh][run]) / (2.0 * dt))
+    tick = np.zeros(n, dtype=bool)
+    tick[1:] = (k[1:] > k[:-1]) & (run[1:] == run[:-1])
+    return fresh | tick
+
+
+def fresh_rows_reference(t_s, values) -> np.ndarray:
+    """Plain loop version of :func:`fresh_rows` (kept for the agreement test)."""
+    t = [float(x) for x in t_s]
+    rows = [tuple("nan" if x != x else x for x in r) for r in np.asarray(values, dtype=float).tolist()]
+    fresh = [i == 0 or rows[i] != rows[i - 1] for i in range(len(rows))]
+    times = [t[i] for i in range(len(t)) if fresh[i]]
+    if len(times) < 2:
+        return np.ones(len(rows), dtype=bool)
+    dt = float(np.median(np.diff(times)))
+    if not dt > 0:
+        return np.array(fresh, dtype=bool)
+    out, start, last_k = [], None, 0.0
+    for i in range(len(rows)):
+        if fresh[i]:
+            start, last_k = t[i], 0.0
+            out.append(True)
+            continue
+        k = math.floor((t[i] - start) / (2.0 * dt))
+        out.append(k > last_k)
+        last_k = k
+    return np.array(out, dtype=bool)
+
+
 def load(path, **_opts) -> Recording:
     p = C.check_exists(path)
     text = C.read_text(p)
@@ -77,7 +137,7 @@ def load(path, **_opts) -> Recording:
         elif n.upper().startswith("ATMOSPHERIC PRESSURE"):
             u = re.search(r"\((.*)\)", n)
             groups[PRESSURE] = {"axes": {"p": n}, "unit": (u.group(1) if u else "hPa").strip().lower()}
-    sensors = {}
+    sensors, held = {}, {}
     for sensor, g in groups.items():
         axes = ("p",) if sensor == PRESSURE else ("x", "y", "z")
         if not all(a in g["axes"] for a in axes):
@@ -87,12 +147,16 @@ def load(path, **_opts) -> Recording:
         present = np.any(np.isfinite(v), axis=1)  # a sensor the phone lacks is an empty column
         if not present.any():
             continue
-        s = C.sensor_from_table(table, sensor, t, cols, scale=_SCALE.get(g["unit"], 1.0), row_mask=present)
+        fresh = present.copy()
+        fresh[present] = fresh_rows(t[present], v[present])
+        if fresh.sum() < present.sum():
+            held[sensor] = int(present.sum() - fresh.sum())
+        s = C.sensor_from_table(table, sensor, t, cols, scale=_SCALE.get(g["unit"], 1.0), row_mask=fresh)
         if s is not None:
             sensors[sensor] = s
     if not sensors:
         raise FormatError("no accelerometer, gyroscope, magnetometer or pressure columns found", p, i + 1)
-    meta = {}
+    meta = {"held_rows": held} if held else {}
     dcol = C.find_column(names, contains=("yyyy",))
     if dcol is not None and len(table):
         meta["start"] = str(table.df[dcol].iloc[0])
