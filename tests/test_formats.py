@@ -257,6 +257,29 @@ def test_held_changes_matches_reference(rows):
     np.testing.assert_array_equal(held_changes(v), held_changes_reference(v))
 
 
+def _pt_rows(n, amp, t0=0.0):
+    return [f"{t0 + k * 0.01:.3f},{amp * np.sin(k / 5):.4f},{0.1 + 0.001 * np.cos(k / 3):.4f},0.98," for k in range(n)]
+
+
+def test_physics_toolbox_two_recordings_in_one_file_reads_the_longest(tmp_path):
+    f = tmp_path / "two.csv"
+    head = "time,gFx,gFy,gFz,"
+    f.write_text("\n".join([head, *_pt_rows(300, 0.1), head, *_pt_rows(700, 0.2)]) + "\n")
+    rec, caught = _quiet_load(f)
+    acc = rec.sensors[ACCELEROMETER]
+    assert acc.t_s[0] == pytest.approx(0.0) and acc.t_s[-1] == pytest.approx(6.99)
+    assert np.abs(acc.values[:, 0]).max() > 0.15 * 9.8  # the second (longer) recording's signal
+    assert any("holds 2 recordings; reading recording 2 of 2" in w for w in caught)
+
+
+def test_one_bad_timestamp_is_not_a_second_recording():
+    t = np.arange(100) * 0.01 + 50.0
+    t[40] = 3.0  # one corrupt row
+    assert C.clock_restarts(t) == [(0, 100)]
+    t2 = np.r_[np.arange(30) * 0.1 + 10.0, np.arange(30) * 0.1]
+    assert C.clock_restarts(t2) == [(0, 30), (30, 60)]
+
+
 # --------------------------------------------------------------------------- AndroSensor
 
 

@@ -509,6 +509,17 @@ def make_series(sensor: str, t_s: np.ndarray, values: np.ndarray, label) -> Sens
         values = values[:, None]
     if len(t_s) == 0:
         return None
+    records = clock_restarts(t_s)
+    if len(records) > 1:
+        k = int(np.argmax([t_s[b - 1] - t_s[a] for a, b in records]))
+        a, b = records[k]
+        warn(
+            f"{sensor}: the clock restarts {len(records) - 1} time(s): the file holds {len(records)} recordings; "
+            f"reading recording {k + 1} of {len(records)} (the longest, {t_s[b - 1] - t_s[a]:.1f} s); "
+            "split the file to read the others",
+            label,
+        )
+        t_s, values = t_s[a:b], values[a:b]
     d = np.diff(t_s)
     n_back = int(np.count_nonzero(d < 0))
     jump_s = float(-d.min()) if n_back else 0.0
@@ -539,6 +550,36 @@ def make_series(sensor: str, t_s: np.ndarray, values: np.ndarray, label) -> Sens
             label,
         )
     return series
+
+
+RESTART_JUMP_S = 1.0
+RESTART_MIN_ROWS = 10
+
+
+def clock_restarts(t_s: np.ndarray) -> list[tuple[int, int]]:
+    """Row spans ``[(a, b), ...]`` of the recordings a file holds, split where the clock restarts.
+
+    A restart is a step back of more than ``RESTART_JUMP_S`` (1 s) whose next ``RESTART_MIN_ROWS``
+    (10) rows all stay more than 1 s below the time before the step, landing no later than 1 s after
+    the current recording's first time (a relative clock starting again: a second recording
+    appended to the file), at least 10 rows after the previous restart.  A block of rows that is
+    merely out of order lands inside the recording's span and is sorted instead.  A bad timestamp or two, after
+    which the clock returns, is not a recording and stays in its record (the sort / duplicate
+    clean-up deals with it).  One span ``[(0, n)]`` when none.
+    """
+    t = np.asarray(t_s, dtype=float)
+    n = len(t)
+    back = np.flatnonzero(np.diff(t) < -RESTART_JUMP_S) + 1
+    cuts = []
+    for c in back:
+        after = t[c : c + RESTART_MIN_ROWS]
+        start = t[cuts[-1] if cuts else 0]
+        stays = (len(after) == RESTART_MIN_ROWS and bool(np.all(after < t[c - 1] - RESTART_JUMP_S))
+                 and t[c] <= start + RESTART_JUMP_S)
+        if stays and c - (cuts[-1] if cuts else 0) >= RESTART_MIN_ROWS:
+            cuts.append(int(c))
+    bounds = [0, *cuts, n]
+    return [(bounds[i], bounds[i + 1]) for i in range(len(bounds) - 1)]
 
 
 def gap_threshold_s(series: SensorSeries) -> float:

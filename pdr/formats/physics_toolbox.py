@@ -12,7 +12,8 @@ Columns (by name): ``time`` seconds; ``gFx gFy gFz`` g-force in **g** (x 9.80665
 "Multi record" files write every sensor on every row, holding a sensor's last value until it
 updates (sample-and-hold).  Each sensor keeps only the rows where its value changes, and its
 leading all-zero rows (before its first reading) are dropped; ``meta["held_rows_dropped"]``
-counts them.  A repeated header line (a second record appended) is skipped.
+counts them.  A repeated header line (a second record appended) is skipped; when the clock
+restarts there, the longest recording is read, with a warning (:func:`._common.clock_restarts`).
 """
 
 from __future__ import annotations
