@@ -41,11 +41,22 @@ to 30 s of *sensor* data ahead but never at a waypoint); ``causal gyro+RV fusion
 forward Kalman filter; the profile is fitted from every waypoint segment unless the name says
 ``straight-segment``.
 
+Map-aided variants (``+ map``): the same dead reckoning, then matched to the floor plan
+(``pdr.map_matching.map_match`` with its defaults: a particle filter whose only measurement is
+that steps do not cross walls, a soft wall of weight 0.3; it learns the walk's heading offset
+and stride scale).  The floor plan is the site's own
+``geojson_map.json`` (walkable = outline minus shops), rasterised at 0.5 m with each cell tested
+at its centre (``clips pdr --floorplan`` does the same); the walk starts at its first waypoint
+(moved to the nearest walkable cell centre when that cell is not walkable, counted in the table
+title), and no later waypoint is used.  The track is smoothed over the whole walk (the particle
+genealogy: later *sensor* data shape earlier positions), and the distance is the matched
+stride Σ κ_k s_k.  These rows use the map; the others do not.
+
 Baseline ("ILC baseline"): a simple peak detector (|a| low-passed at 3 Hz, peaks ≥ 0.3 s apart
 above mean + 0.5·std), Weinberg stride ``K·(a_max − a_min)^(1/4)`` per step with K fitted on the
 calibration walks (Σ polyline / Σ (a_max − a_min)^(1/4)), the rotation-vector heading.
 
-Run:  python benchmarks/bench_pdr_ilc.py [--data DIR] [--min-segment-m 2] [--no-loo]
+Run:  python benchmarks/bench_pdr_ilc.py [--data DIR] [--min-segment-m 2] [--no-loo] [--no-map] [--map-seeds 1,2]
 """
 
 from __future__ import annotations
@@ -68,6 +79,7 @@ sys.path.insert(0, str(ROOT))
 from pdr.calibration import calibrate_profile  # noqa: E402
 from pdr.formats import load_recording  # noqa: E402
 from pdr.heading import estimate_heading, wrap_pi  # noqa: E402
+from pdr.map_matching import WalkableMask  # noqa: E402
 from pdr.pipeline import run_pdr  # noqa: E402
 from pdr.resample import uniform_grid  # noqa: E402
 
@@ -187,13 +199,50 @@ VARIANTS = {
 }
 
 
-def run_folds(recs, folds, min_segment_m):
-    rows = {name: [] for name in [*VARIANTS, BASELINE]}
+MAP_VARIANTS = {
+    # name: (calibration keyword arguments or None, heading source, options); all with the floor plan
+    "clips + map (profile, smoothed gyro+RV)": ({}, "auto", {}),
+    "clips + map (static stride 0.705 m)": (None, "auto", {}),
+    "clips + map (profile, causal gyro+RV)": ({}, "fused", {}),
+}
+
+HEADLINE_MAP = "clips + map (profile, smoothed gyro+RV)"
+# the particle filter is random: the headline map row again with other seeds (its default is seed 0)
+SEED_VARIANTS: dict[str, dict] = {}
+
+
+def load_mask(data_dir):
+    """The site's walkable mask (0.5 m cells, centre-tested) from geojson_map.json beside the
+    path files, or None when it is absent."""
+    from clips_fusion.floorplan import ACCESSIBLE
+    from clips_fusion.floorplan_files import load_floorplan
+
+    geo = Path(data_dir).parent / "geojson_map.json"
+    if not geo.exists():
+        return None
+    fp = load_floorplan(geo, cell_m=0.5, supersample=1)
+    return WalkableMask(fp.grid == ACCESSIBLE, fp.cell_m, fp.origin_x_m, fp.origin_y_m)
+
+
+def map_start(mask, r):
+    """The first waypoint, or the nearest walkable cell centre when its cell is not walkable."""
+    x, y = (float(v) for v in r.truth.waypoints_xy_m[0])
+    if mask.is_walkable(x, y):
+        return (x, y), False
+    return mask.nearest_walkable_xy(x, y), True
+
+
+def run_folds(recs, folds, min_segment_m, mask=None):
+    variants = dict(VARIANTS)
+    if mask is not None:
+        variants.update(MAP_VARIANTS)
+        variants.update({name: MAP_VARIANTS[HEADLINE_MAP] for name in SEED_VARIANTS})
+    rows = {name: [] for name in [*variants, BASELINE]}
     profiles = []
     for cal_idx, ev_idx in folds:
         cal = [recs[i] for i in cal_idx]
         prof = {}
-        for name, (kw, _, _) in VARIANTS.items():
+        for name, (kw, _, _) in variants.items():
             if kw is None:
                 continue
             key = tuple(sorted(kw.items()))
@@ -203,9 +252,13 @@ def run_folds(recs, folds, min_segment_m):
         k = baseline_fit_k(cal)
         for i in ev_idx:
             r = recs[i]
-            for name, (kw, src, opts) in VARIANTS.items():
+            for name, (kw, src, opts) in variants.items():
                 p = None if kw is None else prof[tuple(sorted(kw.items()))][0]
-                res = run_pdr(r, p, heading_source=src, heading_options=opts)
+                if name in MAP_VARIANTS or name in SEED_VARIANTS:
+                    res = run_pdr(r, p, heading_source=src, heading_options=opts, walkable=mask,
+                                  start_xy_m=map_start(mask, r)[0], map_options=SEED_VARIANTS.get(name))
+                else:
+                    res = run_pdr(r, p, heading_source=src, heading_options=opts)
                 tr = res.track
                 rows[name].append(evaluate(r, tr.t_s, tr.x_m, tr.y_m, res.steps.t_s, res.stride_m, min_segment_m))
             tt, x, y, ts, s = baseline_track(r, k)
@@ -237,6 +290,9 @@ def main(argv=None):
     ap.add_argument("--data", default=str(DEFAULT_DATA))
     ap.add_argument("--min-segment-m", type=float, default=2.0)
     ap.add_argument("--no-loo", action="store_true", help="skip the leave-one-out split (26 calibrations)")
+    ap.add_argument("--no-map", action="store_true", help="skip the map-aided rows")
+    ap.add_argument("--map-seeds", default="1,2", help="extra particle-filter seeds for the headline map row "
+                    "(comma-separated; '' for none; default 1,2)")
     args = ap.parse_args(argv)
     files = sorted(glob.glob(os.path.join(args.data, "*.txt")))
     if not files:
@@ -249,6 +305,14 @@ def main(argv=None):
     print(f"ILC 2.0 site2/F4: {n} walks, {sum(polyline_m(r.truth.waypoints_xy_m) for r in recs):.0f} m of waypoint "
           f"polyline; medians over evaluated walks (distance, end point) and over waypoint segments of "
           f"≥ {args.min_segment_m:g} m (heading; see the module docstring for the definitions)\n")
+    mask = None if args.no_map else load_mask(args.data)
+    for seed in (int(x) for x in args.map_seeds.split(",") if x.strip()):
+        SEED_VARIANTS[f"  the same, particle-filter seed {seed}"] = {"seed": seed}
+    if mask is not None:
+        moved = sum(map_start(mask, r)[1] for r in recs)
+        print(f"map-aided rows (+ map): floor plan {Path(args.data).parent / 'geojson_map.json'} at {mask.cell_m:g} m "
+              f"cells ({int(mask.walkable.sum())} walkable); start = first waypoint ({moved} moved to the nearest "
+              f"walkable cell); the other rows use no map\n")
     even = [i for i in range(n) if i % 2 == 0]
     odd = [i for i in range(n) if i % 2 == 1]
     splits = [("even→odd: calibrate on the walks at even positions, evaluate the odd ones", [(even, odd)]),
@@ -260,7 +324,7 @@ def main(argv=None):
         warnings.simplefilter("ignore")
         for title, folds in splits:
             t0 = time.perf_counter()
-            rows, profiles = run_folds(recs, folds, args.min_segment_m)
+            rows, profiles = run_folds(recs, folds, args.min_segment_m, mask)
             print(f"== {title} ({time.perf_counter() - t0:.1f} s)")
             if len(profiles) == 1:
                 profile, report = profiles[0]

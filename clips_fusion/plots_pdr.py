@@ -7,10 +7,15 @@ import io
 import numpy as np
 
 
-def trajectory_png(result, title: str = "", truth_xy_m=None, dpi: int = 110) -> bytes:
+def trajectory_png(result, title: str = "", truth_xy_m=None, dpi: int = 110, walkable=None) -> bytes:
     """PNG bytes of a dead-reckoned trajectory: path, steps (dots), turns (triangles, labelled with
     their signed angle), start and end; x east, y north, equal axes.  ``truth_xy_m`` (k, 2), when
-    given, is drawn as a dashed polyline (e.g. waypoints shifted to start at (0, 0))."""
+    given, is drawn as a dashed polyline (e.g. waypoints shifted to start at (0, 0)).
+
+    Map-aided results (``result.frame == "floorplan"``): ``walkable`` (a
+    :class:`pdr.map_matching.WalkableMask`) is drawn underneath (walkable ground light, the rest
+    grey), and the dead reckoning before matching (``result.dead_reckoned``, moved to the same start)
+    as a thin orange line, so the correction the walls made is visible."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -19,7 +24,20 @@ def trajectory_png(result, title: str = "", truth_xy_m=None, dpi: int = 110) -> 
     tr = result.track
     fig = Figure(figsize=(6.4, 6.0), dpi=dpi)
     ax = fig.add_subplot(1, 1, 1)
-    ax.plot(tr.x_m, tr.y_m, "-", color="tab:blue", lw=1.5, label=f"track ({result.distance_m:.1f} m)")
+    matched = getattr(result, "frame", "start") == "floorplan"
+    if walkable is not None:
+        w = np.asarray(walkable.walkable, dtype=bool)
+        n_rows, n_cols = w.shape
+        extent = (walkable.origin_x_m, walkable.origin_x_m + n_cols * walkable.cell_m,
+                  walkable.origin_y_m, walkable.origin_y_m + n_rows * walkable.cell_m)
+        ax.imshow(np.where(w, 0.97, 0.72), cmap="gray", vmin=0.0, vmax=1.0, origin="upper", extent=extent,
+                  interpolation="nearest", zorder=0)
+    dr = getattr(result, "dead_reckoned", None)
+    if matched and dr is not None and len(dr):
+        ax.plot(dr.x_m - dr.x_m[0] + tr.x_m[0], dr.y_m - dr.y_m[0] + tr.y_m[0], "-", color="tab:orange", lw=0.8,
+                alpha=0.8, label="dead reckoning before matching")
+    label = "map-matched track" if matched else "track"
+    ax.plot(tr.x_m, tr.y_m, "-", color="tab:blue", lw=1.5, label=f"{label} ({result.distance_m:.1f} m)")
     if len(tr) > 1:
         ax.plot(tr.x_m[1:], tr.y_m[1:], ".", color="tab:blue", ms=3, label=f"steps ({len(tr) - 1})")
     if len(result.turns):
@@ -33,7 +51,15 @@ def trajectory_png(result, title: str = "", truth_xy_m=None, dpi: int = 110) -> 
         ax.plot(w[:, 0], w[:, 1], "--o", color="0.4", ms=3, lw=1, label="ground truth")
     ax.plot([tr.x_m[0]], [tr.y_m[0]], "o", color="tab:green", ms=8, label="start")
     ax.plot([tr.x_m[-1]], [tr.y_m[-1]], "s", color="black", ms=7, label="end")
-    ax.set_aspect("equal", adjustable="datalim")
+    if walkable is not None:  # zoom on the walk, not the whole building
+        xs = np.r_[tr.x_m, dr.x_m - dr.x_m[0] + tr.x_m[0]] if (matched and dr is not None and len(dr)) else tr.x_m
+        ys = np.r_[tr.y_m, dr.y_m - dr.y_m[0] + tr.y_m[0]] if (matched and dr is not None and len(dr)) else tr.y_m
+        pad = max(10.0, 0.1 * max(np.ptp(xs), np.ptp(ys)))
+        ax.set_xlim(xs.min() - pad, xs.max() + pad)
+        ax.set_ylim(ys.min() - pad, ys.max() + pad)
+        ax.set_aspect("equal", adjustable="box")
+    else:
+        ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.grid(True, alpha=0.3)

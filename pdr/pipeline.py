@@ -3,9 +3,11 @@
     recording -> check_step_detectable -> steps (pdr.steps) -> stride per step (pdr.stride)
               -> heading (pdr.heading) -> turns (pdr.turns, Eq. 4) -> track + displacement
                  events every cell_m (pdr.tracker)
+              [-> map matching on a walkable mask (pdr.map_matching), when one is given]
 
 Conventions: x east, y north, metres, from (0, 0) at the recording's first sample; headings
-clockwise from north; times on the recording's own clock.
+clockwise from north; times on the recording's own clock.  With a walkable mask the track is in
+the floor plan's frame, from ``start_xy_m`` (``PdrResult.frame == "floorplan"``).
 """
 
 from __future__ import annotations
@@ -18,10 +20,11 @@ import numpy as np
 
 from .errors import warn
 from .heading import Heading, estimate_heading
+from .map_matching import MatchedTrack, WalkableMask, map_match
 from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
 from .steps import StepParams, Steps, detect_steps_in
 from .stride import StrideProfile, static_stride_m
-from .tracker import Track, track_steps
+from .tracker import Track, _step_q, displacement_events, track_steps
 from .turns import TurnParams, Turns, detect_turns, snap_heading
 
 
@@ -48,6 +51,15 @@ class PdrResult:
         Median step frequency (``None`` without steps).
     stride_source : str
         ``"profile"`` or ``"static"``.
+    frame : str
+        ``"start"``: the track starts at (0, 0); ``"floorplan"``: it was map-matched and is in the
+        floor plan's frame, starting at ``start_xy_m``.
+    map_matched : MatchedTrack or None
+        The particle filter's output when map-matched (heading offset, stride scale, recoveries).
+        Then ``track``, ``displacements``, ``stride_m``, ``speed_mps``, ``step_heading_rad`` and
+        ``distance_m`` are the matched ones.
+    dead_reckoned : Track or None
+        When map-matched: the plain dead-reckoned track (from (0, 0)) it started from.
     """
 
     steps: Steps
@@ -61,6 +73,9 @@ class PdrResult:
     distance_m: float = 0.0
     cadence_hz: float | None = None
     stride_source: str = "static"
+    frame: str = "start"
+    map_matched: MatchedTrack | None = None
+    dead_reckoned: Track | None = None
 
 
 def smooth_cadence(cadence_hz: np.ndarray, n_steps: int = 9) -> np.ndarray:
@@ -100,7 +115,8 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
             sex: str | None = None, cell_m: float = 2.0, step_params: StepParams | None = None,
             heading_source: str = "auto", heading_options: dict | None = None,
             turn_params: TurnParams | None = None, corridor_dirs_deg=None, max_snap_deg: float = 20.0,
-            stride_sigma_frac: float = 0.05) -> PdrResult:
+            stride_sigma_frac: float = 0.05, walkable: WalkableMask | None = None,
+            start_xy_m=None, map_options: dict | None = None) -> PdrResult:
     """Dead-reckon a recording.
 
     Parameters
@@ -126,12 +142,26 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
         Snap step headings within ``max_snap_deg`` of these corridor directions.
     stride_sigma_frac : float
         Stride 1-σ for the tracker covariance.
+    walkable : WalkableMask, optional
+        Map-aided dead reckoning: constrain the walk to this walkable area with
+        :func:`pdr.map_matching.map_match` (particle filter; walls are the only measurement, no
+        position fixes).  Needs ``start_xy_m``.
+    start_xy_m : (float, float), optional
+        Where the walk starts on the mask (x east, y north, metres), at the recording's start.
+    map_options : dict, optional
+        Further keyword arguments of :func:`pdr.map_matching.map_match` (``n_particles``,
+        ``heading_offset_sigma_deg``, ``seed`` ...).
 
     Raises
     ------
     DataError
         When steps cannot be detected from this recording (too short, too slow, no accelerometer).
+    ValueError
+        When ``walkable`` is given without ``start_xy_m`` (or the other way round), or the start
+        is not walkable.
     """
+    if (walkable is None) != (start_xy_m is None):
+        raise ValueError("walkable and start_xy_m go together: give both for map-aided dead reckoning, or neither")
     try:
         from .quality import check_step_detectable
     except ImportError:  # pragma: no cover - quality is part of the package
@@ -167,9 +197,32 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
                                 stride_sigma_frac=stride_sigma_frac, cell_m=cell_m)
     cad = np.asarray(steps.cadence_hz, float)
     cadence = float(np.nanmedian(cad)) if len(cad) and np.isfinite(cad).any() else None
-    return PdrResult(steps=steps, stride_m=stride, speed_mps=speed, step_heading_rad=step_h, heading=heading,
-                     turns=turns, track=track, displacements=events, distance_m=float(np.sum(stride)),
-                     cadence_hz=cadence, stride_source=stride_source)
+    if walkable is None:
+        return PdrResult(steps=steps, stride_m=stride, speed_mps=speed, step_heading_rad=step_h, heading=heading,
+                         turns=turns, track=track, displacements=events, distance_m=float(np.sum(stride)),
+                         cadence_hz=cadence, stride_source=stride_source)
+    mt = map_match(steps.t_s, stride, step_h, walkable, start_xy_m, t0_s=t0, **(map_options or {}))
+    m_track, m_events = matched_track_and_events(mt, step_sigma, stride_sigma_frac, cell_m)
+    m_stride = np.asarray(mt.stride_m, float)
+    return PdrResult(steps=steps, stride_m=m_stride, speed_mps=m_stride * cad,
+                     step_heading_rad=np.radians(mt.heading_deg[1:]),
+                     heading=heading, turns=turns, track=m_track, displacements=m_events,
+                     distance_m=float(np.sum(m_stride)), cadence_hz=cadence, stride_source=stride_source,
+                     frame="floorplan", map_matched=mt, dead_reckoned=track)
 
 
-__all__ = ["PdrResult", "run_pdr", "stride_per_step"]
+def matched_track_and_events(mt: MatchedTrack, heading_sigma_rad, stride_sigma_frac: float = 0.05,
+                             cell_m: float | None = 2.0, heading_sigma_floor_deg: float = 2.0):
+    """A map-matched walk as a :class:`~pdr.tracker.Track` (covariance: the spread of the particle
+    paths) and its displacement events every ``cell_m`` of the matched path (each event's
+    covariance from the tracker's per-step model ``Q_k`` at the matched stride and heading)."""
+    u = np.column_stack([np.diff(mt.x_m), np.diff(mt.y_m)])
+    track = Track(t_s=mt.t_s, x_m=mt.x_m, y_m=mt.y_m, heading_deg=mt.heading_deg, cov_m2=mt.cov_m2)
+    if cell_m is None or not len(u):
+        return track, []
+    sh = np.maximum(np.asarray(heading_sigma_rad, float), math.radians(heading_sigma_floor_deg))
+    q = _step_q(np.hypot(u[:, 0], u[:, 1]), np.radians(mt.heading_deg[1:]), sh, stride_sigma_frac)
+    return track, displacement_events(mt.t_s, u, q, cell_m)
+
+
+__all__ = ["PdrResult", "matched_track_and_events", "run_pdr", "stride_per_step"]

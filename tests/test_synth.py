@@ -135,8 +135,12 @@ def test_gyroscope_integrates_to_the_turns():
     st.floats(-0.8, 0.8), st.floats(0.1, 12.0), st.sampled_from(sorted(PLACEMENTS)),
 )
 def test_orientation_fast_path_matches_matrices(a_h, w_h, rate_h, h0, a_th, w_th, placement):
-    """The closed-form device transforms, quaternion and body rate agree with the plain matrices."""
-    t = np.linspace(0.0, 3.0, 3001)
+    """The closed-form device transforms, quaternion and body rate agree with the plain matrices.
+
+    The body-rate reference is a central difference, whose error is about dt**2/6 times the third
+    derivative of the rotation (up to 1e-3 rad/s at dt = 1 ms for the fastest motions drawn here),
+    so it runs at dt = 0.1 ms."""
+    t = np.linspace(0.0, 3.0, 30001)
     h = h0 + rate_h * t + a_h * np.sin(w_h * t)
     th = a_th * np.sin(w_th * t + 0.3)
     o = _Orientation(h, th, PLACEMENTS[placement].base)

@@ -10,6 +10,14 @@ Conventions: x east, y north, metres, starting at (0, 0); headings in degrees cl
 north; times t on the recording's own clock (ILC: unix seconds).  The phone is taken to point
 where the walker goes (hand-held); give --placement-offset-deg for a fixed offset.
 
+Map-aided (--floorplan F --start-xy X,Y): the walk is matched to the walkable area of floor plan F
+(any plan `clips rssmap` reads: text grid, image, ILC geojson_map.json) with a particle filter
+that learns the walk's heading offset and stride scale from the walls it cannot cross (no position
+fixes).  The track then starts at X,Y in the plan's frame (metres; ILC: the waypoints' frame), and
+trajectory.csv, the displacement events and the distance are the matched ones.  GeoJSON and
+images are rasterised at --map-cell-m (default 0.5 m; cell centres tested); a text grid keeps its
+own cells (--map-cell-m is then its cell size, default 2 m).
+
 Outputs (with --out DIR, written atomically: nothing in DIR changes unless the run succeeds):
   DIR/steps.csv        t, stride_m, speed_mps            one row per step
   DIR/trajectory.csv   t, x_m, y_m, heading_deg          the start row, then one per step
@@ -23,6 +31,7 @@ Examples:
   clips pdr ../shared/data/ilc20/data/site2/F4/path_data_files/5dd3a32544333f00067aa5ab.txt --out out/ilc1
   clips pdr walk.zip --profile me.json --json
   clips pdr walk.csv --height-m 1.80 --sex m --out out/walk --placement-offset-deg 90
+  clips pdr ../shared/data/ilc20/data/site2/F4/path_data_files/5dd3a32544333f00067aa5ab.txt --floorplan ../shared/data/ilc20/data/site2/F4/geojson_map.json --start-xy 179.2,98.2 --out out/ilc1-map
 """
 
 from __future__ import annotations
@@ -33,8 +42,12 @@ import json
 import math
 import sys
 
+import numpy as np
+
 from pdr.atomic import atomic_output_dir
+from pdr.errors import DataError
 from pdr.heading import SOURCES
+from pdr.map_matching import WalkableMask
 from pdr.pipeline import PdrResult, run_pdr
 from pdr.stride import load_profile
 
@@ -56,6 +69,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="walking direction minus the phone's top-edge direction, degrees clockwise (default 0: hand-held)")
     parser.add_argument("--declination-deg", type=float, default=0.0, help="magnetic declination, east positive (default 0)")
     parser.add_argument("--cell-m", type=float, default=2.0, help="path length between displacement events (default 2 m)")
+    parser.add_argument("--floorplan", metavar="F", default=None,
+                        help="map-aided dead reckoning on this floor plan (text grid, image, ILC geojson_map.json); needs --start-xy")
+    parser.add_argument("--start-xy", metavar="X,Y", default=None,
+                        help="where the walk starts on the floor plan, metres (x east, y north, the plan's frame)")
+    parser.add_argument("--map-cell-m", type=float, default=None,
+                        help="raster cell of the floor plan for matching (GeoJSON, image: default 0.5 m; text grid: its cell size, default 2 m)")
+    parser.add_argument("--particles", type=int, default=2000, help="particles of the map matching (default 2000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the map matching (default 0)")
 
 
 def _csv(header: str, rows) -> str:
@@ -81,7 +102,7 @@ def summary(rec, res: PdrResult) -> dict:
     }
 
 
-def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict) -> None:
+def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict, walkable=None) -> None:
     from clips_fusion import __version__
     from clips_fusion.plots_pdr import trajectory_png
 
@@ -94,23 +115,91 @@ def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict) -> 
             encoding="utf-8")
         (tmp / "turns.csv").write_text(_csv("t,delta_deg", (
             (f"{t:.3f}", f"{d:.2f}") for t, d in zip(res.turns.t_s, res.turns.delta_deg))), encoding="utf-8")
-        (tmp / "trajectory.png").write_bytes(trajectory_png(res, title=rec.source.split("/")[-1] or rec.format))
+        (tmp / "trajectory.png").write_bytes(trajectory_png(res, title=rec.source.split("/")[-1] or rec.format,
+                                                                walkable=walkable))
         run = {"clips_version": __version__, "command": "pdr", "arguments": args_dict, "summary": summ,
                "stride_source": res.stride_source, "heading_source": None if res.heading is None else res.heading.source,
                "conventions": "x east, y north (m) from (0, 0); heading clockwise from north (deg); t on the recording clock (s)"}
+        if res.map_matched is not None:
+            mt = res.map_matched
+            run["conventions"] = ("x east, y north (m) in the floor plan's frame from the start point; heading clockwise "
+                                  "from north (deg); t on the recording clock (s)")
+            run["map_matching"] = {"heading_offset_deg": round(float(mt.heading_offset_deg[-1]), 2),
+                                   "stride_scale": round(float(mt.stride_scale[-1]), 4),
+                                   "steps_mostly_in_walls": int(np.sum(mt.alive_fraction < 0.5)),
+                                   "recovered_steps": len(mt.recovered_steps), "particles": mt.n_particles}
         (tmp / "run.json").write_text(json.dumps(run, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+
+
+def parse_xy(text: str) -> tuple[float, float]:
+    """``"X,Y"`` -> (x, y) metres; DataError naming the option when malformed."""
+    try:
+        x, y = (float(v) for v in str(text).split(","))
+    except ValueError:
+        raise DataError(f"--start-xy {text!r}: expected two numbers X,Y in metres, e.g. --start-xy 12.5,30") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise DataError(f"--start-xy {text!r}: X and Y must be finite numbers of metres")
+    return x, y
+
+
+def walkable_from_floorplan(fp) -> WalkableMask:
+    """The walkable mask of a :class:`clips_fusion.floorplan.FloorPlan` (its accessible cells)."""
+    from clips_fusion.floorplan import ACCESSIBLE
+
+    return WalkableMask(fp.grid == ACCESSIBLE, fp.cell_m, fp.origin_x_m, fp.origin_y_m)
+
+
+def load_walkable(path, map_cell_m: float | None = None) -> WalkableMask:
+    """Load any floor plan ``load_floorplan`` reads as a walkable mask for map matching: GeoJSON
+    and images at ``map_cell_m`` (default 0.5 m, GeoJSON cells tested at their centre), text grids
+    at their own cell size (``map_cell_m``, default 2 m)."""
+    from pathlib import Path
+
+    from clips_fusion.floorplan_files import GEOJSON_SUFFIXES, TEXT_SUFFIXES, load_floorplan
+
+    suffix = Path(path).suffix.lower()
+    if map_cell_m is not None and not (math.isfinite(map_cell_m) and 0.05 <= map_cell_m <= 10):
+        raise DataError(f"--map-cell-m {map_cell_m!r}: must be between 0.05 and 10 m")
+    if suffix in TEXT_SUFFIXES:
+        fp = load_floorplan(path, cell_m=2.0 if map_cell_m is None else map_cell_m)
+    elif suffix in GEOJSON_SUFFIXES:
+        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, supersample=1)
+    else:
+        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m)
+    return walkable_from_floorplan(fp)
+
+
+def map_arguments(args):
+    """(walkable, start_xy_m) from --floorplan/--start-xy, or (None, None)."""
+    if args.floorplan is None and args.start_xy is None:
+        return None, None
+    if args.floorplan is None or args.start_xy is None:
+        raise DataError("map-aided dead reckoning needs both --floorplan F and --start-xy X,Y")
+    if not 10 <= args.particles <= 100_000:
+        raise DataError(f"--particles {args.particles}: must be between 10 and 100000")
+    start = parse_xy(args.start_xy)
+    mask = load_walkable(args.floorplan, args.map_cell_m)
+    if not mask.is_walkable(*start):
+        near = mask.nearest_walkable_xy(*start)
+        hint = "" if near is None else f"; the nearest walkable cell centre is {near[0]:.2f},{near[1]:.2f}"
+        raise DataError(f"--start-xy {start[0]:g},{start[1]:g} is not on walkable ground of this floor plan "
+                        f"(x east, y north, metres in the plan's frame){hint}", args.floorplan)
+    return mask, start
 
 
 def run(args) -> int:
     rec = load_from_args(args)
     profile = load_profile(args.profile) if args.profile else None
+    walkable, start = map_arguments(args)
     res = run_pdr(rec, profile, height_m=args.height_m, sex=args.sex, cell_m=args.cell_m, heading_source=args.heading,
                   heading_options={"placement_offset_deg": args.placement_offset_deg,
-                                   "declination_deg": args.declination_deg})
+                                   "declination_deg": args.declination_deg},
+                  walkable=walkable, start_xy_m=start,
+                  map_options=None if walkable is None else {"n_particles": args.particles, "seed": args.seed})
     summ = summary(rec, res)
     if args.out:
         args_dict = {k: v for k, v in vars(args).items() if not k.startswith("_") and k != "command"}
-        write_outputs(args.out, rec, res, args_dict, summ)
+        write_outputs(args.out, rec, res, args_dict, summ, walkable)
     if args.json:
         print(json.dumps(summ))
     else:
@@ -120,7 +209,14 @@ def run(args) -> int:
         print(f"{rec.source or rec.format}: {rec.format}, {rec.duration_s:.1f} s")
         print(f"  {summ['steps']} steps at {cad}, {res.distance_m:.1f} m walked ({stride})")
         print(f"  {summ['turns']} turns, heading from {'none' if res.heading is None else res.heading.source}")
-        print(f"  end point ({tr.x_m[-1]:+.1f}, {tr.y_m[-1]:+.1f}) m from the start (x east, y north)")
+        if res.map_matched is not None:
+            mt = res.map_matched
+            print(f"  map-matched on {args.floorplan}: heading offset {mt.heading_offset_deg[-1]:+.1f}°, stride scale "
+                  f"{mt.stride_scale[-1]:.3f}; at {int(np.sum(mt.alive_fraction < 0.5))} of {len(mt.alive_fraction)} steps "
+                  f"most hypotheses met a wall")
+            print(f"  end point ({tr.x_m[-1]:.1f}, {tr.y_m[-1]:.1f}) m on the floor plan (x east, y north)")
+        else:
+            print(f"  end point ({tr.x_m[-1]:+.1f}, {tr.y_m[-1]:+.1f}) m from the start (x east, y north)")
         if args.out:
             print(f"  wrote steps.csv, trajectory.csv, turns.csv, trajectory.png, run.json to {args.out}")
     sys.stdout.flush()
