@@ -281,6 +281,14 @@ def print_table(rows):
     s = out[next(iter(rows))]
     print(f"diagnostic ({next(iter(rows))}): median |e| of each walk's first segment {s['first']:.1f}°, "
           f"of the other segments {s['rest']:.1f}°")
+    for name in (next(iter(rows)), HEADLINE_MAP):
+        if name in rows:
+            h = np.abs(np.concatenate([v[2] for v in rows[name]]))
+            sl = np.concatenate([v[4] for v in rows[name]])
+            bands = [(2, 4), (4, 6), (6, 10), (10, math.inf)]
+            txt = ", ".join(f"{lo:g}–{hi:g} m: {np.median(h[(sl >= lo) & (sl < hi)]):.1f}° ({int(np.sum((sl >= lo) & (sl < hi)))})"
+                            for lo, hi in bands if np.any((sl >= lo) & (sl < hi)))
+            print(f"diagnostic ({name}): median |e| by segment length (segments): {txt}".replace("–inf m", "+ m"))
     print()
     return out
 
