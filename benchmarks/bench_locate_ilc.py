@@ -1,29 +1,53 @@
 """Real-data check of `clips locate`: teams of real ILC walks on site2/F4 (benchmark, not a unit test).
 
-    python benchmarks/bench_locate_ilc.py [--team-size 6] [--min-walk-m 40] [--sigma-db 5] [--seed 1]
+    python benchmarks/bench_locate_ilc.py [--teams round-robin|area|both] [--team-size 6] [--sigma-db 5]
+                                          [--seed 1] [--all-variants] [--diagnose]
 
 Scenario (built in a temporary folder; the shared data is only read, never copied):
 
-* members: the real walks of ../shared/data/ilc20/data/site2/F4 whose waypoint polyline is at least
-  ``--min-walk-m`` long, sorted by length and dealt round-robin into teams of ``--team-size``;
-  each is time-shifted so that its first waypoint is at t = 0 (``offset_s``): the team starts together;
+* members: real walks of ../shared/data/ilc20/data/site2/F4, each time-shifted so that its first
+  waypoint is at t = 0 (``offset_s``): the team starts together.  Two team sets:
+
+  - ``round-robin`` (the issue's first check): the walks >= ``--min-walk-m`` (40 m) long, longest
+    first, dealt round-robin into teams of ``--team-size``: team-mates are often 50-150 m apart;
+  - ``area`` (a team working in one area): walks that start within ``--join-m`` (5 m) of where
+    another ends are one mission of one member (``recording = [..]`` with one ``offset_s`` per
+    file, the member standing 5 s between two files); missions >= ``--min-mission-m`` (20 m) are
+    grouped, longest first, into teams whose members' paths all come within
+    ``--area-radius-m`` (60 m) of each other (complete linkage); teams of 4 to ``--team-size``;
 * truth: the waypoints (linearly interpolated between them by the job's error metric);
 * floor plan: the GeoJSON (outline minus shops) at 2 m cells;
 * beacons: simulated from the truth positions with the path-loss model of the floor plan plus
   N(0, σ²), σ = 5 dB, lost below -95 dBm, a round every 2 s (clips_fusion.demo_scenario.simulate_beacons).
 
-Per member it reports the distance walked to converge and the median error after converging, for
-CLIPS (Bayes elimination, RSS matching, location + feasible-set sharing) and, from the same run
-(same dead reckoning, same beacons), two baselines: no sharing, and dead-reckoning-only
-elimination (no RSS).  A reference column feeds the same job displacement events cut from the
-truth (a perfect dead reckoning): the gap between it and CLIPS is the dead reckoning's share.  Goal: every member within 3 m (median) after converging, converged within
-50 m walked.
+Variants, all on the same scenario, dead reckoning and beacons, none of them told where anybody
+starts except the two "+ entry" rows:
+
+* ``CLIPS``: the job as ``clips locate`` runs it (Bayes grid filter, pairwise RSS likelihood,
+  location + feasible-set sharing; converged = 90 % of the belief within 3 m, held 3 events);
+* ``CLIPS, old conv.``: the same with the previous criterion (the 90 % credible cells one
+  cluster of RMS spread <= 1.5 m, held 3 events, released above 3 m);
+* ``no sharing``, ``DR only``: baselines (no sharing; no RSS at all);
+* ``CLIPS, exact DR``: displacements cut from the truth (a perfect dead reckoning): the gap to
+  CLIPS is the dead reckoning's share;
+* ``oracle peers`` / ``oracle, exact DR``: upper bounds of the sharing — every receiver is told
+  each sender's true cell (per-round soft likelihood); diagnostic only, it reads the truth;
+* ``+ entry of w0`` / ``+ entry, exact DR``: extra rows, the team leader (member w0) enters at a
+  known point (scenario ``start_xy_m``); never the headline.
+
+Per member it reports the distance walked to converge (for good) and the median error after
+converging.  Goal: every member within 3 m (median) after converging, converged within 50 m walked.
+``--diagnose`` prints, with exact dead reckoning, whether the truth is reachable on the map, how
+many pairs hear each other, the model's residuals, and how the truth's belief mass and the
+credible set evolve with the distance walked.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from dataclasses import dataclass, replace
 import tempfile
 import time
 import warnings
@@ -43,6 +67,10 @@ GOAL_ERROR_M = 3.0
 GOAL_DISTANCE_M = 50.0
 REFERENCE = "CLIPS, exact DR"  # reference: the same job fed displacements cut from the truth
 ORACLE = "oracle peers"  # upper bound: every sender's true cell is known to the receivers (soft mode)
+ORACLE_EXACT = "oracle, exact DR"  # the same with displacements cut from the truth: the bound of RSS + map
+OLD = "CLIPS, old conv."  # the job with the previous convergence criterion (spread <= 1.5 m held 3 events)
+ENTRY = "+ entry of w0"  # extra: the team leader's entry point is known (scenario start_xy_m)
+ENTRY_EXACT = "+ entry, exact DR"  # the same with displacements cut from the truth
 
 
 def run_oracle(sc, settings, displacements, rssmap):
@@ -75,8 +103,24 @@ def run_oracle(sc, settings, displacements, rssmap):
     return locate_team(eng, fp, sc.spec.member_names, disp, rounds, truth=sc.truth, n_snapshots=1)
 
 
-def select_walks(min_walk_m: float):
-    """(path, waypoint times, waypoints, length) of every walk at least ``min_walk_m`` long, longest first."""
+@dataclass(frozen=True)
+class Walk:
+    """One real ILC walk: its file, waypoint times (recording clock) and positions, length, recording span."""
+
+    path: Path
+    t_s: np.ndarray
+    xy_m: np.ndarray
+    length_m: float
+    rec_t0_s: float
+    rec_t1_s: float
+
+    @property
+    def stem(self) -> str:
+        return self.path.stem[:8]
+
+
+def load_walks() -> list[Walk]:
+    """Every walk of the floor with at least two waypoints, in file order."""
     from pdr.formats import load_recording
 
     out = []
@@ -85,23 +129,132 @@ def select_walks(min_walk_m: float):
         t, xy = rec.truth.waypoints_t_s, rec.truth.waypoints_xy_m
         if t is None or len(t) < 2:
             continue
-        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
-        if length >= min_walk_m:
-            out.append((p, np.asarray(t, float), np.asarray(xy, float), length))
-    out.sort(key=lambda w: -w[3])
+        xy = np.asarray(xy, float)
+        out.append(Walk(p, np.asarray(t, float), xy, float(np.hypot(*np.diff(xy, axis=0).T).sum()),
+                        float(rec.t_start_s), float(rec.t_end_s)))
     return out
 
 
-def build_team_scenario(folder: Path, walks, sigma_db: float, seed: int, fp, rssmap, alpha_db: float = 10.0) -> Path:
-    """Write scenario.toml, truth.csv and beacons.csv for one team (recordings referenced in place)."""
+def select_walks(min_walk_m: float, walks=None):
+    """The walks at least ``min_walk_m`` long, longest first."""
+    walks = load_walks() if walks is None else walks
+    return sorted((w for w in walks if w.length_m >= min_walk_m), key=lambda w: -w.length_m)
+
+
+def chain_walks(walks, join_m: float = 5.0) -> list[tuple[Walk, ...]]:
+    """Consecutive walks of one surveyor joined into missions: walk b follows walk a when b starts
+    within ``join_m`` of where a ends (the nearest such start; longest walks choose first; no
+    cycles).  Every walk is in exactly one chain; a chain of one walk is a walk on its own."""
+    order = sorted(range(len(walks)), key=lambda i: -walks[i].length_m)
+    succ, taken = {}, set()
+    for i in order:
+        best = None
+        for j, b in enumerate(walks):
+            if j == i or j in taken:
+                continue
+            d = float(np.hypot(*(walks[i].xy_m[-1] - b.xy_m[0])))
+            if d <= join_m and (best is None or d < best[0]):
+                best = (d, j)
+        if best is None:
+            continue
+        k = best[1]  # refuse a cycle: follow k's successors back to i
+        while k in succ and k != i:
+            k = succ[k]
+        if k == i:
+            continue
+        succ[i] = best[1]
+        taken.add(best[1])
+    chains = []
+    for h in (i for i in range(len(walks)) if i not in taken):
+        c = [h]
+        while c[-1] in succ:
+            c.append(succ[c[-1]])
+        chains.append(tuple(walks[i] for i in c))
+    return chains
+
+
+def _dense(xy: np.ndarray, step_m: float = 1.0) -> np.ndarray:
+    pts = [xy[:1]]
+    for a, b in zip(xy[:-1], xy[1:]):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step_m)))
+        pts.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.concatenate(pts)
+
+
+def closest_approach_m(a: tuple[Walk, ...], b: tuple[Walk, ...]) -> float:
+    """Smallest distance between the two missions' waypoint polylines (overlapping extent = 0)."""
+    pa = _dense(np.concatenate([w.xy_m for w in a]))
+    pb = _dense(np.concatenate([w.xy_m for w in b]))
+    return float(np.sqrt(((pa[:, None, :] - pb[None, :, :]) ** 2).sum(-1)).min())
+
+
+def area_teams(chains, radius_m: float, min_mission_m: float, team_size: int, min_team: int = 4):
+    """Teams that work in one area: missions (chains) at least ``min_mission_m`` long, longest
+    first; each team is seeded with the longest free mission and takes, longest first, every
+    mission whose path comes within ``radius_m`` of every member's path (complete linkage), up to
+    ``team_size``.  Teams of fewer than ``min_team`` are dropped."""
+    free = sorted((c for c in chains if sum(w.length_m for w in c) >= min_mission_m),
+                  key=lambda c: -sum(w.length_m for w in c))
+    teams = []
+    while free:
+        team = [free.pop(0)]
+        for c in list(free):
+            if len(team) < team_size and all(closest_approach_m(c, t) <= radius_m for t in team):
+                team.append(c)
+                free.remove(c)
+        if len(team) >= min_team:
+            teams.append(team)
+    return teams
+
+
+def round_robin_teams(walks, min_walk_m: float, team_size: int):
+    """The issue's first benchmark: single walks >= ``min_walk_m``, longest first, dealt round-robin."""
+    ws = select_walks(min_walk_m, walks)
+    n_teams = max(1, len(ws) // team_size)
+    return [[(w,) for w in ws[k::n_teams][:team_size]] for k in range(n_teams)]
+
+
+def mission_length_m(mission) -> float:
+    return float(sum(w.length_m for w in mission))
+
+
+def mission_name(k: int, mission) -> str:
+    return f"w{k}_{mission[0].stem}" + (f"+{len(mission) - 1}" if len(mission) > 1 else "")
+
+
+def build_team_scenario(folder: Path, team, sigma_db: float, seed: int, fp, rssmap, alpha_db: float = 10.0,
+                        gap_s: float = 5.0, hold_end_s: float | None = None) -> Path:
+    """Write scenario.toml, truth.csv and beacons.csv for one team (recordings referenced in place).
+
+    ``team`` is a list of missions (tuples of consecutive walks).  A mission's first waypoint is at
+    t = 0 (the team starts together); each further walk's recording starts ``gap_s`` after the
+    previous one ends (its own ``offset_s``): the member stands still in between.  The truth is the
+    waypoints on the scenario clock.  ``hold_end_s``: members whose mission ends earlier stand at
+    their last waypoint (still beaconing) until this time; None = they leave when it ends.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     members, tracks, tt, mm, xx = [], {}, [], [], []
-    for k, (path, t, xy, _) in enumerate(walks):
-        name = f"w{k}_{path.stem[:8]}"
-        offset = -float(t[0])
-        members.append({"name": name, "recording": str(path), "offset_s": offset})
-        tracks[name] = (t + offset, xy)
-        tt.append(t + offset), mm.extend([name] * len(t)), xx.append(xy)
+    for k, mission in enumerate(team):
+        name = mission_name(k, mission)
+        recs, offs, t_parts, xy_parts = [], [], [], []
+        rec_end = None  # scenario time at which the previous recording ended
+        for w in mission:
+            # the first walk's first waypoint at t = 0; a further walk's recording starts gap_s after the last one ended
+            off = -float(w.t_s[0]) if rec_end is None else rec_end + gap_s - w.rec_t0_s
+            recs.append(str(w.path))
+            offs.append(off)
+            t_parts.append(w.t_s + off)
+            xy_parts.append(w.xy_m)
+            rec_end = w.rec_t1_s + off
+        t_all, xy_all = np.concatenate(t_parts), np.concatenate(xy_parts)
+        if hold_end_s is not None and t_all[-1] < hold_end_s:
+            t_all, xy_all = np.r_[t_all, hold_end_s], np.vstack([xy_all, xy_all[-1:]])
+        members.append({"name": name, "recording": recs if len(recs) > 1 else recs[0],
+                        "offset_s": offs if len(offs) > 1 else offs[0],
+                        # the team leader's known entry point (used only by the ENTRY variant)
+                        "start_xy_m": [round(float(v), 3) for v in mission[0].xy_m[0]] if k == 0 else None})
+        tracks[name] = (t_all, xy_all)
+        tt.append(t_all), mm.extend([name] * len(t_all)), xx.append(xy_all)
     rng = np.random.default_rng(seed)
     beacons = simulate_beacons(tracks, fp, rssmap, rng, tx_power_dbm=20.0, sigma_db=sigma_db, period_s=2.0)
     truth = TruthLog(np.concatenate(tt), np.array(mm, dtype=object), np.concatenate(xx))
@@ -142,74 +295,78 @@ def fmt(v, nd=1):
     return "-" if v is None else f"{v:.{nd}f}"
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--team-size", type=int, default=6)
-    ap.add_argument("--min-walk-m", type=float, default=40.0)
-    ap.add_argument("--sigma-db", type=float, default=5.0)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--mode", default="bayes", choices=("bayes", "hard"))
-    ap.add_argument("--alpha-db", type=float, default=10.0, help="RSS matching slack (default 10 dB, the scenario's)")
-    args = ap.parse_args(argv)
-    if not DATA.exists():
-        print(f"skipped: {DATA} is absent (the real data lives in ../shared/data beside a checkout)")
-        return 0
-    warnings.simplefilter("ignore")
-    from clips_fusion.floorplan import load_floorplan
-    from clips_fusion.rssmap import cached_rssmap
+OLD_CRITERION = dict(converge_rule="spread", converge_radius_m=1.5, converge_hold=3, release_radius_m=3.0)
 
-    t_start = time.perf_counter()
-    walks = select_walks(args.min_walk_m)
-    n_teams = max(1, len(walks) // args.team_size)
-    teams = [walks[k::n_teams][: args.team_size] for k in range(n_teams)]
-    fp = load_floorplan(DATA / "geojson_map.json", cell_m=2.0)
-    rssmap = cached_rssmap(fp)
-    print(f"ILC site2/F4: {len(walks)} walks >= {args.min_walk_m:g} m in {n_teams} team(s) of {args.team_size}; "
-          f"floor plan {fp.shape[1]} x {fp.shape[0]} cells, {fp.n_accessible} accessible; beacons N(0, {args.sigma_db:g} dB)")
-    variants = {
-        "CLIPS": LocateSettings(mode=args.mode, n_snapshots=1),
-        "no sharing": LocateSettings(mode=args.mode, share_locations=False, share_feasible=False, n_snapshots=1),
-        "DR only": LocateSettings(mode=args.mode, use_rss=False, n_snapshots=1),
-        "per-round soft": LocateSettings(mode=args.mode, rss_likelihood="gaussian", n_snapshots=1),
-        "binary RSS": LocateSettings(mode=args.mode, rss_likelihood="binary", n_snapshots=1),
-        REFERENCE: LocateSettings(mode=args.mode, n_snapshots=1),
+
+def make_variants(mode: str, extra: bool) -> dict:
+    """The job's settings and its baselines, all on the same scenario, dead reckoning and beacons.
+
+    Every variant but ENTRY ignores the known entry point (``use_entry_points=False``): the
+    headline figures never know where anybody starts."""
+    base = dict(mode=mode, n_snapshots=1, use_entry_points=False)
+    v = {
+        "CLIPS": LocateSettings(**base),
+        OLD: LocateSettings(**{**base, **OLD_CRITERION}),
+        "no sharing": LocateSettings(**base, share_locations=False, share_feasible=False),
+        "DR only": LocateSettings(**base, use_rss=False),
     }
-    if args.mode == "bayes":
-        variants[ORACLE] = LocateSettings(mode=args.mode, rss_likelihood="gaussian", n_snapshots=1)
+    if extra:
+        v["per-round soft"] = LocateSettings(**base, rss_likelihood="gaussian")
+        v["binary RSS"] = LocateSettings(**base, rss_likelihood="binary")
+    v[REFERENCE] = LocateSettings(**base)
+    if mode == "bayes":
+        v[ORACLE] = LocateSettings(**base, rss_likelihood="gaussian")
+        v[ORACLE_EXACT] = LocateSettings(**base, rss_likelihood="gaussian")
+    v[ENTRY] = LocateSettings(**{**base, "use_entry_points": True})
+    v[ENTRY_EXACT] = LocateSettings(**{**base, "use_entry_points": True})
+    return v
+
+
+def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0: int):
+    """Run every variant on every team; returns rows (team, variant, member, length, summary, seconds, kept)."""
     rows = []
-    with tempfile.TemporaryDirectory(prefix="clips-bench-ilc-") as tmp:
-        for k, team in enumerate(teams):
-            folder = build_team_scenario(Path(tmp) / f"team{k}", team, args.sigma_db, args.seed + k, fp, rssmap, args.alpha_db)
-            sc = load_scenario(folder)
-            disp = member_displacements(sc)
-            exact = {m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names}
-            for label, settings in variants.items():
-                t0 = time.perf_counter()
-                if label == ORACLE:
-                    res = run_oracle(sc, settings, disp, rssmap)
-                else:
-                    res = run_locate(sc, settings, displacements=exact if label == REFERENCE else disp, rssmap=rssmap)
-                dt = time.perf_counter() - t0
-                for (path, _, _, length), m in zip(team, sc.spec.member_names):
-                    s = res.summaries[m]
-                    hit = res.timelines[m].truth_to_set_m
-                    hit = hit[np.isfinite(hit)] if hit is not None else np.zeros(0)
-                    kept = bool(hit[-1] <= 2.0) if hit.size else None
-                    rows.append((k, label, m, length, s, dt, kept))
+    for k, team in enumerate(teams):
+        folder = build_team_scenario(tmp / f"{label}{k}", team, args.sigma_db, seed0 + k, fp, rssmap, args.alpha_db,
+                                     hold_end_s=args.hold_end_s)
+        sc = load_scenario(folder)
+        disp = member_displacements(sc)
+        exact = {m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names}
+        for vlabel, settings in variants.items():
+            t0 = time.perf_counter()
+            if vlabel in (ORACLE, ORACLE_EXACT):
+                res = run_oracle(sc, settings, exact if vlabel == ORACLE_EXACT else disp, rssmap)
+            else:
+                res = run_locate(sc, settings, displacements=exact if vlabel in (REFERENCE, ENTRY_EXACT) else disp,
+                                 rssmap=rssmap)
+            dt = time.perf_counter() - t0
+            for mission, m in zip(team, sc.spec.member_names):
+                s = res.summaries[m]
+                hit = res.timelines[m].truth_to_set_m
+                hit = hit[np.isfinite(hit)] if hit is not None else np.zeros(0)
+                kept = bool(hit[-1] <= 2.0) if hit.size else None
+                rows.append((k, vlabel, m, mission_length_m(mission), s, dt, kept))
+    return rows
+
+
+def print_tables(title: str, teams, variants, rows) -> None:
+    print(f"\n== {title}")
+    for k, team in enumerate(teams):
+        print(f"team {k}: " + ", ".join(f"{mission_name(i, m)} {mission_length_m(m):.0f} m" for i, m in enumerate(team)))
     print()
-    print(f"{'team':>4} {'member':<14} {'walk m':>7} | " + " | ".join(f"{v:^27}" for v in variants))
-    print(f"{'':>4} {'':<14} {'':>7} | " + " | ".join(f"{'conv. at m':>10} {'med err m':>9} {'final':>6}" for _ in variants))
+    print("per member and variant: distance walked when it converged for good (m) / median error after (m) / final error (m)")
+    print(f"{'team':>4} {'member':<16} {'walk m':>6} | " + " | ".join(f"{v[:17]:^17}" for v in variants))
     by = {(r[0], r[1], r[2]): r[4] for r in rows}
     for k, team in enumerate(teams):
-        names = [r[2] for r in rows if r[0] == k and r[1] == "CLIPS"]
-        for m, (_, _, _, length) in zip(names, team):
+        for i, mission in enumerate(team):
+            m = mission_name(i, mission)
             cells = []
             for lab in variants:
                 s = by[(k, lab, m)]
-                cells.append(f"{fmt(s.distance_to_converge_m):>10} {fmt(s.median_error_after_convergence_m):>9} {fmt(s.final_error_m):>6}")
-            print(f"{k:>4} {m:<14} {length:>7.1f} | " + " | ".join(cells))
+                cells.append(f"{fmt(s.distance_to_converge_m, 0):>5}/{fmt(s.median_error_after_convergence_m):>5}/"
+                             f"{fmt(s.final_error_m):>5}")
+            print(f"{k:>4} {m:<16} {mission_length_m(mission):>6.0f} | " + " | ".join(cells))
     print()
-    print(f"{'variant':<15} {'members':>7} {'converged':>9} {'conv<=50m':>9} {'med err<=3m':>11} {'both':>5} {'median conv. m':>14} "
+    print(f"{'variant':<17} {'members':>7} {'converged':>9} {'conv<=50m':>9} {'med err<=3m':>11} {'both':>5} {'median conv. m':>14} "
           f"{'median err m':>12} {'end cells':>9} {'truth kept':>10} {'team pass s':>11}")
     for lab in variants:
         ss = [r[4] for r in rows if r[1] == lab]
@@ -222,13 +379,175 @@ def main(argv=None) -> int:
         secs = sum({r[0]: r[5] for r in rows if r[1] == lab}.values())
         cells = np.median([s.final_n_candidates for s in ss])
         kept = [r[6] for r in rows if r[1] == lab and r[6] is not None]
-        print(f"{lab:<15} {len(ss):>7} {len(conv):>9} {len(fast):>9} {len(good):>11} {len(both):>5} {fmt(dconv):>14} "
+        print(f"{lab:<17} {len(ss):>7} {len(conv):>9} {len(fast):>9} {len(good):>11} {len(both):>5} {fmt(dconv):>14} "
               f"{fmt(derr):>12} {cells:>9.0f} {f'{sum(kept)}/{len(kept)}':>10} {secs:>11.1f}")
     print("end cells: median candidate cells left at the end of the walks; truth kept: members whose final candidate set "
           "holds a cell within 2 m of the truth")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--teams", default="both", choices=("round-robin", "area", "both"),
+                    help="round-robin: the issue's first teams (single walks >= --min-walk-m dealt round-robin); "
+                         "area: teams of missions in one area (default: both)")
+    ap.add_argument("--team-size", type=int, default=6)
+    ap.add_argument("--min-walk-m", type=float, default=40.0, help="round-robin teams: shortest walk used")
+    ap.add_argument("--join-m", type=float, default=5.0, help="area teams: walks that start within this of where "
+                    "another ends are one mission")
+    ap.add_argument("--area-radius-m", type=float, default=60.0, help="area teams: largest closest approach of two members' paths")
+    ap.add_argument("--min-mission-m", type=float, default=20.0, help="area teams: shortest mission used")
+    ap.add_argument("--hold-end-s", type=float, default=None,
+                    help="members whose walk ends earlier stand at their last waypoint, beaconing, until then (default: they leave)")
+    ap.add_argument("--sigma-db", type=float, default=5.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--mode", default="bayes", choices=("bayes", "hard"))
+    ap.add_argument("--alpha-db", type=float, default=10.0, help="RSS matching slack (default 10 dB, the scenario's)")
+    ap.add_argument("--all-variants", action="store_true", help="also the per-round soft and binary RSS variants")
+    ap.add_argument("--diagnose", action="store_true", help="print the exact-DR diagnostics of every team instead")
+    ap.add_argument("--engine-options", default="{}", help="JSON: extra TeamLocalizer keywords for every variant (experiments)")
+    ap.add_argument("--variants", default=None, help="semicolon-separated subset of the variants to run")
+    args = ap.parse_args(argv)
+    if not DATA.exists():
+        print(f"skipped: {DATA} is absent (the real data lives in ../shared/data beside a checkout)")
+        return 0
+    warnings.simplefilter("ignore")
+    from clips_fusion.floorplan import load_floorplan
+    from clips_fusion.rssmap import cached_rssmap
+
+    t_start = time.perf_counter()
+    walks = load_walks()
+    fp = load_floorplan(DATA / "geojson_map.json", cell_m=2.0)
+    rssmap = cached_rssmap(fp)
+    sets = []
+    if args.teams in ("round-robin", "both"):
+        sets.append(("round-robin", f"round-robin teams: the {len(select_walks(args.min_walk_m, walks))} single walks >= "
+                     f"{args.min_walk_m:g} m dealt into teams of {args.team_size}",
+                     round_robin_teams(walks, args.min_walk_m, args.team_size)))
+    if args.teams in ("area", "both"):
+        chains = chain_walks(walks, args.join_m)
+        teams = area_teams(chains, args.area_radius_m, args.min_mission_m, args.team_size)
+        sets.append(("area", f"area teams: missions (walks joined within {args.join_m:g} m) >= {args.min_mission_m:g} m whose "
+                     f"paths come within {args.area_radius_m:g} m of each other, teams of 4..{args.team_size}", teams))
+    print(f"ILC site2/F4: {len(walks)} walks; floor plan {fp.shape[1]} x {fp.shape[0]} cells, {fp.n_accessible} accessible; "
+          f"beacons N(0, {args.sigma_db:g} dB)")
+    variants = make_variants(args.mode, args.all_variants)
+    extra = json.loads(args.engine_options)
+    if extra:
+        variants = {k: replace(v, engine_options={**v.engine_options, **extra}) for k, v in variants.items()}
+    if args.variants:
+        keep = [v.strip() for v in args.variants.split(";")]
+        variants = {k: v for k, v in variants.items() if k in keep}
+    args.extra_engine_options = extra
+    with tempfile.TemporaryDirectory(prefix="clips-bench-ilc-") as tmp:
+        for k, (label, title, teams) in enumerate(sets):
+            if args.diagnose:
+                diagnose(label, title, teams, args, fp, rssmap, Path(tmp))
+                continue
+            rows = run_team_set(label, teams, variants, args, fp, rssmap, Path(tmp), args.seed + 100 * k)
+            print_tables(title, teams, variants, rows)
     print(f"\ngoal: every member converged within {GOAL_DISTANCE_M:g} m walked and within {GOAL_ERROR_M:g} m (median) after; "
           f"total {time.perf_counter() - t_start:.0f} s")
     return 0
+
+
+def _truth_path_blocked(fp, xy_m: np.ndarray) -> tuple[int, int]:
+    """(waypoints on no accessible cell, waypoint legs whose straight line crosses a non-accessible cell)."""
+    from clips_fusion.candidates import segment_cells
+    from clips_fusion.floorplan import ACCESSIBLE
+
+    off = int((fp.cell_index_at_xy(xy_m) < 0).sum())
+    rc = fp.xy_to_rc(xy_m) if hasattr(fp, "xy_to_rc") else None
+    blocked = 0
+    for a, b in zip(rc[:-1], rc[1:]):
+        cells = segment_cells(a, b)
+        inside = (cells[:, 0] >= 0) & (cells[:, 0] < fp.shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < fp.shape[1])
+        if not inside.all() or (fp.grid[cells[:, 0], cells[:, 1]] != ACCESSIBLE).any():
+            blocked += 1
+    return off, blocked
+
+
+def diagnose(label, title, teams, args, fp, rssmap, tmp: Path) -> None:
+    """Exact-DR diagnostics: is the truth reachable on the map, how many pairs hear each other,
+    how well the model explains the beacons, and how the truth's belief mass and the credible set
+    evolve with the distance walked (walk-only belief and the job's belief)."""
+    from clips_fusion import candidates as cand
+    from clips_fusion.locate import inflate_dr_covariance, make_engine, merge_events
+    from clips_fusion.scenario import group_rounds
+
+    print(f"\n== diagnostics (displacements cut from the truth): {title}")
+    xy = fp.cell_xy_m
+    marks = (10, 20, 30, 50, 75, 100, 150, 200)
+    for k, team in enumerate(teams):
+        folder = build_team_scenario(tmp / f"diag-{label}{k}", team, args.sigma_db, args.seed + k, fp, rssmap,
+                                     args.alpha_db, hold_end_s=args.hold_end_s)
+        sc = load_scenario(folder)
+        names = sc.spec.member_names
+        settings = LocateSettings(mode=args.mode, n_snapshots=1, engine_options=args.extra_engine_options)
+        exact = {m: inflate_dr_covariance(truth_displacements(*sc.truth.track(m)), settings.heading_sigma_deg,
+                                          settings.stride_sigma_frac) for m in names}
+        print(f"\nteam {k}")
+        for m in names:
+            off, blocked = _truth_path_blocked(fp, sc.truth.track(m)[1])
+            print(f"  {m:<16} waypoints on no accessible cell: {off}; waypoint legs crossing a non-accessible cell: {blocked}")
+        rounds = group_rounds(sc.beacons, sc.spec.tx_power_dbm, sc.spec.round_s)
+        # links per round, link distances, and the model's residuals at the truth
+        n_links, dist, res_now = [], [], []
+        for r in rounds:
+            n = 0
+            for j, row in r.pathloss_db.items():
+                for i, m_db in row.items():
+                    a, b = sc.truth.at(i, [r.t_s])[0], sc.truth.at(j, [r.t_s])[0]
+                    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+                        continue
+                    n += 1
+                    ca, cb = fp.cell_index_at_xy(np.array([a, b]))
+                    if ca >= 0 and cb >= 0:
+                        res_now.append(m_db - float(rssmap.pathloss_db(ca, cb)))
+                    dist.append(float(np.hypot(*(a - b))))
+            n_links.append(n)
+        res_now, dist = np.asarray(res_now), np.asarray(dist)
+        present = len(names) * (len(names) - 1)
+        print(f"  {len(rounds)} rounds; links heard per round: median {np.median(n_links):.0f} of {present} "
+              f"(q10 {np.quantile(n_links, 0.1):.0f}, q90 {np.quantile(n_links, 0.9):.0f}); link distance median "
+              f"{np.median(dist):.0f} m (q10 {np.quantile(dist, 0.1):.0f}, q90 {np.quantile(dist, 0.9):.0f}); "
+              f"model residual at the true cells: mean {res_now.mean():+.2f} dB, sd {res_now.std():.2f} dB "
+              f"(heard beacons only: the censoring at -95 dBm biases the mean)")
+        eng = make_engine(fp, rssmap, sc.spec.alpha_db, names, settings)
+        logs = {m: [] for m in names}
+        for t, kind, who, pay in merge_events(exact, rounds):
+            if kind == 0:
+                eng.displacement(who, pay)
+                touched = [who]
+            else:
+                eng.beacon_round(t, pay.pathloss_db)
+                touched = [m for m in names if m in pay.pathloss_db]
+            for m in touched:
+                p = sc.truth.at(m, [t])[0]
+                if not np.isfinite(p).all():
+                    continue
+                near = np.hypot(*(xy - p).T) <= 1.5 * fp.cell_m
+                st = eng.state(m)
+                mem = eng._members[m]  # noqa: SLF001 (benchmark diagnostic)
+                w = mem.cands.weights
+                wdr = mem.dr.weights if mem.dr is not None else w
+                logs[m].append((st.distance_walked_m, float(w[near].sum()), float(wdr[near].sum()), st.n_candidates,
+                                st.n_components, st.spread_m, float(w.max())))
+        print(f"  truth mass = belief within {1.5 * fp.cell_m:g} m of the truth (job / walk-only); set = 90 % credible cells, "
+              "comp = its clusters, spread = its RMS spread m")
+        for m in names:
+            L = np.array(logs[m])
+            parts = []
+            for d in marks:
+                sel = L[L[:, 0] <= d + 1e-9]
+                if d > L[-1, 0] + 2.0 or not len(sel):
+                    break
+                r = sel[-1]
+                parts.append(f"{d:>3} m: {r[1]:.2f}/{r[2]:.2f} set {r[3]:.0f} comp {r[4]:.0f} spr {r[5]:.1f}")
+            r = L[-1]
+            parts.append(f"end {r[0]:.0f} m: {r[1]:.2f}/{r[2]:.2f} set {r[3]:.0f} comp {r[4]:.0f} spr {r[5]:.1f}")
+            print(f"  {m:<16} " + " | ".join(parts))
+        low = [(m, float(np.array(logs[m])[:, 1].min())) for m in names]
+        print("  lowest job truth mass over the walk: " + ", ".join(f"{m} {v:.1e}" for m, v in low))
 
 
 if __name__ == "__main__":

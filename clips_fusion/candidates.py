@@ -93,11 +93,14 @@ __all__ = [
     "apply_likelihood",
     "candidate_cells",
     "find_cluster",
+    "credible_radius_m",
+    "credible_radius_reference",
     "reseed_cells",
     "segment_cells",
 ]
 
 MODES = ("hard", "bayes")
+CONVERGE_RULES = ("spread", "radius")
 _EPS = 1e-6  # cells: keeps clamped points strictly inside a cell
 _NUDGE = 1e-7  # cells: perpendicular nudge of a segment either side of a grid corner
 
@@ -141,7 +144,17 @@ class EliminationParams:
     credible_mass : float
         Bayes mode: the candidate set reported is the smallest set of cells holding this mass.
     converge_radius_m : float
-        Converged when one cluster remains with RMS spread <= this, m.
+        Converged when one cluster remains with RMS spread <= this, m (``converge_rule="spread"``),
+        or when the credible radius is <= this (``"radius"``).
+    converge_rule : {"spread", "radius"}
+        ``"spread"`` (default): the reported cells form one 8-connected cluster whose weighted RMS
+        spread is <= ``converge_radius_m``.  ``"radius"``: the credible radius ``r_p`` — the
+        radius of the smallest disc about the belief's centre holding ``converge_mass`` of the
+        *whole* belief — is <= ``converge_radius_m`` (a statement about where the member is with
+        probability p, whatever the grid: a belief split over two cells 2 m apart is not "two
+        points", a belief with 10 % of its mass 50 m away is not converged).
+    converge_mass : float
+        ``p`` of the credible radius, in (0, 1].
     """
 
     mode: str = "hard"
@@ -157,6 +170,8 @@ class EliminationParams:
     reseed_mass: float = 0.01
     credible_mass: float = 0.9
     converge_radius_m: float = 1.0
+    converge_rule: str = "spread"
+    converge_mass: float = 0.9
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -177,6 +192,10 @@ class EliminationParams:
         if not (0.0 < self.credible_mass <= 1.0):
             raise ValueError(f"credible_mass = {self.credible_mass!r} must be in (0, 1]")
         _check_range("converge_radius_m", self.converge_radius_m, 0.0, 1e4)
+        if self.converge_rule not in CONVERGE_RULES:
+            raise ValueError(f"converge_rule = {self.converge_rule!r}; allowed: {', '.join(CONVERGE_RULES)}")
+        if not (0.0 < self.converge_mass <= 1.0):
+            raise ValueError(f"converge_mass = {self.converge_mass!r} must be in (0, 1]")
 
     @classmethod
     def paper(cls, **kw) -> "EliminationParams":
@@ -277,6 +296,7 @@ class Cluster:
     n_components: int
     n_cells: int
     converged: bool
+    radius_m: float = float("nan")  # credible radius r_p about the centre (converge_mass of the whole belief), m
 
 
 # --------------------------------------------------------------------------------------------
@@ -646,9 +666,11 @@ def _propagate(state, fp, displacement, params, vectorised):
     i_src = i_all[ok]
     if i_src.size == 0:
         return _reseed(state, fp, **common)
-    pts = pts_all[ok]
+    # the cell is floor(Q) + j, as _blur_ok checked it (floor(Q + j) may differ by one when Q is a
+    # rounding error below a grid line); the point is kept inside that cell
+    cell_rc = (np.floor(Q0[i_all]) + Jr)[ok].astype(np.int64)
+    pts = np.clip(pts_all[ok], cell_rc + _EPS, cell_rc + 1.0 - _EPS)
     wts = state.weights[src[i_src]] * np.repeat(K, i0.size)[ok]
-    cell_rc = np.floor(pts).astype(np.int64)
     dest = fp.index_grid[cell_rc[:, 0], cell_rc[:, 1]]
     points = np.zeros((n, 2))
     if params.mode == "hard":
@@ -839,12 +861,44 @@ def candidate_cells(state: CandidateState, params: EliminationParams = Eliminati
     return np.sort(order[:k][w[order[:k]] > 0])
 
 
+def credible_radius_m(state: CandidateState, floorplan: FloorPlan, centre_xy_m, mass: float = 0.9) -> float:
+    """``r_p``: radius of the smallest disc about ``centre_xy_m`` that holds ``mass`` of the whole
+    belief (every live cell's dead-reckoned point, weighted), m:
+
+        r_p = min { r : Σ_{i : |x_i − c| <= r} w_i >= p Σ_i w_i }
+    """
+    w = state.weights
+    live = np.flatnonzero(w > 0)
+    if live.size == 0:
+        return float("nan")
+    xy = state.points_xy_m(floorplan)[live]
+    d = np.hypot(xy[:, 0] - centre_xy_m[0], xy[:, 1] - centre_xy_m[1])
+    order = np.argsort(d, kind="stable")
+    cum = np.cumsum(w[live][order])
+    k = int(np.searchsorted(cum, mass * cum[-1] - 1e-12))
+    return float(d[order][min(k, order.size - 1)])
+
+
+def credible_radius_reference(state: CandidateState, floorplan: FloorPlan, centre_xy_m, mass: float = 0.9) -> float:
+    """Plain version of :func:`credible_radius_m`: try the radii one by one."""
+    pts = state.points_xy_m(floorplan)
+    w = state.weights
+    total = w.sum()
+    radii = sorted(float(np.hypot(*(pts[i] - np.asarray(centre_xy_m)))) for i in range(w.size) if w[i] > 0)
+    for r in radii:
+        inside = sum(w[i] for i in range(w.size) if w[i] > 0 and np.hypot(*(pts[i] - np.asarray(centre_xy_m))) <= r)
+        if inside >= mass * total - 1e-12:
+            return r
+    return radii[-1] if radii else float("nan")
+
+
 def find_cluster(state: CandidateState, floorplan: FloorPlan,
                  params: EliminationParams = EliminationParams()) -> Cluster:
     """Centre, spread and number of 8-connected components of the candidate set.
 
     ``centre = Σ w_i x_i / Σ w_i`` (the candidates' dead-reckoned points), ``spread = sqrt(Σ w_i |x_i - centre|² / Σ w_i)``;
-    converged when there is one component and ``spread <= converge_radius_m``.
+    ``converge_rule="spread"``: converged when there is one component and ``spread <= converge_radius_m``;
+    ``"radius"``: converged when the credible radius (:func:`credible_radius_m`) is <= ``converge_radius_m``.
     """
     fp = floorplan
     cells = candidate_cells(state, params)
@@ -858,5 +912,9 @@ def find_cluster(state: CandidateState, floorplan: FloorPlan,
     xy = state.points_xy_m(fp)[cells]
     centre = (w[:, None] * xy).sum(0) / w.sum()
     spread = float(np.sqrt((w * ((xy - centre) ** 2).sum(1)).sum() / w.sum()))
-    converged = bool(n_comp == 1 and spread <= params.converge_radius_m)
-    return Cluster((float(centre[0]), float(centre[1])), spread, int(n_comp), int(cells.size), converged)
+    radius = credible_radius_m(state, fp, centre, params.converge_mass)
+    if params.converge_rule == "radius":
+        converged = bool(radius <= params.converge_radius_m)
+    else:
+        converged = bool(n_comp == 1 and spread <= params.converge_radius_m)
+    return Cluster((float(centre[0]), float(centre[1])), spread, int(n_comp), int(cells.size), converged, radius)

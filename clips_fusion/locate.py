@@ -85,6 +85,26 @@ class LocateSettings:
         σ of the soft likelihood, dB.
     converge_radius_m, converge_hold, release_radius_m :
         Convergence criterion and its hysteresis, passed to the engine.
+    converge_rule : {"spread", "radius"}
+        ``"spread"``: the 90 % credible cells form one cluster of RMS spread <= ``converge_radius_m``;
+        ``"radius"``: the credible radius (the disc about the estimate holding ``converge_mass``
+        of the belief) is <= ``converge_radius_m`` (:class:`clips_fusion.candidates.EliminationParams`).
+    converge_mass : float
+        ``p`` of the credible radius.
+    pair_window_s, pair_bp_iterations, peer_points :
+        Pairwise-likelihood options of the engine (:class:`clips_fusion.team.TeamLocalizer`).
+        ``peer_points`` (256; the engine's default is 64): a sender's broad belief is reduced to
+        this many weighted cells in the marginal over its position — with 64, on a large floor
+        the sender's true cell is often not among them and the receiver's truth loses weight
+        (ILC site2/F4 with exact dead reckoning: truth kept by 7/12 area-team members at 64,
+        10/12 at 256).
+    anchor_accumulate : bool
+        Pairwise mode: the beacons of members placed at a known entry point (and converged since)
+        accumulate in the others' beliefs instead of being forgotten after the pair history
+        (:class:`clips_fusion.team.TeamLocalizer`); no effect without entry points.
+    use_entry_points : bool
+        Place the members whose ``start_xy_m`` (a known entry point) the scenario gives there at
+        the start (False: ignore them, every member starts anywhere).
     cell_capacity : int
         Members one 2 m cell may hold in the matching (1 = the paper's distinct points; 2 by
         default: team mates walk together).
@@ -105,10 +125,17 @@ class LocateSettings:
     stride_sigma_frac: float | None = 0.08
     rss_likelihood: str = "pairwise"
     rss_sigma_db: float = 6.0
-    converge_radius_m: float | None = 1.5
+    converge_radius_m: float | None = 3.0
     converge_hold: int = 3
-    release_radius_m: float | None = 3.0
+    release_radius_m: float | None = 5.0
     cell_capacity: int = 2
+    converge_rule: str = "radius"
+    converge_mass: float = 0.9
+    pair_window_s: float | None = None
+    pair_bp_iterations: int = 0
+    peer_points: int = 256
+    anchor_accumulate: bool = True
+    use_entry_points: bool = True
     engine_options: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
@@ -251,13 +278,21 @@ def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], sett
     """Build the team engine (:class:`clips_fusion.team.TeamLocalizer`) with every member joined at ``t0_s``."""
     from .team import TeamLocalizer
 
-    opts = {"mode": settings.mode, "converge_radius_m": settings.converge_radius_m,
+    from .candidates import EliminationParams
+
+    opts = {"params": EliminationParams(mode=settings.mode, converge_rule=settings.converge_rule,
+                                        converge_mass=settings.converge_mass),
+            "converge_radius_m": settings.converge_radius_m,
             "cell_capacity": settings.cell_capacity,
-            "converge_hold": settings.converge_hold}
+            "converge_hold": settings.converge_hold,
+            "peer_points": settings.peer_points}
     if settings.release_radius_m is not None:
         opts["release_radius_m"] = max(settings.release_radius_m, settings.converge_radius_m or 1.0)
     if settings.mode == "bayes":
         opts.update(rss_likelihood=settings.rss_likelihood, rss_sigma_db=settings.rss_sigma_db)
+        if settings.rss_likelihood == "pairwise":
+            opts.update(pair_window_s=settings.pair_window_s, pair_bp_iterations=settings.pair_bp_iterations,
+                        anchor_accumulate=settings.anchor_accumulate)
     opts.update(dict(settings.engine_options))
     engine = TeamLocalizer(
         floorplan,
@@ -490,6 +525,22 @@ def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m:
 # ----------------------------------------------------------------------------- composition
 
 
+def place_entry_points(engine, scenario: Scenario, t_s: float) -> list[str]:
+    """Place every member with a known entry point (``start_xy_m`` in scenario.toml) on its cell
+    at ``t_s`` (:meth:`clips_fusion.team.TeamLocalizer.set_position`); returns their names."""
+    fp = scenario.floorplan
+    placed = []
+    for m in getattr(scenario.spec, "members", ()):
+        xy = getattr(m, "start_xy_m", None)
+        if xy is None:
+            continue
+        cell = int(fp.cell_index_at_xy(np.array([xy], dtype=float))[0])
+        if cell >= 0:
+            engine.set_position(m.name, cell, t_s=t_s)
+            placed.append(m.name)
+    return placed
+
+
 def member_displacements(scenario: Scenario, cell_m: float | None = None, progress=None) -> dict[str, list[Displacement]]:
     """Run each member's dead reckoning and shift its displacement events to the scenario clock.
 
@@ -504,18 +555,24 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
     for k, m in enumerate(scenario.members):
         if progress is not None:
             progress(m.name, k, len(scenario.members))
-        try:
-            res = run_pdr(
-                scenario.recordings[m.name],
-                profile=scenario.profiles.get(m.name),
-                height_m=m.height_m,
-                sex=m.sex,
-                cell_m=cell_m,
-            )
-        except ClipsError as e:
-            problems.append(f"member {m.name!r}: dead reckoning failed: {e}")
+        parts = scenario.member_recordings(m.name) if hasattr(scenario, "member_recordings") else (
+            (scenario.recordings[m.name], m.offset_s),)
+        events, failed = [], False
+        for j, (rec, offset_s) in enumerate(parts):
+            try:
+                res = run_pdr(rec, profile=scenario.profiles.get(m.name), height_m=m.height_m, sex=m.sex, cell_m=cell_m)
+            except ClipsError as e:
+                which = f" (recording {j + 1} of {len(parts)})" if len(parts) > 1 else ""
+                problems.append(f"member {m.name!r}{which}: dead reckoning failed: {e}")
+                failed = True
+                continue
+            # consecutive recordings: the events are concatenated on the scenario clock; the member
+            # stands still between two files (no event), and each file's dead reckoning starts where the
+            # previous one ended (displacements are relative, so nothing else is needed)
+            events += [replace(d, t_s=float(d.t_s) + offset_s) for d in res.displacements]
+        if failed:
             continue
-        out[m.name] = [replace(d, t_s=float(d.t_s) + m.offset_s) for d in res.displacements]
+        out[m.name] = events
         if not out[m.name]:
             from pdr.errors import warn
 
@@ -584,7 +641,10 @@ def run_locate(
     alpha_db = settings.alpha_db or spec.alpha_db
     rounds = group_rounds(scenario.beacons, spec.tx_power_dbm, round_s) if settings.use_rss else []
     starts = [float(ds[0].t_s) for ds in displacements.values() if len(ds)] + [r.t_s for r in rounds[:1]]
-    engine = make_engine(scenario.floorplan, rssmap, alpha_db, names, settings, t0_s=min(starts) if starts else 0.0)
+    t_first = min(starts) if starts else 0.0
+    engine = make_engine(scenario.floorplan, rssmap, alpha_db, names, settings, t0_s=t_first)
+    if settings.use_entry_points:
+        place_entry_points(engine, scenario, t_first)
     t0 = time.perf_counter()
     res = locate_team(
         engine,

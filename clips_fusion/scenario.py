@@ -19,6 +19,16 @@ A scenario folder holds a ``scenario.toml`` and the files it names (paths relati
     profile = "profiles/m1.json"              # optional stride profile
     height_m = 1.75                           # optional, for the static stride when there is no profile
     sex = "m"                                 # optional, idem
+    start_xy_m = [12.0, 3.5]                  # optional: a known entry point (x east, y north, m) where
+                                              # the recording starts; locate places the member there
+
+    [[members]]                               # a member with consecutive recordings (one mission
+    name = "m2"                               # logged in several files): a list of recordings and
+    recording = ["members/m2a.txt", "members/m2b.txt"]   # one offset_s per file (or one for all)
+    offset_s = [0.0, 75.0]                    # the files must follow each other on the scenario clock
+
+A member's consecutive recordings are dead-reckoned one by one and their displacement events
+concatenated on the scenario clock; between two files the member stands still (no event).
 
 Everything is on one scenario clock (seconds).  ``beacons.csv`` logs the peer-to-peer Wi-Fi beacons
 each member heard: beacons weaker than the receiver's sensitivity (about -95 dBm) are absent, and a
@@ -51,7 +61,7 @@ from pdr.errors import ClipsError, ScenarioError, warn
 
 SCENARIO_FILE = "scenario.toml"
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap", "description")
-MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format")
+MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m")
 BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
 TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
 RSSI_RANGE_DBM = (-150.0, 30.0)  # what a Wi-Fi receiver can plausibly report
@@ -72,6 +82,14 @@ class MemberSpec:
     height_m: float | None = None
     sex: str | None = None
     format: str | None = None
+    parts: tuple[tuple[Path, float], ...] = ()  # (recording, offset_s) of each file when there are several
+    start_xy_m: tuple[float, float] | None = None  # known entry point (x east, y north), m; None = unknown
+
+    @property
+    def segments(self) -> tuple[tuple[Path, float], ...]:
+        """``(recording, offset_s)`` of each of the member's consecutive recordings, in order
+        (one pair for the usual single recording)."""
+        return self.parts if self.parts else ((self.recording, self.offset_s),)
 
 
 @dataclass(frozen=True)
@@ -199,16 +217,22 @@ class Scenario:
     profiles: Mapping[str, object | None]  # member -> pdr.stride.StrideProfile or None
     beacons: BeaconLog
     truth: TruthLog | None = None
+    part_recordings: Mapping[str, tuple] | None = None  # member -> every Recording, when it has several
 
     @property
     def members(self) -> tuple[MemberSpec, ...]:
         return self.spec.members
 
-    def member_span_s(self, name: str) -> tuple[float, float]:
-        """Scenario-clock span of a member's recording: (t_start + offset_s, t_end + offset_s)."""
+    def member_recordings(self, name: str) -> tuple:
+        """``(Recording, offset_s)`` of each of the member's consecutive recordings, in order."""
         m = next(m for m in self.spec.members if m.name == name)
-        rec = self.recordings[name]
-        return (rec.t_start_s + m.offset_s, rec.t_end_s + m.offset_s)
+        recs = (self.part_recordings or {}).get(name) or (self.recordings[name],)
+        return tuple(zip(recs, (off for _, off in m.segments)))
+
+    def member_span_s(self, name: str) -> tuple[float, float]:
+        """Scenario-clock span of a member's recordings: (first t_start + offset_s, last t_end + offset_s)."""
+        parts = self.member_recordings(name)
+        return (parts[0][0].t_start_s + parts[0][1], parts[-1][0].t_end_s + parts[-1][1])
 
 
 # ----------------------------------------------------------------------------- problems
@@ -367,8 +391,31 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
                 seen[mname] = i
             if "recording" not in m:
                 problems.add(f"{where}recording: missing required key (the member's sensor recording file)", path, line)
-            rec = as_path("recording", m.get("recording"), where, line)
-            offset = _num(m.get("offset_s", 0.0), "offset_s", where, problems, path, line)
+            raw_rec, raw_off = m.get("recording"), m.get("offset_s", 0.0)
+            parts: tuple = ()
+            if isinstance(raw_rec, list):  # consecutive recordings of one member
+                recs = [as_path("recording", r, where, line) for r in raw_rec]
+                offs = raw_off if isinstance(raw_off, list) else [raw_off] * len(raw_rec)
+                if not raw_rec:
+                    problems.add(f"{where}recording = []: name at least one recording file", path, line)
+                elif len(offs) != len(raw_rec):
+                    problems.add(f"{where}offset_s has {len(offs)} values but recording names {len(raw_rec)} files; "
+                                 "give one offset_s per recording (or one number for all)", path, line)
+                else:
+                    offs = [_num(o, "offset_s", where, problems, path, line) for o in offs]
+                    if all(r is not None for r in recs) and all(o is not None for o in offs):
+                        parts = tuple(zip(recs, (float(o) for o in offs)))
+                rec = parts[0][0] if parts else None
+                offset = parts[0][1] if parts else None
+                if len(parts) == 1:
+                    parts = ()
+            else:
+                if isinstance(raw_off, list):
+                    problems.add(f"{where}offset_s = {raw_off!r} is a list but recording names one file; "
+                                 "give one number", path, line)
+                    raw_off = 0.0
+                rec = as_path("recording", raw_rec, where, line)
+                offset = _num(raw_off, "offset_s", where, problems, path, line)
             profile = as_path("profile", m.get("profile"), where, line)
             height = m.get("height_m")
             if height is not None:
@@ -381,8 +428,17 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
             if fmt is not None and not isinstance(fmt, str):
                 problems.add(f"{where}format = {fmt!r} must be a format name (a string)", path, line)
                 fmt = None
+            start = m.get("start_xy_m")
+            if start is not None:
+                ok = (isinstance(start, list) and len(start) == 2
+                      and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in start))
+                if ok:
+                    start = (float(start[0]), float(start[1]))
+                else:
+                    problems.add(f"{where}start_xy_m = {start!r} must be two numbers [x, y] in metres (x east, y north)", path, line)
+                    start = None
             if mname is not None and rec is not None and offset is not None:
-                members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt))
+                members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt, parts, start))
     _raise_if(problems, path)
     return ScenarioSpec(
         root=root.resolve(),
@@ -750,23 +806,40 @@ def load_scenario(
     if spec.rssmap is not None:
         missing(spec.rssmap, "rssmap", _line_of(text, "rssmap"))
 
-    recordings, profiles = {}, {}
+    recordings, profiles, parts = {}, {}, {}
     for i, m in enumerate(spec.members):
         line = table_lines[i] if i < len(table_lines) else None
-        if not missing(m.recording, f"members[{i}] ({m.name}): recording", line):
+        loaded = []
+        for k, (rpath, _) in enumerate(m.segments):
+            what = f"members[{i}] ({m.name}): recording" + (f" {k + 1} of {len(m.segments)}" if m.parts else "")
+            if missing(rpath, what, line):
+                continue
             try:
-                rec = load_recording(m.recording, m.format)
+                rec = load_recording(rpath, m.format)
                 if not rec.sensors or not any(len(s) for s in rec.sensors.values()):
-                    problems.add(f"member {m.name!r}: the recording has no sensor samples", m.recording)
+                    problems.add(f"member {m.name!r}: the recording has no sensor samples", rpath)
                 else:
-                    recordings[m.name] = rec
+                    loaded.append(rec)
                     why = _step_problem(rec)
                     if why:
-                        problems.add(f"member {m.name!r}: {why}", m.recording)
+                        problems.add(f"member {m.name!r}: {why}", rpath)
             except ClipsError as e:
                 problems.add(f"member {m.name!r}: {e}")
             except (OSError, ValueError) as e:
-                problems.add(f"member {m.name!r}: cannot read the recording: {e}", m.recording)
+                problems.add(f"member {m.name!r}: cannot read the recording: {e}", rpath)
+        if len(loaded) == len(m.segments):
+            recordings[m.name] = loaded[0]
+            if m.parts:
+                parts[m.name] = tuple(loaded)
+                for k in range(1, len(loaded)):
+                    end = loaded[k - 1].t_end_s + m.parts[k - 1][1]
+                    start = loaded[k].t_start_s + m.parts[k][1]
+                    if start < end:
+                        problems.add(
+                            f"member {m.name!r}: recording {k + 1} starts at scenario time {start:.1f} s, before recording {k} "
+                            f"ends ({end:.1f} s); consecutive recordings must follow each other: fix their offset_s",
+                            toml, line,
+                        )
         profiles[m.name] = None
         if m.profile is not None and not missing(m.profile, f"members[{i}] ({m.name}): profile", line):
             try:
@@ -790,9 +863,18 @@ def load_scenario(
                     problems.add(f"member {n!r} is not a member of the scenario; fix its name or remove its rows", spec.truth)
             if floorplan is not None:
                 problems.extend(check_truth_accessible(floorplan, truth, spec.truth))
+    if floorplan is not None:
+        for i, m in enumerate(spec.members):
+            if m.start_xy_m is not None and int(floorplan.cell_index_at_xy(np.array([m.start_xy_m]))[0]) < 0:
+                problems.add(f"members[{i}] ({m.name}): start_xy_m = [{m.start_xy_m[0]:g}, {m.start_xy_m[1]:g}] lies on no "
+                             "accessible cell of the floor plan; fix the entry point (x east, y north, metres)",
+                             toml, table_lines[i] if i < len(table_lines) else None)
 
     if len(recordings) == len(spec.members):
-        spans = {m.name: (recordings[m.name].t_start_s + m.offset_s, recordings[m.name].t_end_s + m.offset_s) for m in spec.members}
+        spans = {}
+        for m in spec.members:
+            recs = parts.get(m.name) or (recordings[m.name],)
+            spans[m.name] = (recs[0].t_start_s + m.segments[0][1], recs[-1].t_end_s + m.segments[-1][1])
         problems.extend(check_clock_overlap(spans, beacon_spans(beacons) if beacons is not None else None, toml))
         if beacons is not None:
             for n, b in beacon_spans(beacons).items():
@@ -807,7 +889,8 @@ def load_scenario(
                 if len(beacons) and m.name not in beacons.names:
                     warn(f"member {m.name!r} neither hears nor is heard by anyone: it is localized by dead reckoning alone", spec.beacons)
     _raise_if(problems, toml)
-    return Scenario(spec, floorplan, MappingProxyType(recordings), MappingProxyType(profiles), beacons, truth)
+    return Scenario(spec, floorplan, MappingProxyType(recordings), MappingProxyType(profiles), beacons, truth,
+                    MappingProxyType(parts))
 
 
 # ----------------------------------------------------------------------------- writing
@@ -834,6 +917,8 @@ def truth_csv_text(truth: TruthLog) -> str:
 
 
 def _toml_value(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, float)):

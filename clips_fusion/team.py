@@ -99,8 +99,10 @@ class MemberState:
         Belief of each reported candidate (sums to <= 1).
     n_candidates : int
     converged : bool
-        One cluster remains with spread <= ``converge_radius_m`` (held for ``converge_hold``
-        events; once set, kept while the spread stays <= ``release_radius_m``).
+        The convergence rule of ``params.converge_rule`` holds: one cluster remains with spread
+        <= ``converge_radius_m`` (``"spread"``), or the credible radius is <= ``converge_radius_m``
+        (``"radius"``); held for ``converge_hold`` events; once set, kept while the spread (or
+        the radius) stays <= ``release_radius_m``.
     centre_xy_m : tuple[float, float] or None
         Weighted centre of the candidates (x east, y north), m.
     spread_m : float
@@ -120,6 +122,9 @@ class MemberState:
         Times its candidate set emptied and was re-seeded from the latest scan.
     n_scans : int
         Beacon rounds in which it heard at least one peer.
+    radius_m : float
+        Credible radius: the smallest disc about the centre holding ``params.converge_mass`` of
+        the belief, m (:func:`clips_fusion.candidates.credible_radius_m`).
     """
 
     name: str
@@ -138,6 +143,7 @@ class MemberState:
     matched: int
     n_reseeds: int
     n_scans: int
+    radius_m: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -153,6 +159,8 @@ class _Member:
     latched: bool = False  # the converged flag (with hysteresis)
     dr: CandidateState | None = None  # pairwise mode: the walk-and-map-only belief
     dr_xy_m: tuple[float, float] = (0.0, 0.0)  # pairwise mode: dead-reckoned position, own frame
+    acc: CandidateState | None = None  # pairwise + anchor_accumulate: walk, map and the known anchors' beacons
+    known: bool = False  # placed by set_position and converged ever since: a trusted anchor
 
 
 class TeamLocalizer:
@@ -221,6 +229,21 @@ class TeamLocalizer:
         Pairwise mode: rounds of a pair's history used (10 rounds of 2 s: about 25 m walked).
     history_decay_m : float, optional
         Pairwise mode: ``s0`` of the σ inflation of older rounds (None: no inflation).
+    pair_window_s : float, optional
+        Pairwise mode: a pair heard within this many seconds keeps entering the receiver's
+        product in rounds where its beacon was lost (None: only the pairs heard in the round).
+    pair_bp_iterations : int
+        Pairwise mode: loopy belief-propagation passes per round (0: the senders enter with their
+        walk-only beliefs; K > 0: K more passes with each sender's cavity belief, what the rest of
+        the team told it without the receiver's own message).  Each pass costs one more round.
+    anchor_accumulate : bool
+        Pairwise mode: the beacons of *known* anchors — members placed by :meth:`set_position`
+        (a known entry point) who have stayed converged since — are not forgotten after
+        ``history_rounds``: each enters a third grid filter per member (walk + map + known
+        anchors) as a per-round soft likelihood (S) that accumulates, like a fixed beacon's
+        would; that filter replaces the walk-only belief as the base of the pairwise product (see
+        :meth:`_pair_round`).  Members converged from the beacons alone are not trusted this far
+        (a wrong fix would be accumulated for good); they stay ordinary pairwise anchors.
     cell_capacity : int
         Members one grid cell may hold in the matching (:func:`clips_fusion.matching.feasible_points`):
         1 is the paper's distinct points u ≠ v; 2 lets two team mates share a 2 m cell, which
@@ -250,7 +273,8 @@ class TeamLocalizer:
                  peer_points: int = 64, converge_hold: int = 1, release_radius_m: float | None = None,
                  soft_peer_spread_m: float = 4.0, rss_exponent: float = 1.0,
                  history_rounds: int = 10, dr_mass: float = 0.99, history_decay_m: float | None = None,
-                 cell_capacity: int = 1):
+                 cell_capacity: int = 1, pair_window_s: float | None = None, pair_bp_iterations: int = 0,
+                 anchor_accumulate: bool = False):
         if not isinstance(floorplan, FloorPlan):
             raise TypeError(f"floorplan must be a FloorPlan, got {type(floorplan).__name__}")
         if not (np.isfinite(alpha_db) and alpha_db >= 0):
@@ -323,6 +347,14 @@ class TeamLocalizer:
             raise ValueError(f"history_decay_m = {history_decay_m!r} must be a positive number of metres or None")
         self.history_decay_m = np.inf if history_decay_m is None else float(history_decay_m)
         self._pair_history: dict[tuple[str, str], list] = {}
+        self._pair_last_t: dict[tuple[str, str], float] = {}
+        if pair_window_s is not None and not (np.isfinite(pair_window_s) and pair_window_s >= 0):
+            raise ValueError(f"pair_window_s = {pair_window_s!r} must be a number of seconds >= 0 or None")
+        self.pair_window_s = None if pair_window_s is None else float(pair_window_s)
+        if not (isinstance(pair_bp_iterations, (int, np.integer)) and 0 <= pair_bp_iterations <= 10):
+            raise ValueError(f"pair_bp_iterations = {pair_bp_iterations!r} must be an integer in [0, 10]")
+        self.pair_bp_iterations = int(pair_bp_iterations)
+        self.anchor_accumulate = bool(anchor_accumulate)
         if not (isinstance(cell_capacity, (int, np.integer)) and not isinstance(cell_capacity, bool) and cell_capacity >= 1):
             raise ValueError(f"cell_capacity = {cell_capacity!r} must be an integer >= 1 (members one cell may hold)")
         self.cell_capacity = int(cell_capacity)
@@ -344,7 +376,9 @@ class TeamLocalizer:
             raise ValueError(f"member = {member!r} must be a non-empty string")
         if member not in self._members:
             seed = cand.seed_candidates(self.floorplan, t_s=t_s)
-            self._commit(member, _Member(seed, dr=seed if self.rss_likelihood == "pairwise" else None), seed)
+            pair = self.rss_likelihood == "pairwise"
+            self._commit(member, _Member(seed, dr=seed if pair else None,
+                                         acc=seed if pair and self.anchor_accumulate else None), seed)
 
     def _get(self, member: str) -> _Member:
         self.join(member)
@@ -367,7 +401,8 @@ class TeamLocalizer:
             raise ValueError(f"set_position of {member!r} at t_s={t} is older than its last event (t_s={m.cands.t_s})")
         new = replace(cand.seed_candidates(self.floorplan, [int(cell)], t_s=t),
                       distance_walked_m=m.cands.distance_walked_m, n_reseeds=m.cands.n_reseeds)
-        self._commit(member, replace(m, exact=True, dr=new if m.dr is not None else None), new)
+        self._commit(member, replace(m, exact=True, known=True, dr=new if m.dr is not None else None,
+                                     acc=new if m.acc is not None else None), new)
         return self.state(member)
 
     # ------------------------------------------------------------------ events
@@ -384,6 +419,8 @@ class TeamLocalizer:
         if m.dr is not None:
             m = replace(m, dr=cand.propagate(m.dr, self.floorplan, displacement, self.params),
                         dr_xy_m=(m.dr_xy_m[0] + float(displacement.dx_m), m.dr_xy_m[1] + float(displacement.dy_m)))
+        if m.acc is not None:
+            m = replace(m, acc=cand.propagate(m.acc, self.floorplan, displacement, self.params))
         self._commit(member, replace(m, exact=False), new)
         return self.state(member)
 
@@ -542,9 +579,21 @@ class TeamLocalizer:
         anchor): one unknown position of i for the whole history, not a fresh draw per round, and
         nothing of what j told i.  The reported belief is ``w_j^DR · Π_i Λ_ij`` (normalised) —
         recomputed each round from the walk-only belief, so no evidence is counted twice.
+
+        Two opt-in extensions (defaults off, the behaviour above):
+
+        * ``pair_window_s``: the pairs entering j's product are the ones heard within that many
+          seconds (their history is still evidence; otherwise a pair drops out of the product in
+          a round where its beacon was lost), and every member with such a pair is updated.
+        * ``pair_bp_iterations`` = K > 0: loopy belief propagation over the team graph.  After a
+          first pass with the walk-only ``q_i``, each pass uses i's *cavity* belief for receiver j,
+
+              q_i^{\\j}(u) ∝ w_i^DR(u) · Π_{k ≠ j} Λ_ki(u)          (the previous pass's Λ),
+
+          i.e. what the rest of the team told i, without what j told i (no echo of j's own
+          evidence); K such passes per round.
         """
         n = self.floorplan.n_accessible
-        xy = self.floorplan.cell_xy_m
         results: dict[str, Feasible] = {}
         updates: dict[str, _Member] = {}
         pre = {name: self._members[name] for name in self._members}
@@ -554,46 +603,113 @@ class TeamLocalizer:
                 h.append((float(mi), pre[j].dr_xy_m, pre[i].dr_xy_m,
                           pre[j].cands.distance_walked_m + pre[i].cands.distance_walked_m))
                 del h[: max(0, len(h) - self.history_rounds)]
+                self._pair_last_t[(j, i)] = t_s
+        # the pairs (receiver j, senders) entering j's product this round
+        pairs: dict[str, list[str]] = {}
+        for j, (peers, _) in rounds.items():
+            if peers:
+                pairs[j] = list(peers)
+        if self.pair_window_s is not None:
+            for (j, i), t_last in self._pair_last_t.items():
+                if t_s - t_last <= self.pair_window_s and pre[j].cands.t_s <= t_s:
+                    lst = pairs.setdefault(j, [])
+                    if i not in lst:
+                        lst.append(i)
+            for j in pairs:
+                pairs[j].sort()
+        anchored = {name for name, mm in pre.items() if mm.exact or (mm.known and mm.latched)}
+        base: dict[str, CandidateState] = {}
+        for j in pairs:
+            b = pre[j].acc if pre[j].acc is not None else pre[j].dr
+            if pre[j].acc is not None:
+                heard_anchors = [(i, mi) for i, mi in zip(*rounds.get(j, ((), ()))) if i in anchored]
+                if heard_anchors:  # accumulate: w_acc ← w_acc · Π_anchors λ_i (Eq. S, one round)
+                    lam_a = np.ones(n)
+                    for i, mi in heard_anchors:
+                        cells, q = belief_points(pre[i].cands.weights, self.peer_points)
+                        lam_a *= soft_rss_likelihood(self.rssmap, float(mi), cells, q, self.rss_sigma_db,
+                                                     self.rss_outlier, rows=self._rows(cells))
+                        lam_a /= lam_a.max()
+                    b = cand.apply_likelihood(b, self.floorplan, lam_a ** self.rss_exponent, self.params, t_s=t_s)
+                pairs[j] = [i for i in pairs[j] if i not in anchored]  # their evidence is in w_acc now
+            base[j] = b
+        V = {j: cand.candidate_cells(base[j], replace(self.params, credible_mass=self.dr_mass)) for j in pairs}
+        # lam[(j, i)]: log Λ_ij over V[j]
+        lam: dict[tuple[str, str], np.ndarray] = {}
+        for it in range(1 + self.pair_bp_iterations):
+            new_lam = {}
+            for j in sorted(pairs):
+                for i in pairs[j]:
+                    U, q = self._pair_sender_belief(i, j, pre, V, lam if it > 0 else None)
+                    new_lam[(j, i)] = self._pair_loglik(pre[j], pre[i], self._pair_history[(j, i)], V[j], U, q)
+            lam = new_lam
         for j, (peers, m_db) in rounds.items():
-            m = pre[j]
-            if not peers:
+            if not peers and j not in pairs:
+                m = pre[j]
                 updates[j] = replace(m, cands=replace(m.cands, t_s=t_s), heard=0, matched=0)
-                continue
-            wdr = m.dr.weights
-            V = cand.candidate_cells(m.dr, replace(self.params, credible_mass=self.dr_mass))
-            log_post = np.log(np.maximum(wdr[V], 1e-300))
-            for i in peers:
-                pi = pre[i]
-                if pi.exact or (self.share_locations and pi.latched):
-                    U, q = belief_points(pi.cands.weights, self.peer_points)
-                elif self.share_feasible_sets:
-                    U, q = belief_points(pi.dr.weights, self.peer_points)
-                else:  # nothing shared: the sender may be anywhere
-                    U, q = belief_points(np.ones(n), self.peer_points)
-                ll = np.zeros((U.size, V.size))
-                Pj, Pi = np.asarray(m.dr_xy_m), np.asarray(pi.dr_xy_m)
-                s_now = m.cands.distance_walked_m + pi.cands.distance_walked_m
-                for mt, pj_t, pi_t, s_t in self._pair_history[(j, i)]:
-                    sig = self.rss_sigma_db * np.hypot(1.0, (s_now - s_t) / self.history_decay_m)
-                    vt = self.floorplan.cell_index_at_xy(xy[V] - (Pj - np.asarray(pj_t)))
-                    ut = self.floorplan.cell_index_at_xy(xy[U] - (Pi - np.asarray(pi_t)))
-                    ok = (ut[:, None] >= 0) & (vt[None, :] >= 0)
-                    Lt = self.rssmap.pathloss_db(np.maximum(ut, 0)[:, None], np.maximum(vt, 0)[None, :])
-                    z = (mt - Lt) / sig
-                    term = self.rss_outlier + (1.0 - self.rss_outlier) * np.exp(-0.5 * z * z)
-                    ll += np.log(np.where(ok, term, self.rss_outlier))
-                mx = ll.max(axis=0)
-                lam = mx + np.log(q @ np.exp(ll - mx))
-                log_post += self.rss_exponent * lam
+        for j in pairs:
+            m = pre[j]
+            Vj = V[j]
+            log_post = np.log(np.maximum(base[j].weights[Vj], 1e-300))
+            for i in pairs[j]:
+                log_post += self.rss_exponent * lam[(j, i)]
             w = np.zeros(n)
-            w[V] = np.exp(log_post - log_post.max())
-            new = replace(m.dr, weights=w / w.sum(), t_s=t_s, scan_cells=V, walked_since_scan_m=0.0, reseeded=False)
-            results[j] = Feasible(points=V, matched=len(peers), counts=np.zeros(n, np.int16), n_peers=len(peers))
-            updates[j] = replace(m, cands=new, dr=replace(m.dr, t_s=t_s), heard=len(peers), matched=len(peers),
-                                 n_scans=m.n_scans + 1)
+            w[Vj] = np.exp(log_post - log_post.max())
+            new = replace(m.dr, weights=w / w.sum(), t_s=t_s, scan_cells=Vj, walked_since_scan_m=0.0, reseeded=False)
+            heard = rounds.get(j, ((), None))[0]
+            if heard:
+                results[j] = Feasible(points=Vj, matched=len(heard), counts=np.zeros(n, np.int16), n_peers=len(heard))
+                updates[j] = replace(m, cands=new, dr=replace(m.dr, t_s=t_s), heard=len(heard), matched=len(heard),
+                                     n_scans=m.n_scans + 1)
+            else:
+                updates[j] = replace(m, cands=new, dr=replace(m.dr, t_s=t_s))
+            if m.acc is not None:
+                updates[j] = replace(updates[j], acc=replace(base[j], t_s=t_s))
         for j, m in updates.items():
             self._commit(j, m, m.cands)
         return results
+
+    def _pair_sender_belief(self, i: str, j: str, pre, V, lam):
+        """``(U, q)``: what receiver j assumes about sender i in the pairwise round (see
+        :meth:`_pair_round`): an anchor's belief, else i's walk-only belief (``lam`` None) or its
+        cavity belief without j's message (``lam`` from the previous pass)."""
+        n = self.floorplan.n_accessible
+        pi = pre[i]
+        if pi.exact or (self.share_locations and pi.latched):
+            return belief_points(pi.cands.weights, self.peer_points)
+        if not self.share_feasible_sets:  # nothing shared: the sender may be anywhere
+            return belief_points(np.ones(n), self.peer_points)
+        walk = pi.dr
+        if pi.acc is not None and not (pre[j].exact or (self.share_locations and pre[j].latched)):
+            walk = pi.acc  # what i knows from its walk and the anchors (j is not one of them)
+        if lam is None or i not in V:
+            return belief_points(walk.weights, self.peer_points)
+        Vi = V[i]
+        lp = np.log(np.maximum(walk.weights[Vi], 1e-300))
+        for (r, k), ll in lam.items():
+            if r == i and k != j:
+                lp = lp + self.rss_exponent * ll
+        w = np.zeros(n)
+        w[Vi] = np.exp(lp - lp.max())
+        return belief_points(w, self.peer_points)
+
+    def _pair_loglik(self, mj: _Member, mi: _Member, history, Vj: np.ndarray, U: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """log Λ_ij(v) for v in ``Vj`` (see :meth:`_pair_round`)."""
+        xy = self.floorplan.cell_xy_m
+        ll = np.zeros((U.size, Vj.size))
+        Pj, Pi = np.asarray(mj.dr_xy_m), np.asarray(mi.dr_xy_m)
+        s_now = mj.cands.distance_walked_m + mi.cands.distance_walked_m
+        for mt, pj_t, pi_t, s_t in history:
+            sig = self.rss_sigma_db * np.hypot(1.0, (s_now - s_t) / self.history_decay_m)
+            vt = self.floorplan.cell_index_at_xy(xy[Vj] - (Pj - np.asarray(pj_t)))
+            ut = self.floorplan.cell_index_at_xy(xy[U] - (Pi - np.asarray(pi_t)))
+            ok = (ut[:, None] >= 0) & (vt[None, :] >= 0)
+            Lt = self.rssmap.pathloss_db(np.maximum(ut, 0)[:, None], np.maximum(vt, 0)[None, :])
+            z = (mt - Lt) / sig
+            term = self.rss_outlier + (1.0 - self.rss_outlier) * np.exp(-0.5 * z * z)
+            ll += np.log(np.where(ok, term, self.rss_outlier))
+        mx = ll.max(axis=0)
+        return mx + np.log(q @ np.exp(ll - mx))
 
     def _shared_set(self, member: str) -> np.ndarray:
         """What a member shares as its feasible set: a conservative superset of its reported
@@ -617,10 +733,13 @@ class TeamLocalizer:
         if m.exact:
             latched = cl.converged
         elif m.latched:
-            latched = bool(cl.n_components == 1 and cl.spread_m <= self.release_radius_m)
+            if self.params.converge_rule == "radius":
+                latched = bool(cl.radius_m <= self.release_radius_m)
+            else:
+                latched = bool(cl.n_components == 1 and cl.spread_m <= self.release_radius_m)
         else:
             latched = streak >= self.converge_hold
-        m = replace(m, streak=streak, latched=latched)
+        m = replace(m, streak=streak, latched=latched, known=m.known and latched)
         self._set(member, m)
         s = self.state(member)
         if s.converged and m.distance_at_convergence_m is None:
@@ -651,7 +770,7 @@ class TeamLocalizer:
             converged=m.latched, centre_xy_m=cl.centre_xy_m, spread_m=cl.spread_m,
             n_components=cl.n_components, distance_walked_m=st.distance_walked_m,
             distance_at_convergence_m=m.distance_at_convergence_m, anchor=anchor, heard=m.heard,
-            matched=m.matched, n_reseeds=st.n_reseeds, n_scans=m.n_scans,
+            matched=m.matched, n_reseeds=st.n_reseeds, n_scans=m.n_scans, radius_m=cl.radius_m,
         )
         self._views[member] = view
         return view

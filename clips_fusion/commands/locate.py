@@ -3,8 +3,13 @@
 Reads a scenario folder (scenario.toml: floor plan, cell size, transmit power, slack alpha_db,
 beacons.csv, optional truth.csv, one [[members]] table per member with its recording, clock offset
 and optional stride profile) and checks all of it first: every problem is listed at once and
-nothing is run or written.  Then, in time order, it dead-reckons each member (displacement events
-every cell_m walked), matches the path losses of each beacon round against the simulated RSS map
+nothing is run or written.  A member who logged one mission in several files lists them in order,
+recording = ["a.txt", "b.txt"] with offset_s = [0.0, 75.0] (one offset per file; the member stands
+still between two files).  start_xy_m = [x, y] in a member's table is a known entry point (x east,
+y north, m): the member starts there instead of anywhere.  A member is converged when 90 % of its
+belief lies within 3 m of its estimate (the credible radius), held for 3 events.
+
+Then, in time order, it dead-reckons each member (displacement events every cell_m walked), matches the path losses of each beacon round against the simulated RSS map
 (Algorithm 1), eliminates grid candidates at each displacement event, and shares converged
 locations and feasible sets between the members.
 

@@ -1,0 +1,48 @@
+"""`clips locate` with consecutive recordings per member and known entry points."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+import pdr.pipeline
+from clips_fusion.floorplan import parse_text_grid
+from clips_fusion.locate import LocateSettings, make_engine, member_displacements, place_entry_points
+from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
+from clips_fusion.scenario import load_scenario
+from pdr.displacement import Displacement
+
+from test_scenario import LOADERS, TOML, make_folder
+
+PARTS = TOML.replace('recording = "b.rec"\noffset_s = 5.0', 'recording = ["b.rec", "c.rec"]\noffset_s = [5.0, 110.0]')
+
+
+def test_displacements_of_consecutive_recordings_are_concatenated(tmp_path, monkeypatch):
+    folder = make_folder(tmp_path, toml=PARTS, recs={"a": (0, 100), "b": (-5, 95), "c": (0, 30)})
+    sc = load_scenario(folder, **LOADERS)
+
+    def fake_pdr(rec, **kw):  # one 2 m event east at the start and one north at the end of each file
+        t0, t1 = float(rec.t_start_s), float(rec.t_end_s)
+        return SimpleNamespace(displacements=[Displacement(t0 + 1.0, 2.0, 0.0), Displacement(t1 - 1.0, 0.0, 2.0)])
+
+    monkeypatch.setattr(pdr.pipeline, "run_pdr", fake_pdr)
+    d = member_displacements(sc)
+    assert [e.t_s for e in d["a"]] == [1.0, 99.0]
+    # b: -5..95 shifted by 5, then c: 0..30 shifted by 110 (the member stands still from 100 to 110 s)
+    assert [e.t_s for e in d["b"]] == [1.0, 99.0, 111.0, 139.0]
+    assert sum(e.dx_m for e in d["b"]) == 4.0 and sum(e.dy_m for e in d["b"]) == 4.0
+
+
+def test_entry_point_places_the_member():
+    fp = parse_text_grid("WWWWWWW\nW11111W\nW1WWW1W\nW11111W\nWWWWWWW\n")
+    rm = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    eng = make_engine(fp, rm, 10.0, ("a", "b"), LocateSettings(n_snapshots=1))
+    start = tuple(float(v) for v in fp.cell_xy_m[3])
+    sc = SimpleNamespace(floorplan=fp, spec=SimpleNamespace(members=(
+        SimpleNamespace(name="a", start_xy_m=start), SimpleNamespace(name="b", start_xy_m=None))))
+    assert place_entry_points(eng, sc, 0.0) == ["a"]
+    a, b = eng.state("a"), eng.state("b")
+    assert a.converged and a.candidates.tolist() == [3] and a.distance_at_convergence_m == 0.0
+    assert not b.converged and b.n_candidates > 1
+    assert np.isclose(a.radius_m, 0.0)
