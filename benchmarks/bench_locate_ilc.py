@@ -23,8 +23,10 @@ Scenario (built in a temporary folder; the shared data is only read, never copie
 Variants, all on the same scenario, dead reckoning and beacons, none of them told where anybody
 starts except the two "+ entry" rows:
 
-* ``CLIPS``: the job as ``clips locate`` runs it (Bayes grid filter, pairwise RSS likelihood,
-  location + feasible-set sharing; converged = 90 % of the belief within 3 m, held 3 events);
+* ``CLIPS``: the job as ``clips locate`` runs it (Bayes grid filter, pairwise RSS likelihood
+  with beacons not heard as censored evidence, location + feasible-set sharing; converged = 90 %
+  of the belief within 3 m, held 3 events);
+* ``CLIPS, absence ignored``: the same, but a beacon not heard says nothing (the previous job);
 * ``CLIPS, old conv.``: the same with the previous criterion (the 90 % credible cells one
   cluster of RMS spread <= 1.5 m, held 3 events, released above 3 m);
 * ``no sharing``, ``DR only``: baselines (no sharing; no RSS at all);
@@ -298,6 +300,9 @@ def fmt(v, nd=1):
 OLD_CRITERION = dict(converge_rule="spread", converge_radius_m=1.5, converge_hold=3, release_radius_m=3.0)
 
 
+UNHEARD_OFF = "CLIPS, absence ignored"  # the job without the censored (not-heard) likelihood
+
+
 def make_variants(mode: str, extra: bool) -> dict:
     """The job's settings and its baselines, all on the same scenario, dead reckoning and beacons.
 
@@ -307,6 +312,7 @@ def make_variants(mode: str, extra: bool) -> dict:
     v = {
         "CLIPS": LocateSettings(**base),
         OLD: LocateSettings(**{**base, **OLD_CRITERION}),
+        UNHEARD_OFF: LocateSettings(**base, use_unheard=False),
         "no sharing": LocateSettings(**base, share_locations=False, share_feasible=False),
         "DR only": LocateSettings(**base, use_rss=False),
     }

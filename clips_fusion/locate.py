@@ -102,6 +102,12 @@ class LocateSettings:
         Pairwise mode: the beacons of members placed at a known entry point (and converged since)
         accumulate in the others' beliefs instead of being forgotten after the pair history
         (:class:`clips_fusion.team.TeamLocalizer`); no effect without entry points.
+    use_unheard : bool
+        Pairwise mode: a beacon a member did not hear, in a round where it heard others and the
+        sender was heard by someone, is evidence that the two were far apart or walled off (the
+        censored likelihood of :class:`clips_fusion.team.TeamLocalizer`, ``max_pathloss_db`` =
+        the scenario's ``tx_power_dbm − sensitivity_dbm``).  ILC site2/F4 with exact dead
+        reckoning: truth kept 9 → 11 of 12 (round-robin teams), 10 → 11 (area teams).
     use_entry_points : bool
         Place the members whose ``start_xy_m`` (a known entry point) the scenario gives there at
         the start (False: ignore them, every member starts anywhere).
@@ -136,6 +142,7 @@ class LocateSettings:
     peer_points: int = 256
     anchor_accumulate: bool = True
     use_entry_points: bool = True
+    use_unheard: bool = True
     engine_options: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
@@ -274,8 +281,12 @@ def _as_state(raw, estimate_spread_m: float = 4.0) -> MemberState:
     return MemberState(cand, xy, conv)
 
 
-def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], settings: LocateSettings, t0_s: float = 0.0):
-    """Build the team engine (:class:`clips_fusion.team.TeamLocalizer`) with every member joined at ``t0_s``."""
+def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], settings: LocateSettings, t0_s: float = 0.0,
+                max_pathloss_db: float | None = None):
+    """Build the team engine (:class:`clips_fusion.team.TeamLocalizer`) with every member joined at ``t0_s``.
+
+    ``max_pathloss_db`` (tx power − receiver sensitivity): with ``settings.use_unheard`` in
+    pairwise mode, beacons not heard count as evidence (None: they do not)."""
     from .team import TeamLocalizer
 
     from .candidates import EliminationParams
@@ -293,6 +304,8 @@ def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], sett
         if settings.rss_likelihood == "pairwise":
             opts.update(pair_window_s=settings.pair_window_s, pair_bp_iterations=settings.pair_bp_iterations,
                         anchor_accumulate=settings.anchor_accumulate)
+            if settings.use_unheard and max_pathloss_db is not None:
+                opts.update(max_pathloss_db=float(max_pathloss_db))
     opts.update(dict(settings.engine_options))
     engine = TeamLocalizer(
         floorplan,
@@ -642,7 +655,8 @@ def run_locate(
     rounds = group_rounds(scenario.beacons, spec.tx_power_dbm, round_s) if settings.use_rss else []
     starts = [float(ds[0].t_s) for ds in displacements.values() if len(ds)] + [r.t_s for r in rounds[:1]]
     t_first = min(starts) if starts else 0.0
-    engine = make_engine(scenario.floorplan, rssmap, alpha_db, names, settings, t0_s=t_first)
+    engine = make_engine(scenario.floorplan, rssmap, alpha_db, names, settings, t0_s=t_first,
+                         max_pathloss_db=spec.tx_power_dbm - spec.sensitivity_dbm)
     if settings.use_entry_points:
         place_entry_points(engine, scenario, t_first)
     t0 = time.perf_counter()

@@ -10,6 +10,7 @@ A scenario folder holds a ``scenario.toml`` and the files it names (paths relati
     beacons = "beacons.csv"                   # t_s, receiver, sender, rssi_dbm
     truth = "truth.csv"                       # optional: t_s, member, x_m, y_m
     round_s = 1.0                             # optional (default 1): beacons grouped in rounds this long
+    sensitivity_dbm = -95.0                   # optional (default -95): weaker beacons are not heard
     rssmap = "map.npz"                        # optional: a precomputed RSS map (else the model map)
 
     [[members]]
@@ -60,7 +61,8 @@ import numpy as np
 from pdr.errors import ClipsError, ScenarioError, warn
 
 SCENARIO_FILE = "scenario.toml"
-TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap", "description")
+TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
+            "description", "sensitivity_dbm")
 MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m")
 BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
 TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
@@ -109,6 +111,7 @@ class ScenarioSpec:
     round_s: float = 1.0
     rssmap: Path | None = None
     description: str = ""
+    sensitivity_dbm: float = -95.0
 
     @property
     def member_names(self) -> tuple[str, ...]:
@@ -359,6 +362,8 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
     tx = None if tx is None else _num(tx, "tx_power_dbm", "", problems, path, _line_of(text, "tx_power_dbm"), lo=-30.0, hi=40.0)
     alpha = _num(doc.get("alpha_db", 10.0), "alpha_db", "", problems, path, _line_of(text, "alpha_db"), lo=0.0, hi=60.0, lo_open=True)
     round_s = _num(doc.get("round_s", 1.0), "round_s", "", problems, path, _line_of(text, "round_s"), lo=0.0, hi=600.0, lo_open=True)
+    sensitivity = _num(doc.get("sensitivity_dbm", -95.0), "sensitivity_dbm", "", problems, path,
+                       _line_of(text, "sensitivity_dbm"), lo=-150.0, hi=0.0)
 
     members: list[MemberSpec] = []
     raw_members = doc.get("members")
@@ -454,6 +459,7 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
         round_s=round_s,
         rssmap=rssmap,
         description=description,
+        sensitivity_dbm=-95.0 if sensitivity is None else sensitivity,
     )
 
 

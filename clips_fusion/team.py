@@ -70,6 +70,7 @@ from dataclasses import dataclass, replace
 from collections.abc import Mapping
 
 import numpy as np
+from scipy.special import ndtr
 
 from pdr.displacement import Displacement
 from pdr.errors import warn
@@ -244,6 +245,14 @@ class TeamLocalizer:
         would; that filter replaces the walk-only belief as the base of the pairwise product (see
         :meth:`_pair_round`).  Members converged from the beacons alone are not trusted this far
         (a wrong fix would be accumulated for good); they stay ordinary pairwise anchors.
+    max_pathloss_db : float, optional
+        Pairwise mode: the largest path loss a receiver can hear, ``m_max = tx_power − sensitivity``
+        (115 dB for 20 dBm and −95 dBm).  Then a beacon *not* heard is evidence too (a censored
+        measurement): when receiver j heard somebody in a round and sender i was heard by someone
+        else in it (so both were on air) but j did not hear i, the round enters the pair's history
+        with the likelihood ``P(m > m_max) = Φ((L(u_t, v_t) − m_max) / σ_t)`` in place of the
+        Gaussian of a heard beacon (see :meth:`_pair_round`): hypotheses that put the two close
+        together with a clear path lose weight.  None (default): absence carries no information.
     cell_capacity : int
         Members one grid cell may hold in the matching (:func:`clips_fusion.matching.feasible_points`):
         1 is the paper's distinct points u ≠ v; 2 lets two team mates share a 2 m cell, which
@@ -274,7 +283,7 @@ class TeamLocalizer:
                  soft_peer_spread_m: float = 4.0, rss_exponent: float = 1.0,
                  history_rounds: int = 10, dr_mass: float = 0.99, history_decay_m: float | None = None,
                  cell_capacity: int = 1, pair_window_s: float | None = None, pair_bp_iterations: int = 0,
-                 anchor_accumulate: bool = False):
+                 anchor_accumulate: bool = False, max_pathloss_db: float | None = None):
         if not isinstance(floorplan, FloorPlan):
             raise TypeError(f"floorplan must be a FloorPlan, got {type(floorplan).__name__}")
         if not (np.isfinite(alpha_db) and alpha_db >= 0):
@@ -355,6 +364,9 @@ class TeamLocalizer:
             raise ValueError(f"pair_bp_iterations = {pair_bp_iterations!r} must be an integer in [0, 10]")
         self.pair_bp_iterations = int(pair_bp_iterations)
         self.anchor_accumulate = bool(anchor_accumulate)
+        if max_pathloss_db is not None and not np.isfinite(max_pathloss_db):
+            raise ValueError(f"max_pathloss_db = {max_pathloss_db!r} must be a finite path loss in dB or None")
+        self.max_pathloss_db = None if max_pathloss_db is None else float(max_pathloss_db)
         if not (isinstance(cell_capacity, (int, np.integer)) and not isinstance(cell_capacity, bool) and cell_capacity >= 1):
             raise ValueError(f"cell_capacity = {cell_capacity!r} must be an integer >= 1 (members one cell may hold)")
         self.cell_capacity = int(cell_capacity)
@@ -580,6 +592,12 @@ class TeamLocalizer:
         nothing of what j told i.  The reported belief is ``w_j^DR · Π_i Λ_ij`` (normalised) —
         recomputed each round from the walk-only belief, so no evidence is counted twice.
 
+        With ``max_pathloss_db`` (m_max) set, a round in which j did not hear i although both
+        were on air (:meth:`_unheard_pairs`) enters the history too, with the factor
+        ``ε + (1 − ε) Φ((L(u_t, v_t) − m_max) / σ_t)`` (the probability that the path loss
+        exceeded what j can hear) in place of the Gaussian: the censored likelihood, so the pair's
+        history is the full record of what j heard of i *and* what it did not.
+
         Two opt-in extensions (defaults off, the behaviour above):
 
         * ``pair_window_s``: the pairs entering j's product are the ones heard within that many
@@ -604,11 +622,18 @@ class TeamLocalizer:
                           pre[j].cands.distance_walked_m + pre[i].cands.distance_walked_m))
                 del h[: max(0, len(h) - self.history_rounds)]
                 self._pair_last_t[(j, i)] = t_s
+        unheard = self._unheard_pairs(rounds) if self.max_pathloss_db is not None else {}
+        for j, senders in unheard.items():
+            for i in senders:
+                h = self._pair_history.setdefault((j, i), [])
+                h.append((None, pre[j].dr_xy_m, pre[i].dr_xy_m,
+                          pre[j].cands.distance_walked_m + pre[i].cands.distance_walked_m))
+                del h[: max(0, len(h) - self.history_rounds)]
         # the pairs (receiver j, senders) entering j's product this round
         pairs: dict[str, list[str]] = {}
         for j, (peers, _) in rounds.items():
             if peers:
-                pairs[j] = list(peers)
+                pairs[j] = sorted({*peers, *unheard.get(j, ())})
         if self.pair_window_s is not None:
             for (j, i), t_last in self._pair_last_t.items():
                 if t_s - t_last <= self.pair_window_s and pre[j].cands.t_s <= t_s:
@@ -669,6 +694,24 @@ class TeamLocalizer:
             self._commit(j, m, m.cands)
         return results
 
+    @staticmethod
+    def _unheard_pairs(rounds) -> dict[str, list[str]]:
+        """receiver j -> the senders it did not hear in this round although they were on air.
+
+        Only evidence the log itself gives is used: j was listening (it heard somebody) and i was
+        transmitting (somebody else heard it).  A member that heard nobody, or a sender nobody
+        heard (its phone off, the walk over, or far from everyone), says nothing."""
+        on_air = set()
+        for peers, _ in rounds.values():
+            on_air.update(peers)
+        out: dict[str, list[str]] = {}
+        for j, (peers, _) in rounds.items():
+            if peers:
+                missing = sorted(on_air - set(peers) - {j})
+                if missing:
+                    out[j] = missing
+        return out
+
     def _pair_sender_belief(self, i: str, j: str, pre, V, lam):
         """``(U, q)``: what receiver j assumes about sender i in the pairwise round (see
         :meth:`_pair_round`): an anchor's belief, else i's walk-only belief (``lam`` None) or its
@@ -705,8 +748,11 @@ class TeamLocalizer:
             ut = self.floorplan.cell_index_at_xy(xy[U] - (Pi - np.asarray(pi_t)))
             ok = (ut[:, None] >= 0) & (vt[None, :] >= 0)
             Lt = self.rssmap.pathloss_db(np.maximum(ut, 0)[:, None], np.maximum(vt, 0)[None, :])
-            z = (mt - Lt) / sig
-            term = self.rss_outlier + (1.0 - self.rss_outlier) * np.exp(-0.5 * z * z)
+            if mt is None:  # not heard: P(m > m_max), the censored measurement
+                term = self.rss_outlier + (1.0 - self.rss_outlier) * ndtr((Lt - self.max_pathloss_db) / sig)
+            else:
+                z = (mt - Lt) / sig
+                term = self.rss_outlier + (1.0 - self.rss_outlier) * np.exp(-0.5 * z * z)
             ll += np.log(np.where(ok, term, self.rss_outlier))
         mx = ll.max(axis=0)
         return mx + np.log(q @ np.exp(ll - mx))
