@@ -372,7 +372,7 @@ def print_tables(title: str, teams, variants, rows) -> None:
                              f"{fmt(s.final_error_m):>5}")
             print(f"{k:>4} {m:<16} {mission_length_m(mission):>6.0f} | " + " | ".join(cells))
     print()
-    print(f"{'variant':<17} {'members':>7} {'converged':>9} {'conv<=50m':>9} {'med err<=3m':>11} {'both':>5} {'median conv. m':>14} "
+    print(f"{'variant':<23} {'members':>7} {'converged':>9} {'conv<=50m':>9} {'med err<=3m':>11} {'both':>5} {'median conv. m':>14} "
           f"{'median err m':>12} {'end cells':>9} {'truth kept':>10} {'team pass s':>11}")
     for lab in variants:
         ss = [r[4] for r in rows if r[1] == lab]
@@ -385,7 +385,7 @@ def print_tables(title: str, teams, variants, rows) -> None:
         secs = sum({r[0]: r[5] for r in rows if r[1] == lab}.values())
         cells = np.median([s.final_n_candidates for s in ss])
         kept = [r[6] for r in rows if r[1] == lab and r[6] is not None]
-        print(f"{lab:<17} {len(ss):>7} {len(conv):>9} {len(fast):>9} {len(good):>11} {len(both):>5} {fmt(dconv):>14} "
+        print(f"{lab:<23} {len(ss):>7} {len(conv):>9} {len(fast):>9} {len(good):>11} {len(both):>5} {fmt(dconv):>14} "
               f"{fmt(derr):>12} {cells:>9.0f} {f'{sum(kept)}/{len(kept)}':>10} {secs:>11.1f}")
     print("end cells: median candidate cells left at the end of the walks; truth kept: members whose final candidate set "
           "holds a cell within 2 m of the truth")
