@@ -34,8 +34,10 @@ starts except the two "+ entry" rows:
   CLIPS is the dead reckoning's share;
 * ``oracle peers`` / ``oracle, exact DR``: upper bounds of the sharing — every receiver is told
   each sender's true cell (per-round soft likelihood); diagnostic only, it reads the truth;
-* ``+ entry of w0`` / ``+ entry, exact DR``: extra rows, the team leader (member w0) enters at a
-  known point (scenario ``start_xy_m``); never the headline.
+* ``+ entry of w0`` / ``+ entry, map-matched`` / ``+ entry, exact DR``: extra rows, the team
+  leader (member w0) enters at a known point (scenario ``start_xy_m``), with its plain dead
+  reckoning, with its dead reckoning matched to the floor plan from the entry point (what
+  ``clips locate`` does), or exact; never the headline.
 
 Per member it reports the distance walked to converge (for good) and the median error after
 converging.  Goal: every member within 3 m (median) after converging, converged within 50 m walked.
@@ -300,6 +302,7 @@ def fmt(v, nd=1):
 OLD_CRITERION = dict(converge_rule="spread", converge_radius_m=1.5, converge_hold=3, release_radius_m=3.0)
 
 
+ENTRY_MAP = "+ entry, map-matched"  # the entry member dead-reckoned on the floor plan from its entry point
 UNHEARD_OFF = "CLIPS, absence ignored"  # the job without the censored (not-heard) likelihood
 
 
@@ -324,6 +327,7 @@ def make_variants(mode: str, extra: bool) -> dict:
         v[ORACLE] = LocateSettings(**base, rss_likelihood="gaussian")
         v[ORACLE_EXACT] = LocateSettings(**base, rss_likelihood="gaussian")
     v[ENTRY] = LocateSettings(**{**base, "use_entry_points": True})
+    v[ENTRY_MAP] = LocateSettings(**{**base, "use_entry_points": True})
     v[ENTRY_EXACT] = LocateSettings(**{**base, "use_entry_points": True})
     return v
 
@@ -336,14 +340,15 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
                                      hold_end_s=args.hold_end_s)
         sc = load_scenario(folder)
         disp = member_displacements(sc)
+        disp_map = member_displacements(sc, map_entry=True) if ENTRY_MAP in variants else None
         exact = {m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names}
         for vlabel, settings in variants.items():
             t0 = time.perf_counter()
             if vlabel in (ORACLE, ORACLE_EXACT):
                 res = run_oracle(sc, settings, exact if vlabel == ORACLE_EXACT else disp, rssmap)
             else:
-                res = run_locate(sc, settings, displacements=exact if vlabel in (REFERENCE, ENTRY_EXACT) else disp,
-                                 rssmap=rssmap)
+                use = exact if vlabel in (REFERENCE, ENTRY_EXACT) else disp_map if vlabel == ENTRY_MAP else disp
+                res = run_locate(sc, settings, displacements=use, rssmap=rssmap)
             dt = time.perf_counter() - t0
             for mission, m in zip(team, sc.spec.member_names):
                 s = res.summaries[m]

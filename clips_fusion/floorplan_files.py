@@ -316,3 +316,30 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supers
     grid[near & ~walk] = WALL
     grid[walk] = ACCESSIBLE
     return FloorPlan(grid, cell_m=cell_m, origin_x_m=ox, origin_y_m=oy, name=path.parent.name or path.stem)
+
+
+# ----------------------------------------------------------------------------- map matching
+
+
+def walkable_mask(fp: FloorPlan):
+    """The walkable mask (:class:`pdr.map_matching.WalkableMask`) of a floor plan: its accessible cells."""
+    from pdr.map_matching import WalkableMask
+
+    return WalkableMask(fp.grid == ACCESSIBLE, fp.cell_m, fp.origin_x_m, fp.origin_y_m)
+
+
+def load_walkable_mask(path, map_cell_m: float | None = None):
+    """Any floor plan :func:`load_floorplan` reads, as a walkable mask for map-aided dead reckoning
+    (:func:`pdr.map_matching.map_match`): GeoJSON and images at ``map_cell_m`` (default 0.5 m;
+    GeoJSON cells tested at their centre: a 2 m grid's walls are 2 m thick), text grids at their
+    own cell size (``map_cell_m``, default 2 m)."""
+    if map_cell_m is not None and not (math.isfinite(map_cell_m) and 0.05 <= map_cell_m <= 10):
+        raise ValueError(f"map_cell_m = {map_cell_m!r} must be between 0.05 and 10 m")
+    suffix = Path(path).suffix.lower()
+    if suffix in TEXT_SUFFIXES:
+        fp = load_floorplan(path, cell_m=2.0 if map_cell_m is None else map_cell_m)
+    elif suffix in GEOJSON_SUFFIXES:
+        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, supersample=1)
+    else:
+        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m)
+    return walkable_mask(fp)

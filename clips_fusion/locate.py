@@ -108,6 +108,9 @@ class LocateSettings:
         censored likelihood of :class:`clips_fusion.team.TeamLocalizer`, ``max_pathloss_db`` =
         the scenario's ``tx_power_dbm − sensitivity_dbm``).  ILC site2/F4 with exact dead
         reckoning: truth kept 9 → 11 of 12 (round-robin teams), 10 → 11 (area teams).
+    map_match_entry : bool
+        A member with a known entry point is dead-reckoned on the floor plan from it (map matching:
+        the walls correct its heading offset and stride), see :func:`member_displacements`.
     use_entry_points : bool
         Place the members whose ``start_xy_m`` (a known entry point) the scenario gives there at
         the start (False: ignore them, every member starts anywhere).
@@ -143,6 +146,7 @@ class LocateSettings:
     anchor_accumulate: bool = True
     use_entry_points: bool = True
     use_unheard: bool = True
+    map_match_entry: bool = True
     engine_options: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
@@ -554,8 +558,15 @@ def place_entry_points(engine, scenario: Scenario, t_s: float) -> list[str]:
     return placed
 
 
-def member_displacements(scenario: Scenario, cell_m: float | None = None, progress=None) -> dict[str, list[Displacement]]:
+def member_displacements(scenario: Scenario, cell_m: float | None = None, progress=None,
+                         map_entry: bool = False) -> dict[str, list[Displacement]]:
     """Run each member's dead reckoning and shift its displacement events to the scenario clock.
+
+    With ``map_entry``, a member whose known entry point the scenario gives (``start_xy_m``) is
+    dead-reckoned *on the floor plan* from there (:func:`pdr.map_matching.map_match`, the plan
+    rasterised for matching by :func:`clips_fusion.floorplan_files.load_walkable_mask`): the walls
+    correct its heading offset and stride scale, so it stays a good mobile anchor for the others.
+    Consecutive recordings start where the previous one's matched track ended.
 
     Raises one :class:`pdr.errors.ScenarioError` naming every member whose dead reckoning failed.
     ``progress(name, k, n)`` is called before each member.
@@ -565,15 +576,29 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
 
     cell_m = scenario.spec.cell_m if cell_m is None else cell_m
     out, problems = {}, []
+    mask = None
+    if map_entry and any(getattr(m, "start_xy_m", None) is not None for m in scenario.members):
+        from .floorplan_files import load_walkable_mask
+
+        mask = load_walkable_mask(scenario.spec.floorplan)
     for k, m in enumerate(scenario.members):
         if progress is not None:
             progress(m.name, k, len(scenario.members))
         parts = scenario.member_recordings(m.name) if hasattr(scenario, "member_recordings") else (
             (scenario.recordings[m.name], m.offset_s),)
         events, failed = [], False
+        start = getattr(m, "start_xy_m", None) if mask is not None else None
+        if start is not None and not mask.is_walkable(*start):
+            start = mask.nearest_walkable_xy(*start)
         for j, (rec, offset_s) in enumerate(parts):
             try:
-                res = run_pdr(rec, profile=scenario.profiles.get(m.name), height_m=m.height_m, sex=m.sex, cell_m=cell_m)
+                if start is not None:
+                    res = run_pdr(rec, profile=scenario.profiles.get(m.name), height_m=m.height_m, sex=m.sex,
+                                  cell_m=cell_m, walkable=mask, start_xy_m=start)
+                    start = (float(res.track.x_m[-1]), float(res.track.y_m[-1]))
+                else:
+                    res = run_pdr(rec, profile=scenario.profiles.get(m.name), height_m=m.height_m, sex=m.sex,
+                                  cell_m=cell_m)
             except ClipsError as e:
                 which = f" (recording {j + 1} of {len(parts)})" if len(parts) > 1 else ""
                 problems.append(f"member {m.name!r}{which}: dead reckoning failed: {e}")
@@ -641,7 +666,8 @@ def run_locate(
     say = progress or (lambda stage, frac: None)
     t0 = time.perf_counter()
     if displacements is None:
-        displacements = member_displacements(scenario, progress=lambda name, k, n: say("pdr", (name, k, n)))
+        displacements = member_displacements(scenario, progress=lambda name, k, n: say("pdr", (name, k, n)),
+                                             map_entry=settings.use_entry_points and settings.map_match_entry)
     timings["pdr_s"] = time.perf_counter() - t0
     displacements = {m: inflate_dr_covariance(ds, settings.heading_sigma_deg, settings.stride_sigma_frac)
                      for m, ds in displacements.items()}

@@ -46,3 +46,34 @@ def test_entry_point_places_the_member():
     assert a.converged and a.candidates.tolist() == [3] and a.distance_at_convergence_m == 0.0
     assert not b.converged and b.n_candidates > 1
     assert np.isclose(a.radius_m, 0.0)
+
+
+def test_entry_member_is_map_matched_from_its_entry_point(tmp_path):
+    """A member with a known entry point is dead-reckoned on the floor plan: its displacements sum
+    to a track that ends nearer its true end than the plain dead reckoning does."""
+    import shutil
+    from pathlib import Path
+
+    from clips_fusion.locate import member_displacements
+    from clips_fusion.scenario import load_scenario
+
+    demo = Path(__file__).resolve().parents[1] / "recordings" / "demo"
+    folder = tmp_path / "demo"
+    shutil.copytree(demo, folder)
+    sc0 = load_scenario(folder)
+    t, xy = sc0.truth.track("ana")
+    toml = folder / "scenario.toml"
+    text = toml.read_text()
+    toml.write_text(text.replace('name = "ana"', f'name = "ana"\nstart_xy_m = [{xy[0, 0]:.3f}, {xy[0, 1]:.3f}]', 1))
+    sc = load_scenario(folder)
+    plain = member_displacements(sc)["ana"]
+    matched = member_displacements(sc, map_entry=True)["ana"]
+    assert member_displacements(sc)["ben"] == member_displacements(sc, map_entry=True)["ben"]  # no entry: unchanged
+
+    def end_error(ds):
+        end = xy[0] + np.sum([[d.dx_m, d.dy_m] for d in ds], axis=0)
+        t_end = ds[-1].t_s
+        return float(np.hypot(*(end - sc.truth.at("ana", [t_end])[0])))
+
+    assert end_error(matched) < end_error(plain)
+    assert end_error(matched) < 4.0

@@ -143,30 +143,20 @@ def parse_xy(text: str) -> tuple[float, float]:
 
 
 def walkable_from_floorplan(fp) -> WalkableMask:
-    """The walkable mask of a :class:`clips_fusion.floorplan.FloorPlan` (its accessible cells)."""
-    from clips_fusion.floorplan import ACCESSIBLE
+    """The walkable mask of a floor plan (:func:`clips_fusion.floorplan_files.walkable_mask`)."""
+    from clips_fusion.floorplan_files import walkable_mask
 
-    return WalkableMask(fp.grid == ACCESSIBLE, fp.cell_m, fp.origin_x_m, fp.origin_y_m)
+    return walkable_mask(fp)
 
 
 def load_walkable(path, map_cell_m: float | None = None) -> WalkableMask:
-    """Load any floor plan ``load_floorplan`` reads as a walkable mask for map matching: GeoJSON
-    and images at ``map_cell_m`` (default 0.5 m, GeoJSON cells tested at their centre), text grids
-    at their own cell size (``map_cell_m``, default 2 m)."""
-    from pathlib import Path
-
-    from clips_fusion.floorplan_files import GEOJSON_SUFFIXES, TEXT_SUFFIXES, load_floorplan
-
-    suffix = Path(path).suffix.lower()
+    """Any floor plan as a walkable mask for map matching
+    (:func:`clips_fusion.floorplan_files.load_walkable_mask`), with the CLI's error wording."""
     if map_cell_m is not None and not (math.isfinite(map_cell_m) and 0.05 <= map_cell_m <= 10):
         raise DataError(f"--map-cell-m {map_cell_m!r}: must be between 0.05 and 10 m")
-    if suffix in TEXT_SUFFIXES:
-        fp = load_floorplan(path, cell_m=2.0 if map_cell_m is None else map_cell_m)
-    elif suffix in GEOJSON_SUFFIXES:
-        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, supersample=1)
-    else:
-        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m)
-    return walkable_from_floorplan(fp)
+    from clips_fusion.floorplan_files import load_walkable_mask
+
+    return load_walkable_mask(path, map_cell_m)
 
 
 def map_arguments(args):
