@@ -6,12 +6,17 @@ and optional stride profile) and checks all of it first: every problem is listed
 nothing is run or written.  A member who logged one mission in several files lists them in order,
 recording = ["a.txt", "b.txt"] with offset_s = [0.0, 75.0] (one offset per file; the member stands
 still between two files).  start_xy_m = [x, y] in a member's table is a known entry point (x east,
-y north, m): the member starts there instead of anywhere.  A member is converged when 90 % of its
-belief lies within 3 m of its estimate (the credible radius), held for 3 events.
+y north, m): the member starts there instead of anywhere, and its dead reckoning is matched to the
+floor plan from there (the walls correct its heading and stride, so it stays a good anchor for the
+others).  sensitivity_dbm (optional, default -95) is the receivers' sensitivity: a beacon a member
+did not hear, in a round where it heard others and the sender was heard by someone, tells that the
+two were far apart or walled off.  A member is converged when 90 % of its belief lies within 3 m
+of its estimate (the credible radius), held for 3 events.
 
-Then, in time order, it dead-reckons each member (displacement events every cell_m walked), matches the path losses of each beacon round against the simulated RSS map
-(Algorithm 1), eliminates grid candidates at each displacement event, and shares converged
-locations and feasible sets between the members.
+Then, in time order, it dead-reckons each member (displacement events every cell_m walked),
+matches the path losses of each beacon round against the simulated RSS map (Algorithm 1; here the
+pairwise likelihood of each pair's recent beacons, heard or not), eliminates grid candidates at
+each displacement event, and shares converged locations and feasible sets between the members.
 
 Outputs in DIR (written to a temporary folder and moved into place only when the job succeeded):
   positions.csv      t_s, member, x_m, y_m, n_candidates, converged (x_m, y_m empty without estimate)
