@@ -547,8 +547,8 @@ def place_entry_points(engine, scenario: Scenario, t_s: float) -> list[str]:
     at ``t_s`` (:meth:`clips_fusion.team.TeamLocalizer.set_position`); returns their names."""
     fp = scenario.floorplan
     placed = []
-    for m in getattr(scenario.spec, "members", ()):
-        xy = getattr(m, "start_xy_m", None)
+    for m in scenario.spec.members:
+        xy = m.start_xy_m
         if xy is None:
             continue
         cell = int(fp.cell_index_at_xy(np.array([xy], dtype=float))[0])
@@ -577,17 +577,16 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
     cell_m = scenario.spec.cell_m if cell_m is None else cell_m
     out, problems = {}, []
     mask = None
-    if map_entry and any(getattr(m, "start_xy_m", None) is not None for m in scenario.members):
+    if map_entry and any(m.start_xy_m is not None for m in scenario.members):
         from .floorplan_files import load_walkable_mask
 
         mask = load_walkable_mask(scenario.spec.floorplan)
     for k, m in enumerate(scenario.members):
         if progress is not None:
             progress(m.name, k, len(scenario.members))
-        parts = scenario.member_recordings(m.name) if hasattr(scenario, "member_recordings") else (
-            (scenario.recordings[m.name], m.offset_s),)
+        parts = scenario.member_recordings(m.name)
         events, failed = [], False
-        start = getattr(m, "start_xy_m", None) if mask is not None else None
+        start = m.start_xy_m if mask is not None else None
         if start is not None and not mask.is_walkable(*start):
             start = mask.nearest_walkable_xy(*start)
         for j, (rec, offset_s) in enumerate(parts):

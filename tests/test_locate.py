@@ -209,7 +209,7 @@ def test_outputs_are_atomic(tmp_path, monkeypatch):
 
     monkeypatch.setattr(plots_locate, "write_figures", boom)
     monkeypatch.setattr("clips_fusion.locate.member_displacements", lambda sc, **kw: disps)
-    spec = SimpleNamespace(member_names=tuple(names), round_s=1.0, alpha_db=10.0, tx_power_dbm=20.0, name="t", toml_path=tmp_path / "s.toml", rssmap=None, sensitivity_dbm=-95.0)
+    spec = SimpleNamespace(member_names=tuple(names), round_s=1.0, alpha_db=10.0, tx_power_dbm=20.0, name="t", toml_path=tmp_path / "s.toml", rssmap=None, sensitivity_dbm=-95.0, members=())
     from clips_fusion.scenario import BeaconLog
 
     scenario = SimpleNamespace(spec=spec, floorplan=fp, truth=truth, beacons=BeaconLog([], np.zeros(0, object), np.zeros(0, object), []))
