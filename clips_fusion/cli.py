@@ -6,13 +6,15 @@ Each subcommand lives in ``clips_fusion/commands/<name>.py`` and exposes
 * ``add_arguments(parser)`` — its options (the parser's description is the module docstring);
 * ``run(args) -> int`` — the work; raises :class:`pdr.errors.ClipsError` for bad input.
 
-Errors become ``error: <file>[:<line>]: <message>`` on stderr with exit status 2; warnings become
-``warning: ...`` lines and the work goes on.  Nothing else prints a traceback to a user.
+Errors become ``error: <file>[:<line>]: <message>`` on stderr with exit status 2; so do the operating
+system's refusals (permission denied, disk full, a file where a folder should be: :func:`os_error_text`).
+Warnings become ``warning: ...`` lines and the work goes on.  Nothing else prints a traceback to a user.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 import warnings
@@ -67,6 +69,28 @@ def _format_warning(message, category, filename, lineno, file=None, line=None):
     return f"warning: {message}\n"
 
 
+_OS_ADVICE = {
+    errno.EACCES: "permission denied; choose a place you can write to or fix the permissions",
+    errno.EPERM: "operation not permitted; choose a place you can write to or fix the permissions",
+    errno.EROFS: "the file system is read-only; choose another place",
+    errno.ENOSPC: "no space left on the device; free some space and run again (nothing was replaced)",
+    errno.EEXIST: "a file is in the way where a folder is needed; move it or choose another path",
+    errno.ENOTDIR: "a file is in the way where a folder is needed; move it or choose another path",
+    errno.EISDIR: "is a folder where a file is needed; give a file name",
+    errno.ENOENT: "no such file or folder; check the path",
+    errno.ENAMETOOLONG: "the path is too long; choose a shorter one",
+}
+
+
+def os_error_text(e: OSError) -> str:
+    """``<file>: <what is wrong, what to do>`` for an error the operating system raised."""
+    where = e.filename if e.filename is not None else None
+    if getattr(e, "filename2", None) is not None and e.errno in (errno.EISDIR, errno.ENOTDIR, errno.EEXIST):
+        where = e.filename2  # os.replace(tmp, dst): the destination is the user's path
+    what = _OS_ADVICE.get(e.errno, f"{e.strerror or e}")
+    return f"{where}: {what}" if where is not None else what
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``clips`` console script; returns the exit status."""
     warnings.formatwarning = _format_warning
@@ -86,11 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     except ClipsError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        return 0
+    except OSError as e:  # the file system refused (permissions, disk full, a file in the way)
+        print(f"error: {os_error_text(e)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("error: interrupted; outputs already in place are unchanged", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -68,7 +68,7 @@ def load_text_floorplan(path, cell_m: float = 2.0, origin_x_m: float = 0.0, orig
     """The paper's text format (Fig. 4): lines of 1, 0 and W."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is fine
     except UnicodeDecodeError:
         raise FloorplanError("not a text floor plan (not UTF-8 text); expected lines of 1, 0 and W", path) from None
     fp = parse_text_grid(text, cell_m=cell_m, name=path.stem, path=path)
@@ -154,12 +154,17 @@ def load_image_floorplan(
         with Image.open(path) as im:
             im.load()
             rgba = np.asarray(im.convert("RGBA"), dtype=np.float64) / 255.0
-    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+    except Image.DecompressionBombError:
+        raise FloorplanError(
+            f"the image is too large to read safely (more than {2 * (Image.MAX_IMAGE_PIXELS or 0):,} pixels); "
+            "downscale it (and give the matching --pixel-m / --width-m)", path) from None
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise FloorplanError(f"cannot read the image ({e}); expected a PNG/JPEG floor plan", path) from None
     h, w = rgba.shape[:2]
     if pixel_m is None and width_m is None:
         cell_px = 10.0
-        warn(f"no scale given: assuming a {cell_m:g} m cell is 10 pixels; pass pixel_m= or width_m=", path)
+        warn(f"no scale given: assuming a {cell_m:g} m cell is 10 pixels; give the scale with --pixel-m or "
+             "--width-m (scenario.toml: pixel_m or width_m)", path)
     else:
         if pixel_m is None:
             if not (width_m and math.isfinite(width_m) and width_m > 0):
@@ -328,11 +333,13 @@ def walkable_mask(fp: FloorPlan):
     return WalkableMask(fp.grid == ACCESSIBLE, fp.cell_m, fp.origin_x_m, fp.origin_y_m)
 
 
-def load_walkable_mask(path, map_cell_m: float | None = None):
+def load_walkable_mask(path, map_cell_m: float | None = None, *, pixel_m: float | None = None,
+                       width_m: float | None = None):
     """Any floor plan :func:`load_floorplan` reads, as a walkable mask for map-aided dead reckoning
     (:func:`pdr.map_matching.map_match`): GeoJSON and images at ``map_cell_m`` (default 0.5 m;
     GeoJSON cells tested at their centre: a 2 m grid's walls are 2 m thick), text grids at their
-    own cell size (``map_cell_m``, default 2 m)."""
+    own cell size (``map_cell_m``, default 2 m).  ``pixel_m`` / ``width_m`` give an image's scale
+    (see :func:`load_image_floorplan`); they are ignored for the other kinds."""
     if map_cell_m is not None and not (math.isfinite(map_cell_m) and 0.05 <= map_cell_m <= 10):
         raise ValueError(f"map_cell_m = {map_cell_m!r} must be between 0.05 and 10 m")
     suffix = Path(path).suffix.lower()
@@ -340,6 +347,8 @@ def load_walkable_mask(path, map_cell_m: float | None = None):
         fp = load_floorplan(path, cell_m=2.0 if map_cell_m is None else map_cell_m)
     elif suffix in GEOJSON_SUFFIXES:
         fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, supersample=1)
+    elif suffix in IMAGE_SUFFIXES:
+        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, pixel_m=pixel_m, width_m=width_m)
     else:
         fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m)
     return walkable_mask(fp)

@@ -12,6 +12,8 @@ A scenario folder holds a ``scenario.toml`` and the files it names (paths relati
     round_s = 1.0                             # optional (default 1): beacons grouped in rounds this long
     sensitivity_dbm = -95.0                   # optional (default -95): weaker beacons are not heard
     rssmap = "map.npz"                        # optional: a precomputed RSS map (else the model map)
+    pixel_m = 0.05                            # optional, image floor plans: metres per pixel (or
+                                              # width_m = 60.0, the image's width in metres)
 
     [[members]]
     name = "m1"
@@ -62,7 +64,7 @@ from pdr.errors import ClipsError, ScenarioError, warn
 
 SCENARIO_FILE = "scenario.toml"
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
-            "description", "sensitivity_dbm")
+            "description", "sensitivity_dbm", "pixel_m", "width_m")
 MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m")
 BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
 TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
@@ -112,6 +114,13 @@ class ScenarioSpec:
     rssmap: Path | None = None
     description: str = ""
     sensitivity_dbm: float = -95.0
+    pixel_m: float | None = None  # image floor plans: metres per pixel
+    width_m: float | None = None  # image floor plans: the image's width in metres
+
+    @property
+    def floorplan_options(self) -> dict:
+        """Scale options of an image floor plan for :func:`clips_fusion.floorplan.load_floorplan` ({} if none)."""
+        return {k: v for k, v in (("pixel_m", self.pixel_m), ("width_m", self.width_m)) if v is not None}
 
     @property
     def member_names(self) -> tuple[str, ...]:
@@ -269,7 +278,7 @@ def _raise_if(problems: _Problems, path) -> None:
 
 def _line_of(text: str, key: str, occurrence: int = 0) -> int | None:
     """Best-effort 1-based line of the ``occurrence``-th ``key = ...`` in a TOML text."""
-    pat = re.compile(rf"^\s*{re.escape(key)}\s*=", re.MULTILINE)
+    pat = re.compile(rf"^[ \t]*{re.escape(key)}[ \t]*=", re.MULTILINE)  # not \s: it would swallow blank lines
     hits = list(pat.finditer(text))
     if occurrence < len(hits):
         return text.count("\n", 0, hits[occurrence].start()) + 1
@@ -277,7 +286,7 @@ def _line_of(text: str, key: str, occurrence: int = 0) -> int | None:
 
 
 def _member_table_lines(text: str) -> list[int]:
-    return [text.count("\n", 0, m.start()) + 1 for m in re.finditer(r"^\s*\[\[\s*members\s*\]\]", text, re.MULTILINE)]
+    return [text.count("\n", 0, m.start()) + 1 for m in re.finditer(r"^[ \t]*\[\[[ \t]*members[ \t]*\]\]", text, re.MULTILINE)]
 
 
 # ----------------------------------------------------------------------------- scenario.toml
@@ -288,6 +297,9 @@ def resolve_scenario_path(path: str | os.PathLike) -> Path:
     p = Path(path)
     if p.is_dir():
         p = p / SCENARIO_FILE
+    if p.is_file() and p.suffix.lower() != ".toml":
+        raise ScenarioError(f"not a scenario file: give a scenario folder (with {SCENARIO_FILE}) or its {SCENARIO_FILE}",
+                            p, problems=())
     if not p.is_file():
         hint = (
             f"a scenario folder must contain {SCENARIO_FILE}"
@@ -362,6 +374,12 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
     tx = None if tx is None else _num(tx, "tx_power_dbm", "", problems, path, _line_of(text, "tx_power_dbm"), lo=-30.0, hi=40.0)
     alpha = _num(doc.get("alpha_db", 10.0), "alpha_db", "", problems, path, _line_of(text, "alpha_db"), lo=0.0, hi=60.0, lo_open=True)
     round_s = _num(doc.get("round_s", 1.0), "round_s", "", problems, path, _line_of(text, "round_s"), lo=0.0, hi=600.0, lo_open=True)
+    scale = {}
+    for key, hi in (("pixel_m", 100.0), ("width_m", 100_000.0)):
+        if key in doc:
+            scale[key] = _num(doc[key], key, "", problems, path, _line_of(text, key), lo=0.0, hi=hi, lo_open=True)
+    if len(scale) == 2:
+        problems.add("give pixel_m or width_m, not both (the scale of an image floor plan)", path, _line_of(text, "width_m"))
     sensitivity = _num(doc.get("sensitivity_dbm", -95.0), "sensitivity_dbm", "", problems, path,
                        _line_of(text, "sensitivity_dbm"), lo=-150.0, hi=0.0)
 
@@ -460,6 +478,8 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
         rssmap=rssmap,
         description=description,
         sensitivity_dbm=-95.0 if sensitivity is None else sensitivity,
+        pixel_m=scale.get("pixel_m"),
+        width_m=scale.get("width_m"),
     )
 
 
@@ -467,9 +487,9 @@ def read_scenario_spec(path: str | os.PathLike) -> ScenarioSpec:
     """Read ``scenario.toml`` from a folder (or the file itself) -> :class:`ScenarioSpec`."""
     p = resolve_scenario_path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is fine
     except UnicodeDecodeError:
-        raise ScenarioError("scenario.toml is not UTF-8 text", p, problems=()) from None
+        raise ScenarioError("scenario.toml is not UTF-8 text; save it as UTF-8", p, problems=()) from None
     return parse_scenario_toml(text, p, p.parent)
 
 
@@ -483,8 +503,13 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
     except a truncated *last* line (a logger that stopped mid-write), which is a warning.
     """
     out = {c: [] for c in columns}
+    text = text[1:] if text.startswith("\ufeff") else text  # a BOM (Excel, Windows editors)
     lines = text.splitlines()
-    reader = csv.reader(io.StringIO(text))
+    first = next((ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")), "")
+    # the delimiter is the header's: ',' (default), ';' or a tab (spreadsheets in decimal-comma locales)
+    delimiter = max((",", ";", "\t"), key=lambda d: (first.count(d), d == ","))
+    decimal_comma = delimiter != ","
+    reader = csv.reader(io.StringIO(text), delimiter=delimiter)
     header, header_line = None, 0
     for row in reader:
         header_line = reader.line_num
@@ -495,7 +520,8 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
     if header is None:
         problems.add(f"empty file: expected a header line {','.join(columns)} and rows", path)
         return None
-    missing = [c for c in columns if c not in header]
+    folded = [h.lower() for h in header]  # column names in any case: T_S, Receiver, RSSI_dBm
+    missing = [c for c in columns if c not in folded]
     if missing:
         problems.add(
             f"the header lacks column(s) {', '.join(missing)} (found {', '.join(header)}); the header must name {', '.join(columns)}",
@@ -503,7 +529,7 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
             header_line,
         )
         return None
-    idx = {c: header.index(c) for c in columns}
+    idx = {c: folded.index(c) for c in columns}
     n_bad, n_rows = 0, 0
     last_data_line = len(lines)
     while last_data_line > 0 and not lines[last_data_line - 1].strip():
@@ -522,7 +548,7 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
                 s = row[idx[c]].strip()
                 if kinds[c] == "float":
                     try:
-                        v = float(s)
+                        v = float(s.replace(",", ".") if decimal_comma else s)
                     except ValueError:
                         why = f"{c} = {s!r} is not a number"
                         break
@@ -550,8 +576,10 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
     return out
 
 
-def parse_beacons_csv(text: str, path=None) -> tuple[BeaconLog | None, list[str]]:
+def parse_beacons_csv(text: str | None, path=None) -> tuple[BeaconLog | None, list[str]]:
     """Parse a beacon log (``t_s, receiver, sender, rssi_dbm``) -> (log or None, problems)."""
+    if text is None:  # unreadable; the caller has the problem already
+        return None, []
     problems = _Problems()
     cols = _parse_csv(text, path, BEACON_COLUMNS, problems, {"t_s": "float", "receiver": "name", "sender": "name", "rssi_dbm": "float"})
     if cols is None:
@@ -573,8 +601,10 @@ def parse_beacons_csv(text: str, path=None) -> tuple[BeaconLog | None, list[str]
     return log, problems.items
 
 
-def parse_truth_csv(text: str, path=None) -> tuple[TruthLog | None, list[str]]:
+def parse_truth_csv(text: str | None, path=None) -> tuple[TruthLog | None, list[str]]:
     """Parse a truth file (``t_s, member, x_m, y_m``) -> (log or None, problems)."""
+    if text is None:  # unreadable; the caller has the problem already
+        return None, []
     problems = _Problems()
     cols = _parse_csv(text, path, TRUTH_COLUMNS, problems, {"t_s": "float", "member": "name", "x_m": "float", "y_m": "float"})
     if cols is None:
@@ -755,7 +785,7 @@ def _default_load_recording(path, fmt=None):
     return load_recording(path, format=fmt) if fmt else load_recording(path)
 
 
-def _default_load_floorplan(path, cell_m):
+def _default_load_floorplan(path, cell_m, **options):
     try:
         from clips_fusion.floorplan import load_floorplan
     except ImportError:  # only the text format is available
@@ -763,13 +793,26 @@ def _default_load_floorplan(path, cell_m):
 
         text = Path(path).read_text(encoding="utf-8", errors="replace")
         return parse_text_grid(text, cell_m=cell_m, name=Path(path).stem, path=path)
-    return load_floorplan(path, cell_m=cell_m)
+    return load_floorplan(path, cell_m=cell_m, **options)
 
 
 def _default_load_profile(path):
     from pdr.stride import load_profile
 
     return load_profile(path)
+
+
+def _read_csv_text(p: Path, key: str, problems: _Problems, toml, line) -> str | None:
+    """The text of a scenario CSV (a BOM is dropped; bytes that are not UTF-8 become U+FFFD), or
+    None with a problem when ``p`` is a folder or unreadable."""
+    if p.is_dir():
+        problems.add(f"{key} = {p} is a folder; name the CSV file (relative to the scenario folder)", toml, line)
+        return None
+    try:
+        return p.read_bytes().decode("utf-8-sig", errors="replace")
+    except OSError as e:
+        problems.add(f"cannot read {key} {p}: {e.strerror or e}", toml, line)
+        return None
 
 
 def load_scenario(
@@ -792,7 +835,7 @@ def load_scenario(
     load_profile = load_profile or _default_load_profile
     problems = _Problems()
     toml = spec.toml_path
-    text = toml.read_text(encoding="utf-8")
+    text = toml.read_bytes().decode("utf-8-sig")
     table_lines = _member_table_lines(text)
 
     def missing(p: Path, what: str, line=None):
@@ -804,7 +847,14 @@ def load_scenario(
     floorplan = None
     if not missing(spec.floorplan, "floorplan", _line_of(text, "floorplan")):
         try:
-            floorplan = load_floorplan(spec.floorplan, spec.cell_m)
+            scale = spec.floorplan_options
+            if scale and spec.floorplan.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff"):
+                floorplan = load_floorplan(spec.floorplan, spec.cell_m, **scale)
+            else:
+                if scale:
+                    warn("pixel_m / width_m ignored: they scale image floor plans only", toml,
+                         _line_of(text, "pixel_m") or _line_of(text, "width_m"))
+                floorplan = load_floorplan(spec.floorplan, spec.cell_m)
         except ClipsError as e:
             problems.add(str(e))
         except (OSError, ValueError) as e:
@@ -855,13 +905,14 @@ def load_scenario(
 
     beacons = None
     if not missing(spec.beacons, "beacons", _line_of(text, "beacons")):
-        beacons, items = parse_beacons_csv(spec.beacons.read_text(encoding="utf-8", errors="replace"), spec.beacons)
+        beacons, items = parse_beacons_csv(_read_csv_text(spec.beacons, "beacons", problems, toml, _line_of(text, "beacons")),
+                                           spec.beacons)
         problems.extend(items)
         if beacons is not None:
             problems.extend(check_beacon_members(beacons, spec.member_names, spec.beacons))
     truth = None
     if spec.truth is not None and not missing(spec.truth, "truth", _line_of(text, "truth")):
-        truth, items = parse_truth_csv(spec.truth.read_text(encoding="utf-8", errors="replace"), spec.truth)
+        truth, items = parse_truth_csv(_read_csv_text(spec.truth, "truth", problems, toml, _line_of(text, "truth")), spec.truth)
         problems.extend(items)
         if truth is not None:
             for n in truth.names:

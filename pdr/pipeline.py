@@ -167,7 +167,16 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     except ImportError:  # pragma: no cover - quality is part of the package
         check_step_detectable = None
     if check_step_detectable is not None:
-        check_step_detectable(recording)
+        from .quality import MIN_DURATION_S, step_signal
+
+        sig = step_signal(recording)
+        if sig is not None and 0 < sig[1].duration_s < MIN_DURATION_S:
+            # too short to hold a walk, but a valid recording: no steps, said so, the work goes on
+            warn(f"the {sig[0]} spans only {sig[1].duration_s:.2f} s, too short to hold a walk "
+                 f"(step detection wants {MIN_DURATION_S:g} s): steps may be missed", recording.source or None)
+            check_step_detectable(recording, min_duration_s=sig[1].duration_s)
+        else:
+            check_step_detectable(recording)
     steps = detect_steps_in(recording, step_params)
     stride, stride_source = stride_per_step(steps.cadence_hz, profile, height_m, sex)
     speed = stride * np.asarray(steps.cadence_hz, float)

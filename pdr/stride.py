@@ -281,6 +281,9 @@ def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfi
     height = obj.get("height_m")
     if height is not None and not isinstance(height, (int, float)):
         raise bad(f'"height_m" must be a number of metres or null, got {height!r}')
+    name = obj.get("name", "user")
+    if not isinstance(name, str):
+        raise bad(f'"name" must be a string, got {name!r}')
     rows = []
     for k, r in enumerate(rows_in):
         if not isinstance(r, dict):
@@ -289,14 +292,15 @@ def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfi
             row = StrideRow(float(r["distance_m"]), r["steps"], float(r["lap_time_s"]))
         except KeyError as e:
             raise bad(f"row {k + 1} lacks {e.args[0]!r}") from None
-        except (TypeError, ValueError) as e:
+        except (TypeError, ValueError, OverflowError) as e:
             raise bad(f"row {k + 1}: {getattr(e, 'message', e)}") from None
         for key, derived in (("stride_m", row.stride_m), ("speed_mps", row.speed_mps), ("cadence_hz", row.cadence_hz)):
-            if key in r and (not isinstance(r[key], (int, float)) or abs(float(r[key]) - derived) > 1e-3 * max(1.0, derived)):
+            if key in r and (not isinstance(r[key], (int, float)) or isinstance(r[key], bool)
+                             or not -1e300 < r[key] < 1e300 or abs(float(r[key]) - derived) > 1e-3 * max(1.0, derived)):
                 raise bad(f"row {k + 1}: {key} = {r[key]!r} disagrees with distance/steps/lap time ({derived:.4f})")
         rows.append(row)
     try:
-        return StrideProfile(name=str(obj.get("name", "user")), height_m=height, sex=obj.get("sex"), rows=tuple(rows))
+        return StrideProfile(name=name, height_m=height, sex=obj.get("sex"), rows=tuple(rows))
     except ProfileError as e:
         raise bad(e.message) from None
 
@@ -308,12 +312,21 @@ def load_profile(path: str | os.PathLike) -> StrideProfile:
     p = Path(path)
     if not p.exists():
         raise InputNotFoundError("no such profile file; create one with `clips profile` or `clips calibrate`", p)
+    if p.is_dir():
+        raise ProfileError("is a folder, not a stride profile; give the profile's .json file", p)
     try:
-        obj = json.loads(p.read_text(encoding="utf-8"))
+        text = p.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is fine
     except UnicodeDecodeError:
         raise ProfileError("not a text file; a stride profile is JSON", p) from None
+    if not text.strip():
+        raise ProfileError("the file is empty; a stride profile is JSON (recreate it with `clips profile`)", p)
+    try:
+        obj = json.loads(text)
     except json.JSONDecodeError as e:
         raise ProfileError(f"invalid JSON ({e.msg}); fix the file or recreate it with `clips profile`", p, e.lineno) from None
+    except RecursionError:
+        raise ProfileError("invalid stride profile (JSON nested too deeply); fix the file or recreate it with "
+                           "`clips profile`", p) from None
     return profile_from_json(obj, p)
 
 

@@ -94,7 +94,7 @@ def test_bad_inputs_are_one_error_line(run_clips, tmp_path):
     code, out, err = run_clips("calibrate", good, "--out", tmp_path / "p.json")
     assert code == 2 and "no waypoint ground truth" in err and "--distance-m" in err
     code, out, err = run_clips("pdr", good, "--height-m", "7")
-    assert code == 2 and "height_m" in err
+    assert code == 2 and "--height-m 7.0 is outside the allowed range [0.5, 2.5] m" in err
 
 
 def test_pdr_and_calibrate_on_real_ilc(run_clips, tmp_path):

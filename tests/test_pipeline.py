@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from pdr.errors import DataError
+from pdr.errors import ClipsWarning, DataError
 from pdr.pipeline import run_pdr, smooth_cadence, stride_per_step
 from pdr.stride import fit_profile, static_stride_m
 from pdr.synth import synthesize_walk
@@ -93,10 +93,12 @@ def test_accelerometer_only_warns_and_walks_north():
     assert res.track.y_m[-1] == pytest.approx(res.distance_m)
 
 
-def test_too_short_recording_is_a_data_error():
+def test_too_short_recording_is_a_warning_and_the_work_goes_on():
+    """Under 5 s a recording is still valid (a member who barely moved): warned, not refused."""
     w = synthesize_walk([(0, 0), (3, 0)], 1.3, seed=2)
-    with pytest.raises(DataError, match="too short"):
-        run_pdr(w.recording)
+    with pytest.warns(ClipsWarning, match="too short to hold a walk"):
+        res = run_pdr(w.recording)
+    assert res.distance_m <= 3.0 * 1.25
 
 
 def test_real_ilc_walk_loose():

@@ -33,6 +33,7 @@ from pdr.errors import ProfileError
 from pdr.formats import FORMAT_NAMES
 from pdr.stride import save_profile
 
+from . import check_number, check_output_file
 from .info import load_from_args
 
 HELP = "fit a stride profile from recordings with waypoints or of a known distance"
@@ -53,13 +54,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    out = Path(args.out)
+    out = check_output_file(args.out, example="profile.json")
+    if any(Path(r).exists() and out.exists() and out.resolve() == Path(r).resolve() for r in args.recordings):
+        raise ProfileError("--out names one of the input recordings; choose another file for the profile", out)
     if out.exists() and not args.force:
         raise ProfileError("already exists; pass --force to replace it or choose another --out", out)
     if args.distance_m is not None and not (math.isfinite(args.distance_m) and args.distance_m > 0):
         raise ProfileError(f"--distance-m {args.distance_m!r} must be a positive number of metres")
     if not 1 <= args.rows <= 20:
         raise ProfileError(f"--rows {args.rows} must be within 1..20")
+    check_number(args.min_segment_m, "--min-segment-m", 0.0, 10_000.0, lo_open=True, unit="m")
+    check_number(args.height_m, "--height-m", 0.5, 2.5, unit="m (the walker's height in metres)")
     recs = [load_from_args(SimpleNamespace(recording=p, format=args.format, columns=None, units=None))
             for p in args.recordings]
     profile, report = calibrate_profile(recs, distance_m=args.distance_m, name=args.name, height_m=args.height_m,

@@ -21,6 +21,7 @@ Examples:
 from __future__ import annotations
 
 import json
+import shlex
 import sys
 import time
 
@@ -30,7 +31,7 @@ HELP = "run the whole job on the bundled synthetic team (start here)"
 def add_arguments(parser) -> None:
     parser.add_argument("--out", metavar="DIR", default="clips-demo", help="output folder (default: ./clips-demo)")
     parser.add_argument("--regenerate", action="store_true", help="generate the scenario into DIR/scenario/ instead of using recordings/demo/")
-    parser.add_argument("--members", type=int, default=5, metavar="N", help="team size when generating (2-6, default 5)")
+    parser.add_argument("--members", type=int, default=5, metavar="N", help="team size when generating (2-8, default 5)")
     parser.add_argument("--seed", type=int, default=2026, help="random seed when generating (default 2026)")
     parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -42,9 +43,12 @@ def run(args) -> int:
     from clips_fusion.scenario import SCENARIO_FILE, load_scenario
     from pdr.errors import ClipsError
 
-    from .locate import check_out_dir, format_summary, locate_to
+    from pdr.atomic import atomic_output_dir
 
-    out = check_out_dir(args.out)
+    from . import check_output_dir
+    from .locate import format_summary, locate_to
+
+    out = check_output_dir(args.out)
     t0 = time.perf_counter()
     bundled = (DEMO_DIR / SCENARIO_FILE).is_file() and not args.regenerate and args.members == 5 and args.seed == 2026
     if bundled:
@@ -53,11 +57,12 @@ def run(args) -> int:
         try:
             cfg = DemoConfig(n_members=args.members, seed=args.seed)
         except ValueError as e:
-            raise ClipsError(str(e)) from None
+            raise ClipsError(f"--members {args.members}: {e}" if "n_members" in str(e) else str(e)) from None
         folder = out / "scenario"
         if not args.quiet:
             print(f"demo: generating the scenario into {folder}", file=sys.stderr, flush=True)
-        build_demo_scenario(folder, cfg, progress=None if args.quiet else (lambda m: print(f"demo:   {m}", file=sys.stderr, flush=True)))
+        with atomic_output_dir(folder) as tmp:  # a failed generation leaves no half-written scenario
+            build_demo_scenario(tmp, cfg, progress=None if args.quiet else (lambda m: print(f"demo:   {m}", file=sys.stderr, flush=True)))
     scenario = load_scenario(folder)
     result = locate_to(scenario, out, args, LocateSettings(), "demo", quiet=args.quiet)
     if args.json:
@@ -67,5 +72,5 @@ def run(args) -> int:
     print(f"CLIPS demo: {n} members on {scenario.floorplan.n_accessible} cells of {scenario.spec.cell_m:g} m "
           f"({scenario.spec.floorplan.name}), scenario {folder}")
     print(format_summary(result, out, scenario.truth is not None))
-    print(f"done in {time.perf_counter() - t0:.1f} s; rerun with `clips locate {folder} --out DIR`")
+    print(f"done in {time.perf_counter() - t0:.1f} s; rerun with `clips locate {shlex.quote(str(folder))} --out DIR`")
     return 0

@@ -16,7 +16,8 @@ that learns the walk's heading offset and stride scale from the walls it cannot 
 fixes).  The track then starts at X,Y in the plan's frame (metres; ILC: the waypoints' frame), and
 trajectory.csv, the displacement events and the distance are the matched ones.  GeoJSON and
 images are rasterised at --map-cell-m (default 0.5 m; cell centres tested); a text grid keeps its
-own cells (--map-cell-m is then its cell size, default 2 m).
+own cells (--map-cell-m is then its cell size, default 2 m).  Give an image's scale with --pixel-m
+or --width-m (as for `clips rssmap`).
 
 Outputs (with --out DIR, written atomically: nothing in DIR changes unless the run succeeds):
   DIR/steps.csv        t, stride_m, speed_mps            one row per step
@@ -45,12 +46,13 @@ import sys
 import numpy as np
 
 from pdr.atomic import atomic_output_dir
-from pdr.errors import DataError
+from pdr.errors import DataError, warn
 from pdr.heading import SOURCES
 from pdr.map_matching import WalkableMask
 from pdr.pipeline import PdrResult, run_pdr
 from pdr.stride import load_profile
 
+from . import check_number, check_output_dir
 from .info import add_recording_arguments, load_from_args
 
 HELP = "dead-reckon a recording: steps, stride, heading, turns, trajectory (CSV + PNG)"
@@ -75,6 +77,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where the walk starts on the floor plan, metres (x east, y north, the plan's frame)")
     parser.add_argument("--map-cell-m", type=float, default=None,
                         help="raster cell of the floor plan for matching (GeoJSON, image: default 0.5 m; text grid: its cell size, default 2 m)")
+    parser.add_argument("--pixel-m", type=float, default=None, help="image floor plans: metres per pixel")
+    parser.add_argument("--width-m", type=float, default=None, help="image floor plans: width of the image in metres")
     parser.add_argument("--particles", type=int, default=2000, help="particles of the map matching (default 2000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the map matching (default 0)")
 
@@ -149,14 +153,19 @@ def walkable_from_floorplan(fp) -> WalkableMask:
     return walkable_mask(fp)
 
 
-def load_walkable(path, map_cell_m: float | None = None) -> WalkableMask:
+def load_walkable(path, map_cell_m: float | None = None, pixel_m: float | None = None,
+                  width_m: float | None = None) -> WalkableMask:
     """Any floor plan as a walkable mask for map matching
     (:func:`clips_fusion.floorplan_files.load_walkable_mask`), with the CLI's error wording."""
     if map_cell_m is not None and not (math.isfinite(map_cell_m) and 0.05 <= map_cell_m <= 10):
         raise DataError(f"--map-cell-m {map_cell_m!r}: must be between 0.05 and 10 m")
+    check_number(pixel_m, "--pixel-m", 0.0, 100.0, lo_open=True, unit="m per pixel")
+    check_number(width_m, "--width-m", 0.0, 100_000.0, lo_open=True, unit="m")
     from clips_fusion.floorplan_files import load_walkable_mask
 
-    return load_walkable_mask(path, map_cell_m)
+    if pixel_m is None and width_m is None:
+        return load_walkable_mask(path, map_cell_m)
+    return load_walkable_mask(path, map_cell_m, pixel_m=pixel_m, width_m=width_m)
 
 
 def map_arguments(args):
@@ -168,7 +177,7 @@ def map_arguments(args):
     if not 10 <= args.particles <= 100_000:
         raise DataError(f"--particles {args.particles}: must be between 10 and 100000")
     start = parse_xy(args.start_xy)
-    mask = load_walkable(args.floorplan, args.map_cell_m)
+    mask = load_walkable(args.floorplan, args.map_cell_m, getattr(args, "pixel_m", None), getattr(args, "width_m", None))
     if not mask.is_walkable(*start):
         near = mask.nearest_walkable_xy(*start)
         hint = "" if near is None else f"; the nearest walkable cell centre is {near[0]:.2f},{near[1]:.2f}"
@@ -177,9 +186,23 @@ def map_arguments(args):
     return mask, start
 
 
+def check_options(args) -> None:
+    """Numeric options in range and --out writable, before any work (ClipsError naming the option)."""
+    check_number(args.cell_m, "--cell-m", 0.1, 100.0, unit="m")
+    check_number(args.height_m, "--height-m", 0.5, 2.5, unit="m (the walker's height in metres)")
+    check_number(args.placement_offset_deg, "--placement-offset-deg", -360.0, 360.0, unit="degrees")
+    check_number(args.declination_deg, "--declination-deg", -180.0, 180.0, unit="degrees")
+    if args.out:
+        check_output_dir(args.out)
+
+
 def run(args) -> int:
+    check_options(args)
     rec = load_from_args(args)
     profile = load_profile(args.profile) if args.profile else None
+    if profile is not None and not profile.rows:
+        warn("the stride profile has no laps yet: using the static stride of its height and sex; add laps with "
+             "`clips profile` or `clips calibrate`", args.profile)
     walkable, start = map_arguments(args)
     res = run_pdr(rec, profile, height_m=args.height_m, sex=args.sex, cell_m=args.cell_m, heading_source=args.heading,
                   heading_options={"placement_offset_deg": args.placement_offset_deg,

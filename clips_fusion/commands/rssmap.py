@@ -33,7 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.errors import ClipsError, FloorplanError, FormatError
+from pdr.errors import ClipsError, FloorplanError, FormatError, InputNotFoundError
+
+from . import check_output_file
 
 HELP = "build (or reuse) the RSS path-loss map of a floor plan"
 
@@ -92,6 +94,16 @@ def run(args) -> int:
     from clips_fusion import rssmap as rm
     from clips_fusion.floorplan import load_floorplan
 
+    out = check_output_file(args.out, example="map.npz")
+    for option, given in (("FLOORPLAN", args.floorplan), ("--matrix", args.matrix)):
+        if given is not None and out.exists() and Path(given).exists() and out.resolve() == Path(given).resolve():
+            raise FormatError(f"--out is the {option} file itself; choose another file for the map", out)
+    if args.matrix is not None:
+        mpath = Path(args.matrix)
+        if not mpath.exists():
+            raise InputNotFoundError("no such path-loss matrix file; give the ray tracer's .npy/.npz", mpath)
+        if mpath.is_dir():
+            raise FormatError("is a folder; give the ray tracer's .npy/.npz matrix file", mpath)
     options = {}
     src = Path(args.floorplan)
     if src.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff"):
@@ -116,12 +128,13 @@ def run(args) -> int:
     key = rm.cache_key(fp, model, dtype)
     if args.matrix:
         key = hashlib.sha256((key + _file_digest(Path(args.matrix))).encode()).hexdigest()
-    out = Path(args.out)
     if out.exists() and not args.force:
         try:
             old = rm.RssMap.load(out)
         except FormatError:
-            old = None
+            # not an RSS map: a file the user had, never replaced without being asked
+            raise FormatError("already exists and is not an RSS map; pass --force to replace it or choose another --out",
+                              out) from None
         if old is not None and old.meta.get("cache_key") == key:
             print(f"{out}: up to date ({old.n} cells, {old.nbytes / 1e6:.1f} MB); --force rebuilds it")
             return 0

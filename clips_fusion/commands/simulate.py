@@ -55,6 +55,8 @@ from pathlib import Path
 from pdr.atomic import atomic_output_dir, atomic_write_bytes, atomic_write_text
 from pdr.errors import ClipsError, FloorplanError, InputNotFoundError
 
+from . import check_number, check_output_dir
+
 HELP = "Monte-Carlo of a team walking a floor plan: the paper's Figs. 15-18 and Table III"
 
 
@@ -80,6 +82,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--floorplan", required=True, metavar="FILE", help="floor plan (text grid of 1/0/W, PNG or ILC GeoJSON)")
     parser.add_argument("--cell", type=float, default=2.0, metavar="M", help="cell side in metres (default 2)")
+    parser.add_argument("--pixel-m", type=float, default=None, help="image floor plans: metres per pixel")
+    parser.add_argument("--width-m", type=float, default=None, help="image floor plans: width of the image in metres")
     parser.add_argument("--rssmap", metavar="MAP.npz", default=None, help="RSS map from `clips rssmap` (default: the model map)")
     parser.add_argument("--team", type=int, default=10, metavar="N", help="team size, anchors included (default 10)")
     parser.add_argument("--alpha", type=float, default=10.0, metavar="DB", help="slack α of the RSS matching, dB (default 10)")
@@ -139,15 +143,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no table")
 
 
-def _load_floorplan(path: str, cell_m: float):
+def _load_floorplan(path: str, cell_m: float, pixel_m: float | None = None, width_m: float | None = None):
     from .. import floorplan as fpmod
+    from ..floorplan_files import IMAGE_SUFFIXES
 
     p = Path(path)
     if not p.exists():
         raise InputNotFoundError("no such floor plan file; give a text grid (1/0/W), a PNG or an ILC GeoJSON", p)
     loader = getattr(fpmod, "load_floorplan", None)
     if loader is not None:
-        return loader(p, cell_m=cell_m)
+        options = {}
+        if p.suffix.lower() in IMAGE_SUFFIXES and (pixel_m is not None or width_m is not None):
+            check_number(pixel_m, "--pixel-m", 0.0, 100.0, lo_open=True, unit="m per pixel")
+            check_number(width_m, "--width-m", 0.0, 100_000.0, lo_open=True, unit="m")
+            options = dict(pixel_m=pixel_m, width_m=width_m)
+        return loader(p, cell_m=cell_m, **options)
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError:
@@ -255,11 +265,14 @@ def run(args) -> int:
         raise ClipsError(str(e)) from None
     if args.runs < 1:
         raise ClipsError(f"--runs {args.runs}: must be at least 1")
+    check_number(args.cell, "--cell", 0.0, 50.0, lo_open=True, unit="m")
+    if args.out:
+        check_output_dir(args.out)
     if args.jobs is not None and args.jobs < 1:
         raise ClipsError(f"--jobs {args.jobs}: must be at least 1")
     if args.rssmap is not None and not Path(args.rssmap).exists():
         raise InputNotFoundError("no such RSS map; build one with `clips rssmap FLOORPLAN --out MAP.npz`", args.rssmap)
-    fp = _load_floorplan(args.floorplan, args.cell)
+    fp = _load_floorplan(args.floorplan, args.cell, getattr(args, "pixel_m", None), getattr(args, "width_m", None))
     if args.rssmap is not None:
         from ..rssmap import RssMap
 

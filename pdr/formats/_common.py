@@ -150,6 +150,43 @@ def looks_like_zip(path) -> bool:
         return fh.read(4) == b"PK\x03\x04"
 
 
+def _one_recording(names: list[str], path) -> list[str]:
+    """The members of the first recording folder of a zip archive that holds several.
+
+    A zip of an export folder holds one recording; a zip of several exports holds the same file
+    names (``TotalAcceleration.csv``...) in several folders.  Mixing sensors from different folders
+    would be silently wrong, so the shallowest, first-named folder (and its ``meta/``) is kept,
+    with a warning naming the others.
+    """
+
+    def parent(n: str) -> str:
+        parts = n.split("/")
+        parents = parts[:-1]
+        if parents and parents[-1].lower() == "meta":
+            parents = parents[:-1]
+        return "/".join(parents)
+
+    by_folder: dict[str, set[str]] = {}
+    for n in names:
+        if n.lower().endswith(".csv"):
+            by_folder.setdefault(parent(n), set()).add(n.rsplit("/", 1)[-1].lower())
+    folders = sorted(by_folder, key=lambda f: (f.count("/") + (f != ""), f))
+    if len(folders) < 2:
+        return names
+    first = folders[0]
+    shared = [f for f in folders[1:] if by_folder[f] & by_folder[first]]
+    if not shared:
+        return names
+    keep = [n for n in names if parent(n) == first]
+    shown = ", ".join(f or "(top level)" for f in [first] + shared)
+    warn(
+        f"the zip archive holds {1 + len(shared)} recordings (folders {shown}); reading {first or 'the top level'} "
+        "only; unzip it and point at one recording's folder to read another",
+        path,
+    )
+    return keep
+
+
 class Bundle:
     """A folder or a zip archive of CSV files, with members found by base name (case-insensitive)."""
 
@@ -161,7 +198,9 @@ class Bundle:
                 self._zip = zipfile.ZipFile(self.path)
             except zipfile.BadZipFile:
                 raise FormatError("not a valid zip archive (truncated download?); unzip it or export again", self.path)
-            names = [n for n in self._zip.namelist() if not n.endswith("/") and "__MACOSX" not in n]
+            names = _one_recording(
+                [n for n in self._zip.namelist() if not n.endswith("/") and "__MACOSX" not in n], self.path
+            )
         else:
             # an export folder: its own files and meta/ (not the recordings of sub-folders);
             # a folder holding just one sub-folder (an unzipped archive) stands for that sub-folder
@@ -635,4 +674,13 @@ def sensor_from_table(
 def first_bad_time_line(table: Table, t: np.ndarray) -> None:
     """Raise if the time column is unusable as a whole (no finite value)."""
     if len(t) and not np.isfinite(t).any():
-        raise FormatError("the time column holds no numbers; check the header and the delimiter", table.label)
+        line = int(table.line_no[0]) if len(table.line_no) else None
+        first = ""
+        if line is not None and 0 < line <= len(table.lines):
+            first = f" (first row: {table.lines[line - 1].strip()[:60]!r})"
+        raise FormatError(
+            f"the time column holds no numbers{first}; the timestamps must be numbers (s, ms, us, ns) or "
+            "date-times like 2024-01-01 10:00:00.125; check the header and the delimiter",
+            table.label,
+            line,
+        )

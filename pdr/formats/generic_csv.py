@@ -71,6 +71,8 @@ _AXES = {
     GYROSCOPE: ("x", "y", "z"), MAGNETOMETER: ("x", "y", "z"), ROTATION_VECTOR: ("qx", "qy", "qz", "qw"),
     PRESSURE: ("p",),
 }
+# what a date-time text starts with: 2024-01-01..., 01/02/2024..., 10:00:00...
+_DATETIME_TEXT = r"^\s*(?:\d{4}-\d{1,2}-\d{1,2}|\d{1,2}[/.]\d{1,2}[/.]\d{2,4}|\d{1,2}:\d{2})"
 _TIME_NAMES = ("t", "time", "timestamp", "ts", "seconds", "sec", "t_s", "elapsed", "time_s", "datetime")
 TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9}
 SENSOR_UNITS_SCALE = {
@@ -306,8 +308,10 @@ def load(path, columns=None, units=None, **_opts) -> Recording:
         # ISO date-times ("2024-01-01 10:00:00.125") -> unix seconds
         import pandas as pd
 
-        dt = pd.to_datetime(table.df[time_col], errors="coerce", format="mixed")
-        if dt.notna().mean() > 0.99:
+        texts = table.df[time_col].astype(str)
+        looks = texts.str.match(_DATETIME_TEXT).to_numpy(dtype=bool)
+        dt = pd.to_datetime(texts.where(looks), errors="coerce", format="mixed")
+        if looks.mean() > 0.99 and dt.notna().mean() > 0.99:
             if getattr(dt.dt, "tz", None) is not None:
                 dt = dt.dt.tz_convert("UTC").dt.tz_localize(None)
             t_raw = (dt - pd.Timestamp("1970-01-01")).dt.total_seconds().to_numpy(dtype=np.float64)

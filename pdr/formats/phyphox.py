@@ -77,6 +77,11 @@ _SCALE = {
 }
 
 
+# a bare "X (unit)" column in a file whose name names no sensor ("Raw Data.csv" of a simple export)
+_UNIT_SENSOR = {"m/s^2": ACCELEROMETER, "m/s²": ACCELEROMETER, "m/s2": ACCELEROMETER, "rad/s": GYROSCOPE,
+                "deg/s": GYROSCOPE, "°/s": GYROSCOPE, "µt": MAGNETOMETER, "μt": MAGNETOMETER, "ut": MAGNETOMETER}
+
+
 def _groups(names: list[str], file_sensor: str | None):
     """[(time column, sensor, [axis columns], scale)] in header order."""
     out = []
@@ -92,6 +97,8 @@ def _groups(names: list[str], file_sensor: str | None):
         if m and not n.lower().startswith("absolute"):
             prefix, axis, unit = m.group(1), m.group(2).lower(), (m.group(4) or "").strip().lower()
             sensor = _sensor_of(prefix) if prefix else file_sensor
+            if sensor is None and not prefix:  # "X (m/s^2)" in "Raw Data.csv": the unit tells the sensor
+                sensor = _UNIT_SENSOR.get(unit)
             if sensor is None or sensor == PRESSURE:
                 continue
             g = cur.setdefault((time_col, sensor), {"axes": {}, "unit": unit})
@@ -156,6 +163,13 @@ def _load_csv(text: str, label, file_sensor: str | None, starts, sensors: dict) 
             continue
         t = table.numeric(tc)
         mask = np.isfinite(t) | np.any(np.isfinite(np.column_stack([table.numeric(c) for c in cols])), axis=1)
+        if sensor == ACCELEROMETER and file_sensor is None and not _sensor_of(cols[0].rsplit(" ", 2)[0]):
+            # acceleration named by its unit only: with g (|a| ~ 9.8 m/s²) or without ("Acceleration without g")
+            v = np.column_stack([table.numeric(c) for c in cols]) * scale
+            if np.nanmedian(np.linalg.norm(v, axis=1)) < 5.0:
+                sensor = LINEAR_ACCELERATION
+                if sensor in sensors:
+                    continue
         s = C.sensor_from_table(table, sensor, _to_clock(t, starts), cols, scale=scale, row_mask=mask)
         if s is not None:
             sensors[sensor] = s
