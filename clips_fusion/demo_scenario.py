@@ -16,6 +16,18 @@ with ``L`` the path-loss map at the cells ``u`` holding the true positions; beac
 Recordings are written as Sensor Logger exports (``.zip`` of CSVs, unix-ns clock) and, for one
 member, as an ILC path file, so the demo also exercises two loaders and the clock offsets
 (``t_scenario = t_recording + offset_s``).
+
+Phone trouble (off by default; the benchmarks turn it on, see :class:`DemoConfig`):
+
+* a constant heading offset ``θ_k`` per member (a magnetometer / rotation vector reading rotated,
+  as a phone does indoors): member k's phone walks its route rotated clockwise by ``θ_k`` about the
+  start ``P_0``, ``P' = P_0 + R(θ_k)(P − P_0)`` with ``R(θ) = [[cos θ, sin θ], [−sin θ, cos θ]]``
+  (x east, y north, headings clockwise from north), so every absolute heading the phone gives
+  reads ``h + θ_k`` while the gyroscope sees the same turns; the truth stays the unrotated route;
+* a stride error ``e_k`` per member: the scenario gives member k a stride profile
+  (``profiles/<name>.json``) of the synthesizer's own gait (``f = 1.8 (v/1.3)^0.5`` Hz,
+  ``s = v / f``) with every stride scaled by ``1 + e_k`` (the profile of a different walker);
+* known entry points: ``start_xy_m`` of the chosen members is their true start.
 """
 
 from __future__ import annotations
@@ -35,13 +47,24 @@ from .scenario import BeaconLog, TruthLog, beacons_csv_text, scenario_toml_text,
 ROOT = Path(__file__).resolve().parents[1]
 FLOORPLANS = ROOT / "recordings" / "floorplans"
 DEMO_DIR = ROOT / "recordings" / "demo"
-DEMO_NAMES = ("ana", "ben", "chloe", "dev", "eli", "fay")
+DEMO_NAMES = ("ana", "ben", "chloe", "dev", "eli", "fay", "gus", "hana")
 SENSITIVITY_DBM = -95.0
 
 
 @dataclass(frozen=True)
 class DemoConfig:
-    """Knobs of the demo scenario (units in the names)."""
+    """Knobs of the demo scenario (units in the names).
+
+    ``floorplan`` is a file name in recordings/floorplans/ or the path of any text grid.  The last
+    three fields add phone trouble and are off by default (the bundled demo is made without them):
+
+    * ``heading_offsets_deg``: member k's phone reads every absolute heading rotated clockwise by
+      ``heading_offsets_deg[k % len]`` degrees (None: no offset; see the module docstring);
+    * ``stride_errors_frac``: member k gets a stride profile with strides ``1 + e`` times the true
+      ones, ``e = stride_errors_frac[k % len]`` (None: no profile, the static stride);
+    * ``entry_members``: indices of the members whose true start is written as ``start_xy_m`` (a
+      known entry point).
+    """
 
     n_members: int = 5
     seed: int = 2026
@@ -57,12 +80,26 @@ class DemoConfig:
     start_spread_s: float = 8.0  # members start up to this many seconds apart
     fs_hz: float = 50.0  # phone sensor rate
     placements: tuple[str, ...] = ("hand",)  # phone placement of member k: placements[k % len]
+    heading_offsets_deg: tuple[float, ...] | None = None  # member k's compass offset (clockwise +), degrees
+    stride_errors_frac: tuple[float, ...] | None = None  # member k's profile stride error (0.05 = 5 % long)
+    entry_members: tuple[int, ...] = ()  # members whose start point is known (scenario start_xy_m)
 
     def __post_init__(self):
         if not 2 <= int(self.n_members) <= len(DEMO_NAMES):
             raise ValueError(f"n_members = {self.n_members!r} must be in [2, {len(DEMO_NAMES)}]")
         if not self.walk_m >= 10:
             raise ValueError(f"walk_m = {self.walk_m!r} must be >= 10 m")
+        if self.heading_offsets_deg is not None:
+            h = tuple(self.heading_offsets_deg)
+            if not h or not all(math.isfinite(float(v)) and -180 <= float(v) <= 180 for v in h):
+                raise ValueError(f"heading_offsets_deg = {self.heading_offsets_deg!r} must be one or more angles in [-180, 180] degrees")
+        if self.stride_errors_frac is not None:
+            e = tuple(self.stride_errors_frac)
+            if not e or not all(math.isfinite(float(v)) and -0.5 <= float(v) <= 0.5 for v in e):
+                raise ValueError(f"stride_errors_frac = {self.stride_errors_frac!r} must be one or more fractions in [-0.5, 0.5]")
+        for k in self.entry_members:
+            if isinstance(k, bool) or not float(k).is_integer() or not 0 <= int(k) < int(self.n_members):
+                raise ValueError(f"entry_members = {self.entry_members!r}: each must be a member index in [0, {int(self.n_members) - 1}]")
 
 
 # ----------------------------------------------------------------------------- routes
@@ -223,7 +260,11 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
         speed = float(rng.uniform(*cfg.speed_mps))
         t0_rec = 1.765e9 + 3600.0 * k + float(rng.uniform(0, 60))  # each phone has its own unix clock
         start = float(rng.uniform(0, cfg.start_spread_s))
-        walk = _synthesize(synthesize_walk, route, speed, cfg.placements[k % len(cfg.placements)], cfg.seed * 100 + k, t0_rec, cfg.fs_hz)
+        theta = 0.0 if cfg.heading_offsets_deg is None else float(cfg.heading_offsets_deg[k % len(cfg.heading_offsets_deg)])
+        phone_route = rotate_about_start(route, theta) if theta else route
+        walk = _synthesize(synthesize_walk, phone_route, speed, cfg.placements[k % len(cfg.placements)], cfg.seed * 100 + k, t0_rec, cfg.fs_hz)
+        if theta:
+            walk = _unrotate_truth(walk, route[0], theta)
         offset = start - t0_rec
         tt = np.asarray(walk.truth_t_s, dtype=float) + offset
         xy = np.asarray(walk.truth_xy_m, dtype=float)
@@ -238,7 +279,14 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
         else:
             rel = f"members/{name}.zip"
             atomic_write_bytes(folder / rel, sensor_logger_zip_bytes(walk.recording))
-        members.append({"name": name, "recording": rel, "offset_s": round(offset, 6)})
+        member = {"name": name, "recording": rel, "offset_s": round(offset, 6)}
+        if cfg.stride_errors_frac is not None:
+            err = float(cfg.stride_errors_frac[k % len(cfg.stride_errors_frac)])
+            member["profile"] = f"profiles/{name}.json"
+            atomic_write_text(folder / member["profile"], _profile_json(gait_profile(err, name=name)))
+        if k in cfg.entry_members:
+            member["start_xy_m"] = [round(float(xy[0, 0]), 3), round(float(xy[0, 1]), 3)]
+        members.append(member)
     say("beacons")
     rssmap = cached_rssmap(fp)
     beacons = simulate_beacons(tracks, fp, rssmap, rng, tx_power_dbm=cfg.tx_power_dbm, sigma_db=cfg.sigma_db, period_s=cfg.period_s)
@@ -262,6 +310,66 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
     )
     atomic_write_text(folder / "scenario.toml", scenario_toml_text(top, members, comment))
     return folder
+
+
+def rotate_about_start(xy_m: np.ndarray, heading_offset_deg: float) -> np.ndarray:
+    """The polyline rotated clockwise by ``heading_offset_deg`` about its first point.
+
+    ``P' = P_0 + R(θ)(P − P_0)``, ``R(θ) = [[cos θ, sin θ], [−sin θ, cos θ]]`` (x east, y north):
+    a leg of heading ``h`` (clockwise from north) becomes a leg of heading ``h + θ``.
+    """
+    xy = np.asarray(xy_m, dtype=float)
+    th = math.radians(float(heading_offset_deg))
+    c, s = math.cos(th), math.sin(th)
+    d = xy - xy[0]
+    return xy[0] + np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+
+
+def _unrotate_truth(walk, origin_xy_m, heading_offset_deg: float):
+    """The synthetic walk of a rotated route with its truth (positions, headings, waypoints) turned back."""
+    from dataclasses import replace
+
+    th = math.radians(float(heading_offset_deg))
+    c, s = math.cos(th), math.sin(th)
+
+    def back(xy):
+        d = np.asarray(xy, dtype=float) - np.asarray(origin_xy_m, dtype=float)
+        return np.asarray(origin_xy_m, dtype=float) + np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]])
+
+    tr = walk.recording.truth
+    rec = walk.recording
+    if tr.waypoints_xy_m is not None:
+        rec = replace(rec, truth=replace(tr, waypoints_xy_m=back(tr.waypoints_xy_m)))
+    hd = (np.asarray(walk.heading_deg, dtype=float) - float(heading_offset_deg) + 180.0) % 360.0 - 180.0
+    return replace(walk, recording=rec, truth_xy_m=back(walk.truth_xy_m), heading_deg=hd)
+
+
+def gait_profile(stride_error_frac: float = 0.0, name: str = "walker", speeds_mps=(0.8, 1.1, 1.4, 1.7), lap_m: float = 50.0):
+    """A stride profile of :func:`pdr.synth.synthesize_walk`'s default gait, strides scaled by ``1 + e``.
+
+    The synthesizer's walker steps at ``f = 1.8 (v / 1.3)^0.5`` Hz with stride ``s = v / f``; each
+    row is a lap of about ``lap_m`` at speed ``v``: ``n = round(lap_m / s)`` steps in ``n / f``
+    seconds over ``n · s · (1 + e)`` metres (so the profile's stride is ``(1 + e) s``).
+    """
+    from pdr.stride import fit_profile
+    from pdr.synth import default_cadence_hz
+
+    e = float(stride_error_frac)
+    if not (math.isfinite(e) and -0.5 <= e <= 0.5):
+        raise ValueError(f"stride_error_frac = {stride_error_frac!r} must be in [-0.5, 0.5]")
+    laps = []
+    for v in speeds_mps:
+        f = float(default_cadence_hz(float(v)))
+        s = float(v) / f
+        n = int(round(lap_m / s))
+        laps.append((round(n * s * (1.0 + e), 4), n, round(n / f, 4)))
+    return fit_profile(laps, name=name)
+
+
+def _profile_json(profile) -> str:
+    import json
+
+    return json.dumps(profile.to_json(), indent=2, ensure_ascii=False) + "\n"
 
 
 def _thin(t_s: np.ndarray, dt_s: float) -> np.ndarray:
