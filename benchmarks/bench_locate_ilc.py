@@ -75,6 +75,9 @@ ORACLE_EXACT = "oracle, exact DR"  # the same with displacements cut from the tr
 OLD = "CLIPS, old conv."  # the job with the previous convergence criterion (spread <= 1.5 m held 3 events)
 ENTRY = "+ entry of w0"  # extra: the team leader's entry point is known (scenario start_xy_m)
 ENTRY_EXACT = "+ entry, exact DR"  # the same with displacements cut from the truth
+JOINT = "joint"  # clips locate --engine joint: joint track hypotheses of the whole team
+JOINT_EXACT = "joint, exact DR"  # the same fed displacements cut from the truth
+JOINT_ENTRY = "joint + entry, map-m."  # the same with the leader's entry point, map-matched from it
 
 
 def run_oracle(sc, settings, displacements, rssmap):
@@ -329,6 +332,9 @@ def make_variants(mode: str, extra: bool) -> dict:
     v[ENTRY] = LocateSettings(**{**base, "use_entry_points": True})
     v[ENTRY_MAP] = LocateSettings(**{**base, "use_entry_points": True})
     v[ENTRY_EXACT] = LocateSettings(**{**base, "use_entry_points": True})
+    v[JOINT] = LocateSettings(**base, engine="joint")
+    v[JOINT_EXACT] = LocateSettings(**base, engine="joint")
+    v[JOINT_ENTRY] = LocateSettings(**{**base, "use_entry_points": True, "engine": "joint"})
     return v
 
 
@@ -340,14 +346,15 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
                                      hold_end_s=args.hold_end_s)
         sc = load_scenario(folder)
         disp = member_displacements(sc)
-        disp_map = member_displacements(sc, map_entry=True) if ENTRY_MAP in variants else None
+        disp_map = member_displacements(sc, map_entry=True) if {ENTRY_MAP, JOINT_ENTRY} & set(variants) else None
         exact = {m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names}
         for vlabel, settings in variants.items():
             t0 = time.perf_counter()
             if vlabel in (ORACLE, ORACLE_EXACT):
                 res = run_oracle(sc, settings, exact if vlabel == ORACLE_EXACT else disp, rssmap)
             else:
-                use = exact if vlabel in (REFERENCE, ENTRY_EXACT) else disp_map if vlabel == ENTRY_MAP else disp
+                use = (exact if vlabel in (REFERENCE, ENTRY_EXACT, JOINT_EXACT)
+                       else disp_map if vlabel in (ENTRY_MAP, JOINT_ENTRY) else disp)
                 res = run_locate(sc, settings, displacements=use, rssmap=rssmap)
             dt = time.perf_counter() - t0
             for mission, m in zip(team, sc.spec.member_names):
@@ -416,6 +423,7 @@ def main(argv=None) -> int:
     ap.add_argument("--all-variants", action="store_true", help="also the per-round soft and binary RSS variants")
     ap.add_argument("--diagnose", action="store_true", help="print the exact-DR diagnostics of every team instead")
     ap.add_argument("--engine-options", default="{}", help="JSON: extra TeamLocalizer keywords for every variant (experiments)")
+    ap.add_argument("--joint-options", default="{}", help="JSON: JointParams keywords for the joint variants (experiments)")
     ap.add_argument("--variants", default=None, help="semicolon-separated subset of the variants to run")
     args = ap.parse_args(argv)
     if not DATA.exists():
@@ -444,7 +452,12 @@ def main(argv=None) -> int:
     variants = make_variants(args.mode, args.all_variants)
     extra = json.loads(args.engine_options)
     if extra:
-        variants = {k: replace(v, engine_options={**v.engine_options, **extra}) for k, v in variants.items()}
+        variants = {k: replace(v, engine_options={**v.engine_options, **extra}) if v.engine == "clips" else v
+                    for k, v in variants.items()}
+    joint_extra = json.loads(args.joint_options)
+    if joint_extra:
+        variants = {k: replace(v, engine_options={**v.engine_options, **joint_extra}) if v.engine == "joint" else v
+                    for k, v in variants.items()}
     if args.variants:
         keep = [v.strip() for v in args.variants.split(";")]
         variants = {k: v for k, v in variants.items() if k in keep}

@@ -62,6 +62,12 @@ class LocateSettings:
         False = ignore the beacons: dead-reckoning-only elimination from every cell (baseline).
     share_locations, share_feasible : bool
         Location sharing (mobile anchors) and feasible-set sharing, passed to the team engine.
+    engine : {"clips", "joint"}
+        ``"clips"``: the paper's engine, per-member candidate cells coupled through the current
+        beliefs (:class:`clips_fusion.team.TeamLocalizer`, configured by the fields below);
+        ``"joint"``: joint track hypotheses (start, heading offset) of the whole team with the
+        beacons' full pair histories (:class:`clips_fusion.joint.JointTeamLocalizer`; it reads
+        ``rss_sigma_db``, ``use_unheard``, the convergence fields and ``engine_options``).
     mode : {"bayes", "hard"}
         Candidate elimination of the team engine: the discrete Bayes grid filter (default; robust
         to the drift of real dead reckoning) or the hard candidate set with tolerances.
@@ -128,6 +134,7 @@ class LocateSettings:
     share_locations: bool = True
     share_feasible: bool = True
     n_snapshots: int = 4
+    engine: str = "clips"
     mode: str = "bayes"
     estimate_spread_m: float = 4.0
     heading_sigma_deg: float | None = 12.0
@@ -154,6 +161,8 @@ class LocateSettings:
             raise ValueError(f"round_s = {self.round_s!r} must be a positive number of seconds")
         if self.alpha_db is not None and not (math.isfinite(self.alpha_db) and self.alpha_db > 0):
             raise ValueError(f"alpha_db = {self.alpha_db!r} must be a positive number of dB")
+        if self.engine not in ("clips", "joint"):
+            raise ValueError(f"engine = {self.engine!r}; allowed: clips, joint")
         if self.mode not in ("bayes", "hard"):
             raise ValueError(f"mode = {self.mode!r}; allowed: bayes, hard")
         if self.heading_sigma_deg is not None and not (math.isfinite(self.heading_sigma_deg)
@@ -291,6 +300,8 @@ def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], sett
 
     ``max_pathloss_db`` (tx power − receiver sensitivity): with ``settings.use_unheard`` in
     pairwise mode, beacons not heard count as evidence (None: they do not)."""
+    if settings.engine == "joint":
+        return make_joint_engine(floorplan, rssmap, members, settings, t0_s, max_pathloss_db)
     from .team import TeamLocalizer
 
     from .candidates import EliminationParams
@@ -319,6 +330,26 @@ def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], sett
         share_feasible_sets=settings.share_feasible,
         **opts,
     )
+    for m in members:
+        engine.join(m, t0_s)
+    return engine
+
+
+def make_joint_engine(floorplan, rssmap, members: Sequence[str], settings: LocateSettings, t0_s: float = 0.0,
+                      max_pathloss_db: float | None = None):
+    """Build :class:`clips_fusion.joint.JointTeamLocalizer` from the job's settings."""
+    from .joint import JointParams, JointTeamLocalizer
+
+    opts = {"sigma_db": settings.rss_sigma_db, "converge_hold": settings.converge_hold,
+            "converge_mass": settings.converge_mass}
+    if settings.converge_radius_m is not None:
+        opts["converge_radius_m"] = settings.converge_radius_m
+    if settings.release_radius_m is not None:
+        opts["release_radius_m"] = max(settings.release_radius_m, opts.get("converge_radius_m", 3.0))
+    if settings.use_unheard and max_pathloss_db is not None:
+        opts["max_pathloss_db"] = float(max_pathloss_db)
+    opts.update(dict(settings.engine_options))
+    engine = JointTeamLocalizer(floorplan, rssmap, JointParams(**opts))
     for m in members:
         engine.join(m, t0_s)
     return engine
@@ -580,7 +611,12 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
     if map_entry and any(m.start_xy_m is not None for m in scenario.members):
         from .floorplan_files import load_walkable_mask
 
-        mask = load_walkable_mask(scenario.spec.floorplan)
+        from .floorplan_files import TEXT_SUFFIXES
+
+        text_grid = scenario.spec.floorplan.suffix.lower() in TEXT_SUFFIXES
+        # a text grid is matched at the scenario's own cell size; images at their scale
+        mask = load_walkable_mask(scenario.spec.floorplan, scenario.spec.cell_m if text_grid else None,
+                                  **scenario.spec.floorplan_options)
     for k, m in enumerate(scenario.members):
         if progress is not None:
             progress(m.name, k, len(scenario.members))

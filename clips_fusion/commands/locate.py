@@ -17,6 +17,11 @@ Then, in time order, it dead-reckons each member (displacement events every cell
 matches the path losses of each beacon round against the simulated RSS map (Algorithm 1; here the
 pairwise likelihood of each pair's recent beacons, heard or not), eliminates grid candidates at
 each displacement event, and shares converged locations and feasible sets between the members.
+With --engine joint it instead keeps, per member, hypotheses of where the walk started and how the
+phone's compass is rotated (-30 to +30 degrees by 15, refined by +-5 degrees every 20 m walked),
+scores them against the walls and every beacon heard or missed so far, jointly for the whole team
+(loopy belief propagation), and reports the belief they give: slower, but a rotated compass no
+longer breaks the fix.
 
 Outputs in DIR (written to a temporary folder and moved into place only when the job succeeded):
   positions.csv      t_s, member, x_m, y_m, n_candidates, converged (x_m, y_m empty without estimate)
@@ -33,6 +38,7 @@ Examples:
   clips locate recordings/demo --out out/demo
   clips locate rehearsal-3/ --out out/r3 --json
   clips locate rehearsal-3/scenario.toml --out out/r3-dr --no-rss     # dead-reckoning-only baseline
+  clips locate rehearsal-3/ --out out/r3-joint --engine joint          # joint hypotheses of the whole team
 """
 
 from __future__ import annotations
@@ -51,6 +57,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
     parser.add_argument("--round-s", type=float, default=None, metavar="S", help="beacon round length in seconds (default: the scenario's round_s, else 1)")
     parser.add_argument("--alpha-db", type=float, default=None, metavar="DB", help="RSS matching slack (default: the scenario's alpha_db)")
+    parser.add_argument("--engine", choices=("clips", "joint"), default="clips",
+                        help="clips: the paper's engine, candidate cells per member (default); joint: track hypotheses "
+                             "(start, compass offset) of the whole team scored with every beacon so far (slower, "
+                             "survives rotated compasses)")
     parser.add_argument("--no-rss", action="store_true", help="ignore the beacons: dead-reckoning-only elimination (baseline)")
     parser.add_argument("--no-share", action="store_true", help="no location / feasible-set sharing between members (baseline)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (faster)")
@@ -157,6 +167,7 @@ def run(args) -> int:
         settings = LocateSettings(
             round_s=args.round_s,
             alpha_db=args.alpha_db,
+            engine=args.engine,
             use_rss=not args.no_rss,
             share_locations=not args.no_share,
             share_feasible=not args.no_share,

@@ -1,0 +1,596 @@
+"""Joint team localization over dead-reckoned track hypotheses (an online engine for ``clips locate``).
+
+The paper's engine (Sections IV-B, IV-C; :mod:`clips_fusion.team`) keeps, per member, a set of
+candidate *cells* and couples members only through their current beliefs.  That loses the
+correlation between team mates: "if a is in the west wing then b, who heard a at −70 dBm for a
+minute, is in the west wing too" is forgotten after each round.  This engine keeps it, at the price
+of a richer state: each member ``a`` carries hypotheses ``h`` about *where its walk started* and
+*how its dead reckoning is rotated*,
+
+    x_h(t) = s_h + κ_h R(δ_h) (P_a(t) − P_a(t_h)),        h = (s_h, δ_h, κ_h, t_h)
+
+with ``P_a`` the member's dead-reckoned path (sum of its displacement events, from (0, 0)),
+``s_h`` the position at the hypothesis' anchor time ``t_h`` (the start; a known entry point; the
+end of a stop after which the phone may sit differently), ``δ_h`` a heading offset on a grid
+(``heading_offsets_deg``, the phones' compass error, cf. the paper's Fig. 11) and ``R(δ)`` the
+clockwise rotation; ``κ_h`` is a stride scale (1 at the start; see ``branch_scales``).  The evidence, in the log domain:
+
+* unary (walls, Section IV-C's elimination made soft): ``log ε_w`` for every displacement event
+  whose segment ``x_h(t_{k-1}) → x_h(t_k)`` crosses a cell that is not accessible, plus the prior
+  ``−δ²/(2σ_δ²)``;
+* pairwise (the beacons, Section IV-B's RSS model): for every round and each direction ``j ← i``
+  of the pair, a beacon heard at path loss ``m`` gives ``log(ε + (1−ε) N(m; L(x_i, x_j), σ²)/N(0; 0, σ²))``
+  and a beacon not heard (``j`` heard somebody, ``i`` was heard by someone) gives
+  ``log(ε + (1−ε) Φ((L − m_max)/σ))`` with ``m_max = tx_power − sensitivity`` (the censored
+  likelihood of :mod:`clips_fusion.team`); ``L`` is the RSS map at the cells holding both points.
+  These are summed over the *whole* history into a matrix ``M_ab[h_a, h_b]`` per pair.
+
+The team posterior is ``p({h}) ∝ Π_a exp(u_a(h_a)) Π_{a<b} exp(M_ab(h_a, h_b))``; its member
+marginals come from loopy belief propagation (sum-product in the log domain, damped, warm-started)
+over the team graph.  A member's position belief is the push-forward of its marginal through
+``x_h(t)``; its reported candidates, centre and credible radius are those of that belief on the
+grid, and it converges when 90 % of the belief lies within ``converge_radius_m`` of the centre for
+``converge_hold`` events in a row (the job's rule, :mod:`clips_fusion.locate`).
+
+It is online (every state uses only the events so far).  Hypotheses are pruned when their belief
+falls ``prune_nats`` below the best; a member enters the pair factors only once it holds at most
+``max_hypotheses`` (until then its walls narrow it alone, and the rounds are kept and replayed for
+it when it enters: nothing is lost, only delayed).  ``benchmarks/diag_joint_start.py`` is the
+offline, whole-mission version of the same model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+from scipy.special import ndtr
+
+from pdr.displacement import Displacement
+
+from .floorplan import FloorPlan
+from .team import MemberState
+
+LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
+
+__all__ = ["JointParams", "JointTeamLocalizer", "segment_hits_wall", "segment_hits_wall_reference"]
+
+
+@dataclass(frozen=True)
+class JointParams:
+    """Parameters of :class:`JointTeamLocalizer` (units in the names).
+
+    heading_offsets_deg : grid of δ, the dead reckoning's heading offset (clockwise +).
+    heading_prior_deg : σ_δ of the N(0, σ_δ²) prior on δ.
+    regrid_gap_s : a member standing still (no displacement event) this long may have turned its
+        phone: its hypotheses are re-anchored where they stand, each with the whole δ grid again.
+    branch_every_m, branch_offsets_deg, branch_sigma_deg : every this many metres walked (once the
+        member is in the pair factors) each hypothesis is re-anchored where it stands with children
+        δ + Δ, Δ in the offsets, prior N(0, σ²) on Δ (None: rigid tracks).
+    branch_scales, branch_scale_sigma : the children's stride-scale factors (κ → κ·f; the product
+        with the offsets) and the σ of the N(0, σ²) prior on log f.
+    wall_likelihood : ε_w, the weight of a step through a wall (soft: plans omit doors).
+    sigma_db, outlier : σ and ε of the beacon likelihood.
+    max_pathloss_db : m_max (None: beacons not heard are no evidence).
+    max_hypotheses : a member joins the pair factors at or below this many hypotheses; later kept
+        at most this many (the best by belief).
+    prune_nats : hypotheses this far below the member's best (log belief) are dropped.
+    pair_weight : w, the exponent of the pair likelihoods in BP, ``exp(w M_ab)`` (w < 1 discounts
+        evidence that is not independent: errors of the RSS map repeat along a walk).
+    prune_on_belief : prune on the BP belief (walls and beacons); False: on the walls alone (loopy
+        BP can be overconfident; the cap still keeps the best by belief).
+    bp_iterations, bp_damping : loopy BP sweeps per update (at most) and the damping of the messages.
+    bp_tolerance_nats : a BP update stops early once no message moves by more than this.
+    bp_every_rounds : run BP after every this many beacon rounds (and on demand).
+    converge_radius_m, converge_mass, converge_hold, release_radius_m : the convergence rule.
+    """
+
+    heading_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)
+    heading_prior_deg: float = 15.0
+    regrid_gap_s: float | None = 20.0
+    branch_every_m: float | None = 20.0
+    branch_offsets_deg: tuple[float, ...] = (-5.0, 0.0, 5.0)
+    branch_sigma_deg: float = 8.0
+    branch_scales: tuple[float, ...] = (1.0,)
+    branch_scale_sigma: float = 0.04
+    wall_likelihood: float = 0.3
+    sigma_db: float = 6.0
+    outlier: float = 0.05
+    max_pathloss_db: float | None = None
+    max_hypotheses: int = 2000
+    prune_nats: float = 12.0
+    prune_on_belief: bool = False
+    pair_weight: float = 1.0
+    bp_iterations: int = 8
+    bp_damping: float = 0.5
+    bp_every_rounds: int = 3
+    bp_tolerance_nats: float = 1e-3
+    converge_radius_m: float = 3.0
+    converge_mass: float = 0.9
+    converge_hold: int = 3
+    release_radius_m: float = 5.0
+
+    def __post_init__(self):
+        if not self.heading_offsets_deg or not all(math.isfinite(d) and -90 <= d <= 90 for d in self.heading_offsets_deg):
+            raise ValueError(f"heading_offsets_deg = {self.heading_offsets_deg!r}: give 1 or more offsets in [-90, 90] degrees")
+        checks = (("heading_prior_deg", self.heading_prior_deg, 0.1, 180), ("wall_likelihood", self.wall_likelihood, 0.0, 1.0),
+                  ("sigma_db", self.sigma_db, 0.1, 30), ("outlier", self.outlier, 0.0, 0.5),
+                  ("prune_nats", self.prune_nats, 1.0, 100), ("bp_tolerance_nats", self.bp_tolerance_nats, 0.0, 10.0), ("pair_weight", self.pair_weight, 0.01, 1.0), ("bp_damping", self.bp_damping, 0.0, 0.95),
+                  ("converge_radius_m", self.converge_radius_m, 0.1, 100), ("converge_mass", self.converge_mass, 0.5, 1.0),
+                  ("release_radius_m", self.release_radius_m, self.converge_radius_m, 1000))
+        for name, v, lo, hi in checks:
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"{name} = {v!r} must be in [{lo}, {hi}]")
+        for name, v, lo in (("max_hypotheses", self.max_hypotheses, 10), ("bp_iterations", self.bp_iterations, 1),
+                            ("bp_every_rounds", self.bp_every_rounds, 1), ("converge_hold", self.converge_hold, 1)):
+            if int(v) != v or v < lo:
+                raise ValueError(f"{name} = {v!r} must be an integer >= {lo}")
+        if self.branch_every_m is not None and not (math.isfinite(self.branch_every_m) and self.branch_every_m >= 2.0):
+            raise ValueError(f"branch_every_m = {self.branch_every_m!r} must be >= 2 m or None")
+        if not self.branch_offsets_deg or not all(math.isfinite(d) and -45 <= d <= 45 for d in self.branch_offsets_deg):
+            raise ValueError(f"branch_offsets_deg = {self.branch_offsets_deg!r}: give 1 or more offsets in [-45, 45] degrees")
+        if not (math.isfinite(self.branch_sigma_deg) and self.branch_sigma_deg > 0):
+            raise ValueError(f"branch_sigma_deg = {self.branch_sigma_deg!r} must be > 0 degrees")
+        if self.regrid_gap_s is not None and not (math.isfinite(self.regrid_gap_s) and self.regrid_gap_s > 0):
+            raise ValueError(f"regrid_gap_s = {self.regrid_gap_s!r} must be a positive number of seconds or None")
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+def _rotate(dxy: np.ndarray, delta_rad: np.ndarray) -> np.ndarray:
+    """Rotate vectors (…, 2) clockwise by δ (a heading offset: heading θ → θ + δ)."""
+    c, s = np.cos(delta_rad), np.sin(delta_rad)
+    return np.stack([c * dxy[..., 0] + s * dxy[..., 1], -s * dxy[..., 0] + c * dxy[..., 1]], axis=-1)
+
+
+def segment_hits_wall(floorplan: FloorPlan, a_xy_m: np.ndarray, b_xy_m: np.ndarray, step_m: float | None = None) -> np.ndarray:
+    """Whether each segment ``a → b`` (k, 2) touches a point off the accessible cells (k,) bool.
+
+    Sampled every ``step_m`` (default a quarter cell) including both ends; vectorised."""
+    a = np.asarray(a_xy_m, float).reshape(-1, 2)
+    b = np.asarray(b_xy_m, float).reshape(-1, 2)
+    step = floorplan.cell_m / 4.0 if step_m is None else float(step_m)
+    n = int(max(1, math.ceil(float(np.hypot(*(b - a).T).max(initial=0.0)) / step)))
+    f = np.linspace(0.0, 1.0, n + 1)
+    pts = a[:, None, :] + f[None, :, None] * (b - a)[:, None, :]
+    cells = floorplan.cell_index_at_xy(pts.reshape(-1, 2)).reshape(len(a), n + 1)
+    return (cells < 0).any(axis=1)
+
+
+def segment_hits_wall_reference(floorplan: FloorPlan, a_xy_m, b_xy_m, step_m: float | None = None) -> np.ndarray:
+    """Plain reference of :func:`segment_hits_wall` (one segment, one point at a time)."""
+    a = np.asarray(a_xy_m, float).reshape(-1, 2)
+    b = np.asarray(b_xy_m, float).reshape(-1, 2)
+    step = floorplan.cell_m / 4.0 if step_m is None else float(step_m)
+    longest = max((math.hypot(*(q - p)) for p, q in zip(a, b)), default=0.0)
+    n = int(max(1, math.ceil(longest / step)))
+    out = []
+    for p, q in zip(a, b):
+        hit = False
+        for k in range(n + 1):
+            x = p + (q - p) * (k / n)
+            if int(floorplan.cell_index_at_xy(x[None, :])[0]) < 0:
+                hit = True
+                break
+        out.append(hit)
+    return np.array(out, dtype=bool)
+
+
+def _log_marginal_over_rows(F: np.ndarray, inc: np.ndarray) -> np.ndarray:
+    """``log Σ_i exp(F[i, j] + inc[i])`` for every column j (float32; the max is taken out first)."""
+    G = F + inc[:, None]
+    top = G.max(axis=0)
+    safe = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        return np.log(np.exp(G - safe).sum(axis=0)) + safe
+
+
+# ----------------------------------------------------------------------------- state
+
+
+@dataclass
+class _Hyps:
+    """One member's hypotheses (plain arrays, one row per hypothesis)."""
+
+    anchor_xy: np.ndarray  # (H, 2) s_h
+    anchor_p: np.ndarray  # (H, 2) P_a(t_h)
+    delta: np.ndarray  # (H,) rad
+    scale: np.ndarray  # (H,) κ, stride scale
+    unary: np.ndarray  # (H,) log
+    xy: np.ndarray  # (H, 2) current x_h(t)
+    cell: np.ndarray  # (H,) last accessible cell of x_h
+    hist: np.ndarray  # (H, R) cell at every past round (-1 before the member joined)
+
+    def take(self, idx: np.ndarray) -> "_Hyps":
+        return _Hyps(*(getattr(self, f)[idx] for f in ("anchor_xy", "anchor_p", "delta", "scale", "unary", "xy", "cell", "hist")))
+
+    def __len__(self) -> int:
+        return len(self.delta)
+
+
+@dataclass
+class _JMember:
+    name: str
+    hyps: _Hyps
+    p: np.ndarray = field(default_factory=lambda: np.zeros(2))  # P_a(t), dead-reckoned from (0, 0)
+    t_last_s: float = -np.inf
+    walked_m: float = 0.0
+    walked_at_branch_m: float = 0.0
+    paired: bool = False
+    belief: np.ndarray | None = None  # log marginal (H,), from BP (None: unary only)
+    hold: int = 0
+    latched: bool = False
+    distance_at_convergence_m: float | None = None
+    heard: int = 0
+    n_scans: int = 0
+
+
+class JointTeamLocalizer:
+    """Online joint localization of a team (see the module docstring for the model).
+
+    The same event interface as :class:`clips_fusion.team.TeamLocalizer`: ``join``,
+    ``displacement(member, Displacement)``, ``beacon_round(t_s, pathloss_db)`` with
+    ``pathloss_db[receiver][sender]`` in dB, ``set_position`` for a known entry point, and
+    ``state(member)`` → :class:`clips_fusion.team.MemberState`.
+
+    Attributes
+    ----------
+    floorplan : FloorPlan
+    rssmap : the RSS map (``pathloss_db(u, v)`` over accessible cells).
+    params : JointParams
+    pair : dict ``(a, b) -> M_ab`` (H_a, H_b), the summed pairwise log-likelihoods.
+    rounds : list of ``(t_s, [(receiver, sender, m_db or None), ...])``, every round so far.
+    """
+
+    def __init__(self, floorplan: FloorPlan, rssmap, params: JointParams | None = None):
+        self.floorplan = floorplan
+        self.rssmap = rssmap
+        self.params = params or JointParams()
+        self.members: dict[str, _JMember] = {}
+        self.pair: dict[tuple[str, str], np.ndarray] = {}
+        self.msgs: dict[tuple[str, str], np.ndarray] = {}
+        self.rounds: list[tuple[float, list]] = []
+        self._rounds_since_bp = 0
+        self._dirty = False
+        self._views: dict[str, MemberState] = {}
+        self._Lq: np.ndarray | None = None  # path loss quantised to LOSS_STEP_DB (uint16), built on first use
+        self._L0 = 0.0
+        self._deltas = np.radians(np.asarray(self.params.heading_offsets_deg, float))
+        self._log_prior = -0.5 * (np.asarray(self.params.heading_offsets_deg, float) / self.params.heading_prior_deg) ** 2
+        self._log_wall = math.log(self.params.wall_likelihood) if self.params.wall_likelihood > 0 else -50.0
+
+    # ------------------------------------------------------------------ membership
+
+    def _fresh(self, starts_xy: np.ndarray, p: np.ndarray, base_unary: np.ndarray, base_hist: np.ndarray,
+               base_cell: np.ndarray) -> _Hyps:
+        """Hypotheses for every (start, δ) pair: starts (S, 2) with their unary and history rows."""
+        S, K = len(starts_xy), len(self._deltas)
+        rep = lambda a: np.repeat(a, K, axis=0)  # noqa: E731
+        return _Hyps(anchor_xy=rep(starts_xy), anchor_p=np.tile(p, (S * K, 1)), delta=np.tile(self._deltas, S),
+                     scale=np.ones(S * K), unary=rep(base_unary) + np.tile(self._log_prior, S), xy=rep(starts_xy), cell=rep(base_cell),
+                     hist=rep(base_hist))
+
+    def join(self, member: str, t_s: float = 0.0) -> None:
+        """Add ``member`` anywhere on the accessible cells, with every heading offset."""
+        if member in self.members:
+            raise ValueError(f"member {member!r} joined twice")
+        xy = self.floorplan.cell_xy_m
+        n = len(xy)
+        hyps = self._fresh(xy, np.zeros(2), np.zeros(n), np.full((n, len(self.rounds)), -1, np.int32), np.arange(n))
+        self.members[member] = _JMember(member, hyps, t_last_s=float(t_s))
+        self._after_change(member)
+
+    def set_position(self, member: str, cell: int, *, t_s: float | None = None) -> MemberState:
+        """A known position (an entry point): every hypothesis of ``member`` restarts on ``cell``."""
+        m = self._get(member)
+        xy = self.floorplan.cell_xy_m[int(cell)][None, :]
+        hist = np.full((1, len(self.rounds)), -1, np.int32)
+        m.hyps = self._fresh(xy, m.p.copy(), np.zeros(1), hist, np.array([int(cell)]))
+        m.belief = None
+        self._drop_pairs(member)
+        self._after_change(member)
+        return self.state(member)
+
+    def _get(self, member: str) -> _JMember:
+        if member not in self.members:
+            raise KeyError(f"no member {member!r}; members: {', '.join(self.members) or '(none)'}")
+        return self.members[member]
+
+    def _drop_pairs(self, member: str) -> None:
+        m = self.members[member]
+        m.paired = False
+        for key in [k for k in self.pair if member in k]:
+            del self.pair[key]
+        for key in [k for k in self.msgs if member in k]:
+            del self.msgs[key]
+
+    # ------------------------------------------------------------------ events
+
+    def displacement(self, member: str, displacement: Displacement) -> MemberState:
+        """Move every hypothesis of ``member`` by the event (rotated by its δ); walls weigh it."""
+        m = self._get(member)
+        d = displacement
+        pr = self.params
+        if pr.regrid_gap_s is not None and float(d.t_s) - m.t_last_s - 2.0 > pr.regrid_gap_s and m.walked_m > 0:
+            self._regrid(m)
+        elif pr.branch_every_m is not None and m.paired and m.walked_m - m.walked_at_branch_m >= pr.branch_every_m:
+            self._regrid(m, relative=True)
+        m.p = m.p + np.array([d.dx_m, d.dy_m], float)
+        m.t_last_s = float(d.t_s)
+        m.walked_m += d.length_m
+        h = m.hyps
+        new_xy = h.anchor_xy + h.scale[:, None] * _rotate(m.p[None, :] - h.anchor_p, h.delta)
+        hit = segment_hits_wall(self.floorplan, h.xy, new_xy)
+        h.unary = h.unary + np.where(hit, self._log_wall, 0.0)
+        h.xy = new_xy
+        c = self.floorplan.cell_index_at_xy(new_xy)
+        h.cell = np.where(c >= 0, c, h.cell)
+        if m.belief is not None:
+            m.belief = m.belief + np.where(hit, self._log_wall, 0.0)
+        self._prune(m)
+        self._after_change(member)
+        self._update_convergence(m)
+        return self.state(member)
+
+    def _regrid(self, m: _JMember, relative: bool = False) -> None:
+        """Re-anchor every hypothesis where it stands, with children over heading offsets.
+
+        After a long stop (``relative=False``) each child takes one δ of the whole grid (the phone
+        may sit differently now); every ``branch_every_m`` walked (``relative=True``) the children
+        take the parent's δ plus ``branch_offsets_deg`` with a N(0, ``branch_sigma_deg``²) prior:
+        piecewise-rigid tracks, so a compass that drifts or settles is followed.  A child inherits
+        its parent's unary, wall history, pair rows and messages (the past is the parent's)."""
+        pr = self.params
+        h = m.hyps
+        if relative:
+            d_deg = np.asarray(pr.branch_offsets_deg, float)
+            k_rel = np.asarray(pr.branch_scales, float)
+            d_deg, k_rel = (a.reshape(-1) for a in np.meshgrid(d_deg, k_rel, indexing="ij"))
+            rel = np.radians(d_deg)
+            log_prior = -0.5 * (d_deg / pr.branch_sigma_deg) ** 2 - 0.5 * (np.log(k_rel) / pr.branch_scale_sigma) ** 2
+        else:
+            rel, k_rel, log_prior = self._deltas, np.ones(len(self._deltas)), self._log_prior
+        K = len(rel)
+        score = h.unary if m.belief is None else m.belief
+        limit = pr.max_hypotheses * (1 if m.paired else 4)
+        keep = np.sort(np.argsort(-score, kind="stable")[: max(1, limit // K)])
+        h = h.take(keep)
+        parent = np.repeat(np.arange(len(keep)), K)
+        delta = np.tile(rel, len(keep)) + (h.delta[parent] if relative else 0.0)
+        scale = np.tile(k_rel, len(keep)) * h.scale[parent]
+        m.hyps = _Hyps(anchor_xy=h.xy[parent], anchor_p=np.tile(m.p, (len(parent), 1)), delta=delta, scale=scale,
+                       unary=h.unary[parent] + np.tile(log_prior, len(keep)), xy=h.xy[parent], cell=h.cell[parent],
+                       hist=h.hist[parent])
+        for key in list(self.pair):
+            if key[0] == m.name:
+                self.pair[key] = self.pair[key][keep][parent]
+            elif key[1] == m.name:
+                self.pair[key] = self.pair[key][:, keep][:, parent]
+        for key in list(self.msgs):
+            if key[1] == m.name:
+                self.msgs[key] = self.msgs[key][keep][parent]
+        if m.belief is not None:
+            m.belief = m.belief[keep][parent] + np.tile(log_prior, len(keep))
+        m.walked_at_branch_m = m.walked_m
+
+    def beacon_round(self, t_s: float, pathloss_db: Mapping[str, Mapping[str, float]]) -> dict:
+        """One round of beacons: add each pair's likelihood to its history matrix; BP now and then."""
+        obs = []
+        heard_by = {}
+        for j, row in pathloss_db.items():
+            for i, m_db in row.items():
+                if i != j and i in self.members and j in self.members:
+                    obs.append((j, i, float(m_db)))
+                    heard_by.setdefault(i, set()).add(j)
+        receivers = {j for j, row in pathloss_db.items() if any(i in self.members and i != j for i in row)}
+        if self.params.max_pathloss_db is not None:
+            senders = set(heard_by)
+            for j in receivers:
+                row = pathloss_db.get(j, {})
+                for i in senders:
+                    if i != j and i not in row:
+                        obs.append((j, i, None))
+        for name, m in self.members.items():
+            m.hyps.hist = np.concatenate([m.hyps.hist, m.hyps.cell[:, None].astype(np.int32)], axis=1)
+            row = pathloss_db.get(name, {})
+            m.heard = sum(1 for i in row if i in self.members and i != name)
+            m.n_scans += m.heard > 0
+        self.rounds.append((float(t_s), obs))
+        r = len(self.rounds) - 1
+        for (j, i, m_db) in obs:
+            key = (i, j) if (i, j) in self.pair else (j, i)
+            if key in self.pair:
+                a, b = key
+                self.pair[key] += self._loglik(self.members[a].hyps.hist[:, r], self.members[b].hyps.hist[:, r], m_db)
+        self._rounds_since_bp += 1
+        self._dirty = self._dirty or bool(obs)
+        touched = {n for ob in obs for n in ob[:2]}
+        if self._rounds_since_bp >= self.params.bp_every_rounds:
+            self._bp()
+        self._views.clear()
+        for name in touched:
+            self._update_convergence(self.members[name])
+        return {}
+
+    def _loglik(self, ca: np.ndarray, cb: np.ndarray, m_db: float | None) -> np.ndarray:
+        """(H_a, H_b) log-likelihood of one beacon between a's and b's hypotheses (cells), float32.
+
+        Fast path: the path loss is stored once quantised to ``LOSS_STEP_DB`` (a uint16 matrix over
+        the cells, up to 6,000 cells) and the likelihood of this beacon is tabulated over those
+        levels, so a round costs two gathers per pair; :meth:`_loglik_reference` is the formula."""
+        if self._Lq is None and self.rssmap.n <= 6000:
+            L = np.asarray(self.rssmap.matrix(), dtype=np.float64)
+            self._L0 = float(L.min())
+            q = np.rint((L - self._L0) / LOSS_STEP_DB)
+            if q.max() < 65535:
+                self._Lq = q.astype(np.uint16)
+        if self._Lq is None:
+            return self._loglik_reference(ca, cb, m_db).astype(np.float32)
+        levels = self._L0 + LOSS_STEP_DB * np.arange(int(self._Lq.max()) + 1)
+        table = self._loglik_of_loss(levels, m_db).astype(np.float32)
+        out = table[self._Lq[np.maximum(ca, 0)[:, None], np.maximum(cb, 0)[None, :]]]
+        if (ca < 0).any() or (cb < 0).any():  # rounds before a hypothesis existed (a later entry point)
+            out[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
+        return out
+
+    def _loglik_of_loss(self, L: np.ndarray, m_db: float | None) -> np.ndarray:
+        """log(ε + (1 − ε) λ(L)), λ the Gaussian of the heard beacon or Φ of the one not heard."""
+        pr = self.params
+        if m_db is None:
+            like = ndtr((L - pr.max_pathloss_db) / pr.sigma_db)
+        else:
+            like = np.exp(-0.5 * ((m_db - L) / pr.sigma_db) ** 2)
+        return np.log(pr.outlier + (1.0 - pr.outlier) * like)
+
+    def _loglik_reference(self, ca: np.ndarray, cb: np.ndarray, m_db: float | None) -> np.ndarray:
+        """Plain reference of :meth:`_loglik`: the path loss looked up exactly, the formula applied."""
+        ok = (ca >= 0)[:, None] & (cb >= 0)[None, :]
+        L = self.rssmap.pathloss_db(np.maximum(ca, 0)[:, None], np.maximum(cb, 0)[None, :])
+        return np.where(ok, self._loglik_of_loss(L, m_db), 0.0)
+
+    # ------------------------------------------------------------------ pairing, pruning, BP
+
+    def _after_change(self, member: str) -> None:
+        self._views.clear()
+        m = self.members[member]
+        if not m.paired and len(m.hyps) <= self.params.max_hypotheses:
+            m.paired = True
+            for other, o in self.members.items():
+                if other != member and o.paired:
+                    self._make_pair(member, other)
+            self._dirty = True
+
+    def _make_pair(self, a: str, b: str) -> None:
+        """Build ``M_ab`` by replaying every round so far."""
+        ha, hb = self.members[a].hyps, self.members[b].hyps
+        M = np.zeros((len(ha), len(hb)), dtype=np.float32)
+        for r, (_, obs) in enumerate(self.rounds):
+            for (j, i, m_db) in obs:
+                if {i, j} == {a, b}:
+                    M += self._loglik(ha.hist[:, r], hb.hist[:, r], m_db)
+        self.pair[(a, b)] = M
+
+    def _prune(self, m: _JMember) -> None:
+        belief = m.hyps.unary if m.belief is None else m.belief
+        score = belief if self.params.prune_on_belief else m.hyps.unary
+        keep = np.flatnonzero(score >= score.max() - self.params.prune_nats)
+        if m.paired and keep.size > self.params.max_hypotheses:
+            keep = keep[np.argsort(-belief[keep], kind="stable")[: self.params.max_hypotheses]]
+            keep.sort()
+        if keep.size == len(score):
+            return
+        m.hyps = m.hyps.take(keep)
+        if m.belief is not None:
+            m.belief = m.belief[keep]
+        for key in list(self.pair):
+            if key[0] == m.name:
+                self.pair[key] = self.pair[key][keep]
+            elif key[1] == m.name:
+                self.pair[key] = self.pair[key][:, keep]
+        for key in list(self.msgs):
+            if key[1] == m.name:
+                self.msgs[key] = self.msgs[key][keep]
+
+    def _factor(self, a: str, b: str) -> np.ndarray:
+        F = self.pair[(a, b)] if (a, b) in self.pair else self.pair[(b, a)].T
+        return F if self.params.pair_weight == 1.0 else self.params.pair_weight * F
+
+    def _bp(self) -> None:
+        """Loopy BP over the paired members (sum-product, log domain, damped, warm-started)."""
+        self._rounds_since_bp = 0
+        if not self._dirty:
+            return
+        self._dirty = False
+        names = [n for n, m in self.members.items() if m.paired]
+        edges = [(a, b) for a in names for b in names if a != b and ((a, b) in self.pair or (b, a) in self.pair)]
+        for a, b in edges:
+            if (a, b) not in self.msgs:
+                self.msgs[(a, b)] = np.zeros(len(self.members[b].hyps))
+        lam = self.params.bp_damping
+        for _ in range(self.params.bp_iterations):
+            new, change = {}, 0.0
+            for a, b in edges:
+                inc = self.members[a].hyps.unary + sum((self.msgs[(c, x)] for (c, x) in edges if x == a and c != b), 0.0)
+                mm = _log_marginal_over_rows(self._factor(a, b), np.asarray(inc, dtype=np.float32))
+                top = mm.max()
+                mm = mm - top if np.isfinite(top) else np.zeros_like(mm)  # no support at all: no message
+                new[(a, b)] = lam * self.msgs[(a, b)] + (1 - lam) * mm
+                change = max(change, float(np.max(np.abs(new[(a, b)] - self.msgs[(a, b)]), initial=0.0)))
+            self.msgs.update(new)
+            if change < self.params.bp_tolerance_nats:  # warm-started messages settle in a few sweeps
+                break
+        for n in names:
+            m = self.members[n]
+            m.belief = m.hyps.unary + sum((self.msgs[(c, x)] for (c, x) in edges if x == n), 0.0)
+            m.belief = np.asarray(m.belief, float) * np.ones(len(m.hyps))
+            self._prune(m)
+
+    # ------------------------------------------------------------------ reading out
+
+    def _weights(self, m: _JMember) -> np.ndarray:
+        s = m.hyps.unary if m.belief is None else m.belief
+        s = np.where(np.isfinite(s), s, -np.inf)
+        top = s.max()
+        if not np.isfinite(top):  # every hypothesis ruled out to machine precision: fall back to the walls
+            s, top = m.hyps.unary, m.hyps.unary.max()
+        w = np.exp(s - top)
+        return w / w.sum()
+
+    def _summary(self, m: _JMember):
+        """(cells, cell weights, centre, spread, radius) of the member's position belief."""
+        fp = self.floorplan
+        w = self._weights(m)
+        cw = np.bincount(m.hyps.cell, weights=w, minlength=fp.n_accessible)
+        top = int(np.argmax(cw))
+        # a hypothesis off the plan (walked through a wall) is reported at its last accessible cell
+        on_plan = fp.cell_index_at_xy(m.hyps.xy) >= 0
+        xy = np.where(on_plan[:, None], m.hyps.xy, fp.cell_xy_m[m.hyps.cell])
+        d_top = np.hypot(*(xy - fp.cell_xy_m[top]).T)
+        near = (d_top <= self.params.converge_radius_m) | (m.hyps.cell == top)
+        centre = (w[near, None] * xy[near]).sum(axis=0) / w[near].sum()
+        d = np.hypot(*(xy - centre).T)
+        order = np.argsort(d)
+        cum = np.cumsum(w[order])
+        radius = float(d[order][min(np.searchsorted(cum, self.params.converge_mass), len(d) - 1)])
+        spread = float(np.sqrt((w * d**2).sum()))
+        order_c = np.argsort(-cw)
+        cum_c = np.cumsum(cw[order_c])
+        n_keep = int(min(np.searchsorted(cum_c, self.params.converge_mass) + 1, np.count_nonzero(cw)))
+        cells = np.sort(order_c[:n_keep])
+        return cells, cw[cells], (float(centre[0]), float(centre[1])), spread, radius
+
+    def _update_convergence(self, m: _JMember) -> None:
+        pr = self.params
+        *_, radius = self._summary(m)
+        if m.latched:
+            if radius > pr.release_radius_m:
+                m.latched, m.hold = False, 0
+            return
+        m.hold = m.hold + 1 if radius <= pr.converge_radius_m else 0
+        if m.hold >= pr.converge_hold:
+            m.latched = True
+            if m.distance_at_convergence_m is None:
+                m.distance_at_convergence_m = m.walked_m
+
+    def state(self, member: str) -> MemberState:
+        """The current :class:`clips_fusion.team.MemberState` of ``member``."""
+        m = self._get(member)
+        if member in self._views:
+            return self._views[member]
+        cells, w, centre, spread, radius = self._summary(m)
+        cells.setflags(write=False)
+        w.setflags(write=False)
+        tight = spread <= 4.0 or m.latched
+        view = MemberState(
+            name=member, t_s=m.t_last_s, candidates=cells, weights=w, n_candidates=int(cells.size), converged=m.latched,
+            centre_xy_m=centre, spread_m=spread if not m.latched else min(spread, radius), n_components=1 if tight else 2,
+            distance_walked_m=m.walked_m, distance_at_convergence_m=m.distance_at_convergence_m,
+            anchor=None, heard=m.heard, matched=m.heard, n_reseeds=0, n_scans=m.n_scans, radius_m=radius)
+        self._views[member] = view
+        return view
+
+    def snapshot(self) -> dict[str, MemberState]:
+        return {n: self.state(n) for n in self.members}

@@ -1,0 +1,179 @@
+"""The joint engine (clips_fusion.joint): walls, replayed pair histories, a team on a floor plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from clips_fusion.demo_scenario import FLOORPLANS, simulate_beacons, team_routes
+from clips_fusion.floorplan import load_floorplan, parse_text_grid
+from clips_fusion.joint import JointParams, JointTeamLocalizer, segment_hits_wall, segment_hits_wall_reference
+from clips_fusion.locate import EVENT_DISPLACEMENT, merge_events
+from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
+from clips_fusion.scenario import group_rounds
+from pdr.displacement import Displacement
+
+from conftest import SMALL_PLAN_TEXT
+
+PLAN = parse_text_grid(SMALL_PLAN_TEXT)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(-4.0, 40.0)] * 4), min_size=1, max_size=8))
+def test_segment_wall_test_agrees_with_the_reference(segs):
+    s = np.array(segs, dtype=float)
+    a, b = s[:, :2], s[:, 2:]
+    assert np.array_equal(segment_hits_wall(PLAN, a, b), segment_hits_wall_reference(PLAN, a, b))
+
+
+def test_params_are_validated():
+    with pytest.raises(ValueError, match="heading_offsets_deg"):
+        JointParams(heading_offsets_deg=())
+    with pytest.raises(ValueError, match="wall_likelihood"):
+        JointParams(wall_likelihood=2.0)
+    with pytest.raises(ValueError, match="max_hypotheses"):
+        JointParams(max_hypotheses=3)
+
+
+def _walk(route_xy, speed_mps, t0_s, dt_s=0.5):
+    seg = np.hypot(*np.diff(route_xy, axis=0).T)
+    s = np.r_[0.0, np.cumsum(seg)]
+    t = t0_s + np.arange(0.0, s[-1] / speed_mps, dt_s)
+    d = (t - t0_s) * speed_mps
+    return t, np.column_stack([np.interp(d, s, route_xy[:, 0]), np.interp(d, s, route_xy[:, 1])])
+
+
+def _events(t_s, xy_m, delta_deg, cell_m=2.0):
+    """Displacement events every cell_m of the true track, rotated by a heading offset δ (the
+    phone's compass error: the walked heading θ is read as θ + δ)."""
+    s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xy_m, axis=0).T))]
+    marks = np.arange(cell_m, s[-1], cell_m)
+    ts = np.interp(marks, s, t_s)
+    pts = np.column_stack([np.interp(marks, s, xy_m[:, 0]), np.interp(marks, s, xy_m[:, 1])])
+    d = np.diff(np.vstack([xy_m[:1], pts]), axis=0)
+    c, sn = np.cos(np.radians(delta_deg)), np.sin(np.radians(delta_deg))
+    d = np.column_stack([c * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + c * d[:, 1]])
+    return [Displacement(float(t), float(v[0]), float(v[1]), ((0.04, 0.0), (0.0, 0.04))) for t, v in zip(ts, d)]
+
+
+@pytest.fixture(scope="module")
+def team_run():
+    """Four members on building48, phones whose headings are off by 0, +20, −30 and +10 degrees."""
+    fp = load_floorplan(FLOORPLANS / "building48.txt")
+    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    rng = np.random.default_rng(7)
+    routes = team_routes(fp, 4, 90.0, rng)
+    names = ["a", "b", "c", "d"]
+    offsets = {"a": 0.0, "b": 20.0, "c": -30.0, "d": 10.0}
+    tracks = {n: _walk(r, 1.3, 0.0) for n, r in zip(names, routes)}
+    log = simulate_beacons(tracks, fp, rmap, rng, sigma_db=4.0)
+    rounds = group_rounds(log, 20.0, 1.0)
+    disp = {n: _events(*tracks[n], offsets[n]) for n in names}
+    eng = JointTeamLocalizer(fp, rmap, JointParams(max_pathloss_db=115.0))
+    for n in names:
+        eng.join(n, 0.0)
+    for t, kind, who, payload in merge_events(disp, rounds):
+        if kind == EVENT_DISPLACEMENT:
+            eng.displacement(who, payload)
+        else:
+            eng.beacon_round(t, payload.pathloss_db)
+    return fp, eng, tracks, names
+
+
+def test_a_team_with_rotated_compasses_converges_on_the_truth(team_run):
+    fp, eng, tracks, names = team_run
+    for n in names:
+        st_ = eng.state(n)
+        truth = tracks[n][1][-1]
+        assert st_.converged, n
+        assert np.hypot(*(np.array(st_.centre_xy_m) - truth)) <= 3.0, n
+        assert st_.distance_at_convergence_m <= 60.0, n
+
+
+def test_incremental_pair_histories_equal_a_replay(team_run):
+    """M_ab summed round by round (through pruning) equals M_ab rebuilt from the kept rounds."""
+    _, eng, _, names = team_run
+    assert eng.pair
+    for (a, b), M in eng.pair.items():
+        kept = M.copy()
+        eng._make_pair(a, b)
+        assert np.allclose(eng.pair[(a, b)], kept)
+
+
+def test_a_known_start_collapses_the_hypotheses_to_it():
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap)
+    eng.join("a")
+    assert len(eng.members["a"].hyps) == PLAN.n_accessible * len(eng.params.heading_offsets_deg)
+    cell = 5
+    st_ = eng.set_position("a", cell)
+    assert np.allclose(st_.centre_xy_m, PLAN.cell_xy_m[cell])
+    assert st_.radius_m < 1e-9
+
+
+def test_clips_locate_engine_joint_end_to_end(tmp_path, capsys):
+    """`clips locate --engine joint` on a small generated scenario: outputs written, JSON summary."""
+    import json
+    import warnings
+
+    from clips_fusion.cli import main
+    from clips_fusion.demo_scenario import DemoConfig, build_demo_scenario
+
+    d = tmp_path / "small"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=40, fs_hz=25.0))
+        code = main(["locate", str(d), "--out", str(tmp_path / "out"), "--engine", "joint", "--json", "--quiet",
+                     "--no-figures"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    members = summary["members"] if isinstance(summary, dict) and "members" in summary else summary
+    assert len(members) == 3
+    rows = (tmp_path / "out" / "positions.csv").read_text().splitlines()
+    assert rows[0].startswith("t_s,member,x_m,y_m,n_candidates,converged")
+    assert len(rows) > 10
+
+
+def test_locate_settings_validate_the_engine():
+    from clips_fusion.locate import LocateSettings
+
+    with pytest.raises(ValueError, match="engine"):
+        LocateSettings(engine="magic")
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=12),
+       st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=12),
+       st.one_of(st.none(), st.floats(40.0, 130.0)))
+def test_tabulated_beacon_likelihood_agrees_with_the_formula(ca, cb, m_db):
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
+    ca, cb = np.array(ca), np.array(cb)
+    fast, ref = eng._loglik(ca, cb, m_db), eng._loglik_reference(ca, cb, m_db)
+    assert fast.shape == ref.shape == (len(ca), len(cb))
+    # the stored loss is off by at most LOSS_STEP_DB / 2, and |d log-likelihood / dL| stays below
+    # 3 / σ (the slope z/σ of the Gaussian, z < 3 before the outlier floor ε takes over)
+    from clips_fusion.joint import LOSS_STEP_DB
+
+    assert np.allclose(fast, ref, rtol=0, atol=LOSS_STEP_DB / 2 * 3 / eng.params.sigma_db + 1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 6), st.integers(0, 2**31 - 1))
+def test_bp_message_sum_agrees_with_scipy_logsumexp(n_rows, n_cols, seed):
+    from scipy.special import logsumexp
+
+    from clips_fusion.joint import _log_marginal_over_rows
+
+    rng = np.random.default_rng(seed)
+    F = rng.normal(0, 20, (n_rows, n_cols)).astype(np.float32)
+    inc = rng.normal(0, 20, n_rows).astype(np.float32)
+    F[rng.random(F.shape) < 0.2] = -np.inf  # ruled-out pairs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ref = logsumexp(F.astype(float) + inc[:, None].astype(float), axis=0)
+    got = _log_marginal_over_rows(F, inc)
+    assert np.array_equal(np.isfinite(got), np.isfinite(ref))
+    ok = np.isfinite(ref)
+    assert np.allclose(got[ok], ref[ok], rtol=1e-5, atol=1e-3)
