@@ -10,8 +10,9 @@ y north, m): the member starts there instead of anywhere, and its dead reckoning
 floor plan from there (the walls correct its heading and stride, so it stays a good anchor for the
 others).  sensitivity_dbm (optional, default -95) is the receivers' sensitivity: a beacon a member
 did not hear, in a round where it heard others and the sender was heard by someone, tells that the
-two were far apart or walled off.  A member is converged when 90 % of its belief lies within 3 m
-of its estimate (the credible radius), held for 3 events.
+two were far apart or walled off.  An image floor plan takes its scale from pixel_m (metres per
+pixel) or width_m (the image's width in metres).  A member is converged when 90 % of its belief
+lies within 3 m of its estimate (the credible radius), held for 3 events.
 
 Then, in time order, it dead-reckons each member (displacement events every cell_m walked),
 matches the path losses of each beacon round against the simulated RSS map (Algorithm 1; here the
