@@ -290,6 +290,7 @@ class JointTeamLocalizer:
         hist = np.full((1, len(self.rounds)), -1, np.int32)
         m.hyps = self._fresh(xy, m.p.copy(), np.zeros(1), hist, np.array([int(cell)]))
         m.belief = None
+        m.walked_at_branch_m = m.walked_m  # the next branching counts from the known position
         self._drop_pairs(member)
         self._after_change(member)
         return self.state(member)
@@ -377,7 +378,9 @@ class JointTeamLocalizer:
         m.walked_at_branch_m = m.walked_m
 
     def beacon_round(self, t_s: float, pathloss_db: Mapping[str, Mapping[str, float]]) -> dict:
-        """One round of beacons: add each pair's likelihood to its history matrix; BP now and then."""
+        """One round of beacons: add each pair's likelihood to its history matrix; BP now and then.
+
+        Returns an empty dict (no per-round feasible sets: the evidence lives in the pair matrices)."""
         obs = []
         heard_by = {}
         for j, row in pathloss_db.items():
