@@ -15,6 +15,7 @@ against the truth, and where the pictures are.  DIR holds the same files as `cli
 Examples:
   clips demo
   clips demo --out /tmp/clips-demo --json
+  clips demo --engine joint                                  # the joint engine (about 16 s)
   clips locate recordings/demo --out out/demo --no-share     # the same scenario without sharing
 """
 
@@ -33,6 +34,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--regenerate", action="store_true", help="generate the scenario into DIR/scenario/ instead of using recordings/demo/")
     parser.add_argument("--members", type=int, default=5, metavar="N", help="team size when generating (2-8, default 5)")
     parser.add_argument("--seed", type=int, default=2026, help="random seed when generating (default 2026)")
+    parser.add_argument("--engine", choices=("clips", "joint"), default="clips",
+                        help="team engine, as in clips locate (default clips; joint: track hypotheses of the whole team)")
     parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -64,7 +67,7 @@ def run(args) -> int:
         with atomic_output_dir(folder) as tmp:  # a failed generation leaves no half-written scenario
             build_demo_scenario(tmp, cfg, progress=None if args.quiet else (lambda m: print(f"demo:   {m}", file=sys.stderr, flush=True)))
     scenario = load_scenario(folder)
-    result = locate_to(scenario, out, args, LocateSettings(), "demo", quiet=args.quiet)
+    result = locate_to(scenario, out, args, LocateSettings(engine=args.engine), "demo", quiet=args.quiet)
     if args.json:
         print(json.dumps(summary_json(result, scenario.spec.name), indent=2))
         return 0
@@ -72,5 +75,6 @@ def run(args) -> int:
     print(f"CLIPS demo: {n} members on {scenario.floorplan.n_accessible} cells of {scenario.spec.cell_m:g} m "
           f"({scenario.spec.floorplan.name}), scenario {folder}")
     print(format_summary(result, out, scenario.truth is not None))
-    print(f"done in {time.perf_counter() - t0:.1f} s; rerun with `clips locate {shlex.quote(str(folder))} --out DIR`")
+    engine = "" if args.engine == "clips" else f" --engine {args.engine}"
+    print(f"done in {time.perf_counter() - t0:.1f} s; rerun with `clips locate {shlex.quote(str(folder))} --out DIR{engine}`")
     return 0
