@@ -256,6 +256,7 @@ class JointTeamLocalizer:
         self._rounds_since_bp = 0
         self._dirty = False
         self._views: dict[str, MemberState] = {}
+        self._summaries: dict[str, tuple] = {}  # member -> _summary, until the next event
         self._Lq: np.ndarray | None = None  # path loss quantised to LOSS_STEP_DB (uint16), built on first use
         self._L0 = 0.0
         self._deltas = np.radians(np.asarray(self.params.heading_offsets_deg, float))
@@ -365,14 +366,7 @@ class JointTeamLocalizer:
         m.hyps = _Hyps(anchor_xy=h.xy[parent], anchor_p=np.tile(m.p, (len(parent), 1)), delta=delta, scale=scale,
                        unary=h.unary[parent] + np.tile(log_prior, len(keep)), xy=h.xy[parent], cell=h.cell[parent],
                        hist=h.hist[parent])
-        for key in list(self.pair):
-            if key[0] == m.name:
-                self.pair[key] = self.pair[key][keep][parent]
-            elif key[1] == m.name:
-                self.pair[key] = self.pair[key][:, keep][:, parent]
-        for key in list(self.msgs):
-            if key[1] == m.name:
-                self.msgs[key] = self.msgs[key][keep][parent]
+        self._reindex(m.name, keep[parent])
         if m.belief is not None:
             m.belief = m.belief[keep][parent] + np.tile(log_prior, len(keep))
         m.walked_at_branch_m = m.walked_m
@@ -413,7 +407,7 @@ class JointTeamLocalizer:
         touched = {n for ob in obs for n in ob[:2]}
         if self._rounds_since_bp >= self.params.bp_every_rounds:
             self._bp()
-        self._views.clear()
+        self._clear_views()
         for name in touched:
             self._update_convergence(self.members[name])
         return {}
@@ -457,7 +451,7 @@ class JointTeamLocalizer:
     # ------------------------------------------------------------------ pairing, pruning, BP
 
     def _after_change(self, member: str) -> None:
-        self._views.clear()
+        self._clear_views()
         m = self.members[member]
         if not m.paired and len(m.hyps) <= self.params.max_hypotheses:
             m.paired = True
@@ -488,14 +482,18 @@ class JointTeamLocalizer:
         m.hyps = m.hyps.take(keep)
         if m.belief is not None:
             m.belief = m.belief[keep]
+        self._reindex(m.name, keep)
+
+    def _reindex(self, member: str, idx: np.ndarray) -> None:
+        """Keep (or repeat) ``member``'s hypotheses ``idx`` in its pair matrices and incoming messages."""
         for key in list(self.pair):
-            if key[0] == m.name:
-                self.pair[key] = self.pair[key][keep]
-            elif key[1] == m.name:
-                self.pair[key] = self.pair[key][:, keep]
+            if key[0] == member:
+                self.pair[key] = self.pair[key][idx]
+            elif key[1] == member:
+                self.pair[key] = self.pair[key][:, idx]
         for key in list(self.msgs):
-            if key[1] == m.name:
-                self.msgs[key] = self.msgs[key][keep]
+            if key[1] == member:
+                self.msgs[key] = self.msgs[key][idx]
 
     def _factor(self, a: str, b: str) -> np.ndarray:
         F = self.pair[(a, b)] if (a, b) in self.pair else self.pair[(b, a)].T
@@ -527,8 +525,7 @@ class JointTeamLocalizer:
                 break
         for n in names:
             m = self.members[n]
-            m.belief = m.hyps.unary + sum((self.msgs[(c, x)] for (c, x) in edges if x == n), 0.0)
-            m.belief = np.asarray(m.belief, float) * np.ones(len(m.hyps))
+            m.belief = np.asarray(m.hyps.unary + sum((self.msgs[(c, x)] for (c, x) in edges if x == n), 0.0), float)
             self._prune(m)
 
     # ------------------------------------------------------------------ reading out
@@ -565,9 +562,19 @@ class JointTeamLocalizer:
         cells = np.sort(order_c[:n_keep])
         return cells, cw[cells], (float(centre[0]), float(centre[1])), spread, radius
 
+    def _clear_views(self) -> None:
+        self._views.clear()
+        self._summaries.clear()
+
+    def _summary_of(self, m: _JMember):
+        """:meth:`_summary`, computed once per member between events."""
+        if m.name not in self._summaries:
+            self._summaries[m.name] = self._summary(m)
+        return self._summaries[m.name]
+
     def _update_convergence(self, m: _JMember) -> None:
         pr = self.params
-        *_, radius = self._summary(m)
+        *_, radius = self._summary_of(m)
         if m.latched:
             if radius > pr.release_radius_m:
                 m.latched, m.hold = False, 0
@@ -583,7 +590,8 @@ class JointTeamLocalizer:
         m = self._get(member)
         if member in self._views:
             return self._views[member]
-        cells, w, centre, spread, radius = self._summary(m)
+        cells, w, centre, spread, radius = self._summary_of(m)
+        cells, w = cells.copy(), w.copy()
         cells.setflags(write=False)
         w.setflags(write=False)
         tight = spread <= 4.0 or m.latched
