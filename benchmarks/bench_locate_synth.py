@@ -53,6 +53,7 @@ final error (m).  Per case and variant: converged members, converged within 50 m
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -233,6 +234,9 @@ def case_config(case: Case, generated: dict[str, Path]):
                       stride_errors_frac=strides if realistic or case.phones == "stride" else (0.0,))
 
 
+JOINT_OPTIONS: dict = {}  # --joint-options: JointParams keywords of the "joint" variant (experiments)
+
+
 def variant_settings(names=VARIANTS):
     """The settings of each variant (``names`` picks them, in order)."""
     from clips_fusion.locate import LocateSettings
@@ -241,7 +245,7 @@ def variant_settings(names=VARIANTS):
     all_ = {
         "CLIPS": LocateSettings(**base),
         # clips locate --engine joint: joint track hypotheses (start, compass offset) of the team
-        "joint": LocateSettings(**base, engine="joint"),
+        "joint": LocateSettings(**base, engine="joint", engine_options=dict(JOINT_OPTIONS)),
         "no sharing": LocateSettings(**base, share_locations=False, share_feasible=False),
         "DR only": LocateSettings(**base, use_rss=False),
         # the dead-reckoning model widened to cover a constant compass offset (settings only)
@@ -467,7 +471,10 @@ def main(argv=None) -> int:
                     "dead-reckoning model at 30° (default 12°), CLIPS with step headings snapped to the plan's axes, "
                     "and CLIPS with displacements cut from the truth")
     ap.add_argument("--figures", default=None, metavar="DIR", help="write tracks / candidates PNGs of every case CLIPS fails into DIR")
+    ap.add_argument("--joint-options", default="{}", help="JSON: JointParams keywords of the joint variant (experiments)")
+    ap.add_argument("--variants", default=None, help=f"comma-separated subset of {','.join(VARIANTS)} (default: all)")
     args = ap.parse_args(argv)
+    JOINT_OPTIONS.update(json.loads(args.joint_options))
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else ([1] if args.quick else [1, 2])
     if args.floors:
         floors = [f.strip() for f in args.floors.split(",") if f.strip()]
@@ -482,6 +489,12 @@ def main(argv=None) -> int:
         generated = write_generated_floors(Path(tmp))
         cases = design(floors, seeds, args.quick)
         variants = VARIANTS + (EXTRA_VARIANTS if args.extra else ())
+        if args.variants:
+            keep = [v.strip() for v in args.variants.split(",")]
+            bad = [v for v in keep if v not in variants]
+            if bad:
+                ap.error(f"unknown variants {bad}; choose from {', '.join(variants)}")
+            variants = tuple(keep)
         jobs = [(c, generated, tmp, args.figures, variants) for c in cases]
         print(f"{len(cases)} cases on {', '.join(floors)}; seeds {seeds}; {args.jobs} job(s)", flush=True)
         # the slowest (big floors) first so the pool ends together

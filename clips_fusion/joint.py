@@ -37,6 +37,15 @@ falls ``prune_nats`` below the best; a member enters the pair factors only once 
 ``max_hypotheses`` (until then its walls narrow it alone, and the rounds are kept and replayed for
 it when it enters: nothing is lost, only delayed).  ``benchmarks/diag_joint_start.py`` is the
 offline, whole-mission version of the same model.
+
+Tracks are piecewise rigid: every ``branch_every_m`` walked a paired member's hypotheses are
+re-anchored where they stand, with children over small changes of δ (and κ) and, by default, one
+cell east, west, north and south (``branch_jitter_m``): the track's own errors are then corrected
+rather than carried.  On a large floor the walls alone take long to bring a member down to
+``max_hypotheses`` (ILC site2/F4: 2,551 cells x 5 offsets, paired after about 45 m walked);
+``start_spacing_m`` thins the starts to one per block, which pairs members after about 20 m there
+but, on plans of narrow rooms and symmetric wings, lets a mirrored start that happens to sit on the
+lattice beat the true one (benchmarks/bench_locate_synth.py), so it is an option, not the default.
 """
 
 from __future__ import annotations
@@ -63,12 +72,20 @@ class JointParams:
     """Parameters of :class:`JointTeamLocalizer` (units in the names).
 
     heading_offsets_deg : grid of δ, the dead reckoning's heading offset (clockwise +).
+    start_spacing_m : None: a walk may start on every accessible cell; else one start per block of
+        about this side (:func:`start_cells`), fewer hypotheses on a large floor so members enter the
+        pair factors sooner (the start is then only known to the block until ``branch_jitter_m``
+        moves it; not the default: see the module notes).
     heading_prior_deg : σ_δ of the N(0, σ_δ²) prior on δ.
     regrid_gap_s : a member standing still (no displacement event) this long may have turned its
         phone: its hypotheses are re-anchored where they stand, each with the whole δ grid again.
     branch_every_m, branch_offsets_deg, branch_sigma_deg : every this many metres walked (once the
         member is in the pair factors) each hypothesis is re-anchored where it stands with children
         δ + Δ, Δ in the offsets, prior N(0, σ²) on Δ (None: rigid tracks).
+    branch_jitter_m : at each such re-anchoring, four more children keep the parent's δ and κ and
+        stand ±j east and ±j north of it (prior −½ nat; a child in a wall is dropped): process noise
+        on the position, so a track's accumulated stride and turn errors can be corrected by the
+        walls and beacons (None: one cell; 0: off).
     branch_scales, branch_scale_sigma : the children's stride-scale factors (κ → κ·f; the product
         with the offsets) and the σ of the N(0, σ²) prior on log f.
     wall_likelihood : ε_w, the weight of a step through a wall (soft: plans omit doors).
@@ -88,6 +105,8 @@ class JointParams:
     """
 
     heading_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)
+    start_spacing_m: float | None = None
+    branch_jitter_m: float | None = None
     heading_prior_deg: float = 15.0
     regrid_gap_s: float | None = 20.0
     branch_every_m: float | None = 20.0
@@ -133,11 +152,35 @@ class JointParams:
             raise ValueError(f"branch_offsets_deg = {self.branch_offsets_deg!r}: give 1 or more offsets in [-45, 45] degrees")
         if not (math.isfinite(self.branch_sigma_deg) and self.branch_sigma_deg > 0):
             raise ValueError(f"branch_sigma_deg = {self.branch_sigma_deg!r} must be > 0 degrees")
+        if self.branch_jitter_m is not None and not (math.isfinite(self.branch_jitter_m) and 0 <= self.branch_jitter_m <= 10):
+            raise ValueError(f"branch_jitter_m = {self.branch_jitter_m!r} must be in [0, 10] m or None (one cell)")
+        if self.start_spacing_m is not None and not (math.isfinite(self.start_spacing_m) and self.start_spacing_m > 0):
+            raise ValueError(f"start_spacing_m = {self.start_spacing_m!r} must be a positive number of metres or None")
         if self.regrid_gap_s is not None and not (math.isfinite(self.regrid_gap_s) and self.regrid_gap_s > 0):
             raise ValueError(f"regrid_gap_s = {self.regrid_gap_s!r} must be a positive number of seconds or None")
 
 
 # ----------------------------------------------------------------------------- geometry
+
+
+def start_cells(floorplan: FloorPlan, spacing_m: float | None) -> np.ndarray:
+    """Accessible cells where a member's walk may start: every cell (``spacing_m`` None), or one
+    per block of ``k x k`` cells, ``k = round(spacing_m / cell_m)``: the block's accessible cell
+    nearest the mean of its accessible cells (so a corridor one cell wide keeps a start in every
+    block it crosses).  Sorted cell indices."""
+    n = floorplan.n_accessible
+    k = 1 if spacing_m is None else max(1, int(round(spacing_m / floorplan.cell_m)))
+    if k == 1:
+        return np.arange(n)
+    rc = floorplan.accessible_rc
+    block = (rc[:, 0] // k) * (rc[:, 1].max() // k + 1) + rc[:, 1] // k
+    _, inv = np.unique(block, return_inverse=True)
+    cnt = np.bincount(inv)
+    mean = np.stack([np.bincount(inv, weights=rc[:, j]) / cnt for j in (0, 1)], axis=1)
+    d2 = ((rc - mean[inv]) ** 2).sum(axis=1)
+    order = np.lexsort((np.arange(n), d2, inv))  # by block, then distance to the block's mean
+    first = order[np.r_[True, inv[order][1:] != inv[order][:-1]]]
+    return np.sort(first)
 
 
 def _rotate(dxy: np.ndarray, delta_rad: np.ndarray) -> np.ndarray:
@@ -278,9 +321,10 @@ class JointTeamLocalizer:
         """Add ``member`` anywhere on the accessible cells, with every heading offset."""
         if member in self.members:
             raise ValueError(f"member {member!r} joined twice")
-        xy = self.floorplan.cell_xy_m
+        cells = start_cells(self.floorplan, self.params.start_spacing_m)
+        xy = self.floorplan.cell_xy_m[cells]
         n = len(xy)
-        hyps = self._fresh(xy, np.zeros(2), np.zeros(n), np.full((n, len(self.rounds)), -1, np.int32), np.arange(n))
+        hyps = self._fresh(xy, np.zeros(2), np.zeros(n), np.full((n, len(self.rounds)), -1, np.int32), cells)
         self.members[member] = _JMember(member, hyps, t_last_s=float(t_s))
         self._after_change(member)
 
@@ -347,14 +391,24 @@ class JointTeamLocalizer:
         its parent's unary, wall history, pair rows and messages (the past is the parent's)."""
         pr = self.params
         h = m.hyps
+        jitter = np.zeros((1, 2))
         if relative:
             d_deg = np.asarray(pr.branch_offsets_deg, float)
             k_rel = np.asarray(pr.branch_scales, float)
             d_deg, k_rel = (a.reshape(-1) for a in np.meshgrid(d_deg, k_rel, indexing="ij"))
-            rel = np.radians(d_deg)
             log_prior = -0.5 * (d_deg / pr.branch_sigma_deg) ** 2 - 0.5 * (np.log(k_rel) / pr.branch_scale_sigma) ** 2
+            jitter = np.zeros((len(d_deg), 2))
+            j = self.floorplan.cell_m if pr.branch_jitter_m is None else pr.branch_jitter_m
+            if j > 0:  # position children: the parent's δ and κ, moved by ±j east and north
+                steps = np.array([[j, 0.0], [-j, 0.0], [0.0, j], [0.0, -j]])
+                d_deg = np.r_[d_deg, np.zeros(4)]
+                k_rel = np.r_[k_rel, np.ones(4)]
+                log_prior = np.r_[log_prior, np.full(4, -0.5)]
+                jitter = np.vstack([jitter, steps])
+            rel = np.radians(d_deg)
         else:
             rel, k_rel, log_prior = self._deltas, np.ones(len(self._deltas)), self._log_prior
+            jitter = np.zeros((len(rel), 2))
         K = len(rel)
         score = h.unary if m.belief is None else m.belief
         limit = pr.max_hypotheses * (1 if m.paired else 4)
@@ -363,12 +417,17 @@ class JointTeamLocalizer:
         parent = np.repeat(np.arange(len(keep)), K)
         delta = np.tile(rel, len(keep)) + (h.delta[parent] if relative else 0.0)
         scale = np.tile(k_rel, len(keep)) * h.scale[parent]
-        m.hyps = _Hyps(anchor_xy=h.xy[parent], anchor_p=np.tile(m.p, (len(parent), 1)), delta=delta, scale=scale,
-                       unary=h.unary[parent] + np.tile(log_prior, len(keep)), xy=h.xy[parent], cell=h.cell[parent],
-                       hist=h.hist[parent])
+        xy = h.xy[parent] + np.tile(jitter, (len(keep), 1))
+        cell = self.floorplan.cell_index_at_xy(xy)
+        ok = (cell >= 0) | ~np.tile(jitter.any(axis=1), len(keep))  # a child moved into a wall is dropped
+        cell = np.where(cell >= 0, cell, h.cell[parent])
+        prior = np.tile(log_prior, len(keep))
+        parent, delta, scale, xy, cell, prior = parent[ok], delta[ok], scale[ok], xy[ok], cell[ok], prior[ok]
+        m.hyps = _Hyps(anchor_xy=xy, anchor_p=np.tile(m.p, (len(parent), 1)), delta=delta, scale=scale,
+                       unary=h.unary[parent] + prior, xy=xy, cell=cell, hist=h.hist[parent])
         self._reindex(m.name, keep[parent])
         if m.belief is not None:
-            m.belief = m.belief[keep][parent] + np.tile(log_prior, len(keep))
+            m.belief = m.belief[keep][parent] + prior
         m.walked_at_branch_m = m.walked_m
 
     def beacon_round(self, t_s: float, pathloss_db: Mapping[str, Mapping[str, float]]) -> dict:

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from clips_fusion.demo_scenario import FLOORPLANS, simulate_beacons, team_routes
 from clips_fusion.floorplan import load_floorplan, parse_text_grid
-from clips_fusion.joint import JointParams, JointTeamLocalizer, segment_hits_wall, segment_hits_wall_reference
+from clips_fusion.joint import JointParams, JointTeamLocalizer, segment_hits_wall, segment_hits_wall_reference, start_cells
 from clips_fusion.locate import EVENT_DISPLACEMENT, merge_events
 from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
 from clips_fusion.scenario import group_rounds
@@ -35,6 +35,35 @@ def test_params_are_validated():
         JointParams(wall_likelihood=2.0)
     with pytest.raises(ValueError, match="max_hypotheses"):
         JointParams(max_hypotheses=3)
+
+
+@pytest.mark.parametrize("plan", ["small", "building48", "corridors48"])
+@pytest.mark.parametrize("spacing_m", [None, 2.0, 4.0, 6.0, 9.0])
+def test_start_lattice_covers_every_accessible_cell(plan, spacing_m):
+    """One start per k x k block that holds an accessible cell: every accessible cell has a start
+    in its own block (so within (k - 1)·√2 cells), and no block has two."""
+    fp = PLAN if plan == "small" else load_floorplan(FLOORPLANS / f"{plan}.txt")
+    cells = start_cells(fp, spacing_m)
+    assert np.all(np.diff(cells) > 0) and cells.min() >= 0 and cells.max() < fp.n_accessible
+    k = 1 if spacing_m is None else max(1, round(spacing_m / fp.cell_m))
+    rc = fp.accessible_rc
+    block = lambda i: (int(rc[i, 0]) // k, int(rc[i, 1]) // k)  # noqa: E731
+    owners = [block(i) for i in cells]
+    assert len(set(owners)) == len(owners)
+    assert set(owners) == {block(i) for i in range(fp.n_accessible)}
+    if spacing_m is None:
+        assert len(cells) == fp.n_accessible
+
+
+def test_a_start_lattice_thins_the_hypotheses():
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(start_spacing_m=4.0))
+    eng.join("a")
+    n = len(start_cells(PLAN, 4.0))
+    assert n < PLAN.n_accessible
+    assert len(eng.members["a"].hyps) == n * len(eng.params.heading_offsets_deg)
+    with pytest.raises(ValueError, match="start_spacing_m"):
+        JointParams(start_spacing_m=0.0)
 
 
 def _walk(route_xy, speed_mps, t0_s, dt_s=0.5):
@@ -177,3 +206,29 @@ def test_bp_message_sum_agrees_with_scipy_logsumexp(n_rows, n_cols, seed):
     assert np.array_equal(np.isfinite(got), np.isfinite(ref))
     ok = np.isfinite(ref)
     assert np.allclose(got[ok], ref[ok], rtol=1e-5, atol=1e-3)
+
+
+@pytest.mark.parametrize("cell", [0, 5, 17])
+def test_branching_adds_position_children_except_into_walls(cell):
+    """A re-anchoring gives the δ children at the parent's place, and one child per accessible
+    neighbour one cell east, west, north and south (branch_jitter_m None: one cell)."""
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(heading_offsets_deg=(0.0,)))
+    eng.join("a")
+    eng.set_position("a", cell)
+    m = eng.members["a"]
+    eng._regrid(m, relative=True)
+    xy0 = PLAN.cell_xy_m[cell]
+    steps = np.array([[2.0, 0.0], [-2.0, 0.0], [0.0, 2.0], [0.0, -2.0]])
+    open_ = [s for s in steps if PLAN.cell_index_at_xy((xy0 + s)[None, :])[0] >= 0]
+    n_delta = len(eng.params.branch_offsets_deg)
+    assert len(m.hyps) == n_delta + len(open_)
+    moved = m.hyps.xy - xy0
+    assert np.allclose(moved[:n_delta], 0.0)
+    assert sorted(map(tuple, moved[n_delta:].round(9))) == sorted(map(tuple, np.array(open_).round(9)))
+    assert np.all(PLAN.cell_index_at_xy(m.hyps.xy) >= 0)
+    off = JointTeamLocalizer(PLAN, rmap, JointParams(heading_offsets_deg=(0.0,), branch_jitter_m=0.0))
+    off.join("a")
+    off.set_position("a", cell)
+    off._regrid(off.members["a"], relative=True)
+    assert len(off.members["a"].hyps) == n_delta
