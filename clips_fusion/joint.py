@@ -46,6 +46,9 @@ rather than carried.  On a large floor the walls alone take long to bring a memb
 ``start_spacing_m`` thins the starts to one per block, which pairs members after about 20 m there
 but, on plans of narrow rooms and symmetric wings, lets a mirrored start that happens to sit on the
 lattice beat the true one (benchmarks/bench_locate_synth.py), so it is an option, not the default.
+``coarse_pairs`` instead enters a member into the pair factors at once, through units of one start
+block and one δ scored on a representative track, and moves it to its own hypotheses once the
+walls have thinned them; an option too (see its parameter).
 """
 
 from __future__ import annotations
@@ -72,6 +75,14 @@ class JointParams:
     """Parameters of :class:`JointTeamLocalizer` (units in the names).
 
     heading_offsets_deg : grid of δ, the dead reckoning's heading offset (clockwise +).
+    coarse_pairs : a member with more than ``max_hypotheses`` hypotheses at its start enters the
+        pair factors at once through *units* (start block x δ, the finest blocks that give at most
+        ``max_hypotheses`` units): the beacons are scored on each unit's representative track (the
+        block's central start), the walls on every hypothesis, and a unit's unary is the
+        log-sum-exp of its hypotheses'; it moves to its own hypotheses once the walls bring it to
+        ``max_hypotheses`` (the rounds are replayed then).  Off by default: the units' blurred
+        evidence can pull a whole team into a mirrored mode (the four-member team of
+        tests/test_joint.py converges 13-36 m off with it, within 2 m without).
     start_spacing_m : None: a walk may start on every accessible cell; else one start per block of
         about this side (:func:`start_cells`), fewer hypotheses on a large floor so members enter the
         pair factors sooner (the start is then only known to the block until ``branch_jitter_m``
@@ -107,6 +118,7 @@ class JointParams:
     heading_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)
     start_spacing_m: float | None = None
     branch_jitter_m: float | None = None
+    coarse_pairs: bool = False
     heading_prior_deg: float = 15.0
     regrid_gap_s: float | None = 20.0
     branch_every_m: float | None = 20.0
@@ -163,15 +175,10 @@ class JointParams:
 # ----------------------------------------------------------------------------- geometry
 
 
-def start_cells(floorplan: FloorPlan, spacing_m: float | None) -> np.ndarray:
-    """Accessible cells where a member's walk may start: every cell (``spacing_m`` None), or one
-    per block of ``k x k`` cells, ``k = round(spacing_m / cell_m)``: the block's accessible cell
-    nearest the mean of its accessible cells (so a corridor one cell wide keeps a start in every
-    block it crosses).  Sorted cell indices."""
+def start_blocks(floorplan: FloorPlan, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks of ``k x k`` cells: the block of every accessible cell (n,), and each block's central
+    cell (B,): its accessible cell nearest the mean of its accessible cells (ties: lowest index)."""
     n = floorplan.n_accessible
-    k = 1 if spacing_m is None else max(1, int(round(spacing_m / floorplan.cell_m)))
-    if k == 1:
-        return np.arange(n)
     rc = floorplan.accessible_rc
     block = (rc[:, 0] // k) * (rc[:, 1].max() // k + 1) + rc[:, 1] // k
     _, inv = np.unique(block, return_inverse=True)
@@ -180,7 +187,18 @@ def start_cells(floorplan: FloorPlan, spacing_m: float | None) -> np.ndarray:
     d2 = ((rc - mean[inv]) ** 2).sum(axis=1)
     order = np.lexsort((np.arange(n), d2, inv))  # by block, then distance to the block's mean
     first = order[np.r_[True, inv[order][1:] != inv[order][:-1]]]
-    return np.sort(first)
+    return inv.reshape(-1), first
+
+
+def start_cells(floorplan: FloorPlan, spacing_m: float | None) -> np.ndarray:
+    """Accessible cells where a member's walk may start: every cell (``spacing_m`` None), or one
+    per block of ``k x k`` cells, ``k = round(spacing_m / cell_m)``: the block's accessible cell
+    nearest the mean of its accessible cells (so a corridor one cell wide keeps a start in every
+    block it crosses).  Sorted cell indices."""
+    k = 1 if spacing_m is None else max(1, int(round(spacing_m / floorplan.cell_m)))
+    if k == 1:
+        return np.arange(floorplan.n_accessible)
+    return np.sort(start_blocks(floorplan, k)[1])
 
 
 def _rotate(dxy: np.ndarray, delta_rad: np.ndarray) -> np.ndarray:
@@ -262,7 +280,9 @@ class _JMember:
     t_last_s: float = -np.inf
     walked_m: float = 0.0
     walked_at_branch_m: float = 0.0
-    paired: bool = False
+    paired: bool = False  # in the pair factors with its own hypotheses
+    unit: np.ndarray | None = None  # coarse: the unit of each hypothesis (H,); None: not coarse
+    reps: "_Hyps | None" = None  # coarse: each unit's representative track (U rows)
     belief: np.ndarray | None = None  # log marginal (H,), from BP (None: unary only)
     hold: int = 0
     latched: bool = False
@@ -325,8 +345,29 @@ class JointTeamLocalizer:
         xy = self.floorplan.cell_xy_m[cells]
         n = len(xy)
         hyps = self._fresh(xy, np.zeros(2), np.zeros(n), np.full((n, len(self.rounds)), -1, np.int32), cells)
-        self.members[member] = _JMember(member, hyps, t_last_s=float(t_s))
+        m = self.members[member] = _JMember(member, hyps, t_last_s=float(t_s))
+        if self.params.coarse_pairs and len(hyps) > self.params.max_hypotheses:
+            self._enter_coarse(m, cells)
         self._after_change(member)
+
+    def _enter_coarse(self, m: _JMember, cells: np.ndarray) -> None:
+        """Units (start block x δ) for a member that starts with too many hypotheses."""
+        K = len(self._deltas)
+        k = 1
+        while True:
+            block, centre = start_blocks(self.floorplan, k)
+            if len(centre) * K <= self.params.max_hypotheses or len(centre) == 1:
+                break
+            k += 1
+        used, inv = np.unique(block[cells], return_inverse=True)  # blocks that hold a start
+        m.unit = inv.reshape(-1).repeat(K) * K + np.tile(np.arange(K), len(cells))  # _fresh's order: start-major
+        c = centre[used]
+        m.reps = self._fresh(self.floorplan.cell_xy_m[c], np.zeros(2), np.zeros(len(c)),
+                             np.full((len(c), len(self.rounds)), -1, np.int32), c)
+        for other, o in self.members.items():
+            if other != m.name and self._in_pairs(o):
+                self._make_pair(m.name, other)
+        self._dirty = True
 
     def set_position(self, member: str, cell: int, *, t_s: float | None = None) -> MemberState:
         """A known position (an entry point): every hypothesis of ``member`` restarts on ``cell``."""
@@ -348,6 +389,7 @@ class JointTeamLocalizer:
     def _drop_pairs(self, member: str) -> None:
         m = self.members[member]
         m.paired = False
+        m.unit = m.reps = None
         for key in [k for k in self.pair if member in k]:
             del self.pair[key]
         for key in [k for k in self.msgs if member in k]:
@@ -376,6 +418,11 @@ class JointTeamLocalizer:
         h.cell = np.where(c >= 0, c, h.cell)
         if m.belief is not None:
             m.belief = m.belief + np.where(hit, self._log_wall, 0.0)
+        if m.reps is not None:
+            r = m.reps
+            r.xy = r.anchor_xy + r.scale[:, None] * _rotate(m.p[None, :] - r.anchor_p, r.delta)
+            c = self.floorplan.cell_index_at_xy(r.xy)
+            r.cell = np.where(c >= 0, c, r.cell)
         self._prune(m)
         self._after_change(member)
         self._update_convergence(m)
@@ -390,6 +437,10 @@ class JointTeamLocalizer:
         piecewise-rigid tracks, so a compass that drifts or settles is followed.  A child inherits
         its parent's unary, wall history, pair rows and messages (the past is the parent's)."""
         pr = self.params
+        if m.unit is not None:  # re-anchored hypotheses no longer follow their units' tracks
+            self._drop_pairs(m.name)
+            m.belief = None
+            self._dirty = True
         h = m.hyps
         jitter = np.zeros((1, 2))
         if relative:
@@ -451,6 +502,8 @@ class JointTeamLocalizer:
                         obs.append((j, i, None))
         for name, m in self.members.items():
             m.hyps.hist = np.concatenate([m.hyps.hist, m.hyps.cell[:, None].astype(np.int32)], axis=1)
+            if m.reps is not None:
+                m.reps.hist = np.concatenate([m.reps.hist, m.reps.cell[:, None].astype(np.int32)], axis=1)
             row = pathloss_db.get(name, {})
             m.heard = sum(1 for i in row if i in self.members and i != name)
             m.n_scans += m.heard > 0
@@ -460,7 +513,7 @@ class JointTeamLocalizer:
             key = (i, j) if (i, j) in self.pair else (j, i)
             if key in self.pair:
                 a, b = key
-                self.pair[key] += self._loglik(self.members[a].hyps.hist[:, r], self.members[b].hyps.hist[:, r], m_db)
+                self.pair[key] += self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], m_db)
         self._rounds_since_bp += 1
         self._dirty = self._dirty or bool(obs)
         touched = {n for ob in obs for n in ob[:2]}
@@ -513,20 +566,42 @@ class JointTeamLocalizer:
         self._clear_views()
         m = self.members[member]
         if not m.paired and len(m.hyps) <= self.params.max_hypotheses:
+            if m.unit is not None:  # from its units to its own hypotheses: the rounds are replayed
+                self._drop_pairs(member)
             m.paired = True
             for other, o in self.members.items():
-                if other != member and o.paired:
+                if other != member and self._in_pairs(o):
                     self._make_pair(member, other)
             self._dirty = True
 
+    @staticmethod
+    def _in_pairs(m: _JMember) -> bool:
+        return m.paired or m.unit is not None
+
+    def _pair_hist(self, member: str) -> np.ndarray:
+        """The cell at every round of the rows of ``member``'s pair matrices: its hypotheses, or its units' representatives."""
+        m = self.members[member]
+        return m.hyps.hist if m.unit is None else m.reps.hist
+
+    def _pair_unary(self, m: _JMember) -> np.ndarray:
+        """The unary over the rows of the pair matrices: per unit, the log-sum-exp of its hypotheses'."""
+        if m.unit is None:
+            return m.hyps.unary
+        u = m.hyps.unary
+        top = np.full(len(m.reps), -np.inf)
+        np.maximum.at(top, m.unit, u)
+        tot = np.bincount(m.unit, weights=np.exp(u - top[m.unit]), minlength=len(m.reps))
+        with np.errstate(divide="ignore"):
+            return top + np.log(tot)
+
     def _make_pair(self, a: str, b: str) -> None:
         """Build ``M_ab`` by replaying every round so far."""
-        ha, hb = self.members[a].hyps, self.members[b].hyps
+        ha, hb = self._pair_hist(a), self._pair_hist(b)
         M = np.zeros((len(ha), len(hb)), dtype=np.float32)
         for r, (_, obs) in enumerate(self.rounds):
             for (j, i, m_db) in obs:
                 if {i, j} == {a, b}:
-                    M += self._loglik(ha.hist[:, r], hb.hist[:, r], m_db)
+                    M += self._loglik(ha[:, r], hb[:, r], m_db)
         self.pair[(a, b)] = M
 
     def _prune(self, m: _JMember) -> None:
@@ -541,7 +616,14 @@ class JointTeamLocalizer:
         m.hyps = m.hyps.take(keep)
         if m.belief is not None:
             m.belief = m.belief[keep]
-        self._reindex(m.name, keep)
+        if m.unit is None:
+            self._reindex(m.name, keep)
+            return
+        alive, m.unit = np.unique(m.unit[keep], return_inverse=True)
+        m.unit = m.unit.reshape(-1)
+        if len(alive) < len(m.reps):  # units left without a hypothesis leave the pair matrices
+            m.reps = m.reps.take(alive)
+            self._reindex(m.name, alive)
 
     def _reindex(self, member: str, idx: np.ndarray) -> None:
         """Keep (or repeat) ``member``'s hypotheses ``idx`` in its pair matrices and incoming messages."""
@@ -564,16 +646,17 @@ class JointTeamLocalizer:
         if not self._dirty:
             return
         self._dirty = False
-        names = [n for n, m in self.members.items() if m.paired]
+        names = [n for n, m in self.members.items() if self._in_pairs(m)]
         edges = [(a, b) for a in names for b in names if a != b and ((a, b) in self.pair or (b, a) in self.pair)]
         for a, b in edges:
             if (a, b) not in self.msgs:
-                self.msgs[(a, b)] = np.zeros(len(self.members[b].hyps))
+                self.msgs[(a, b)] = np.zeros(len(self._pair_hist(b)))
         lam = self.params.bp_damping
+        unary = {n: self._pair_unary(self.members[n]) for n in names}
         for _ in range(self.params.bp_iterations):
             new, change = {}, 0.0
             for a, b in edges:
-                inc = self.members[a].hyps.unary + sum((self.msgs[(c, x)] for (c, x) in edges if x == a and c != b), 0.0)
+                inc = unary[a] + sum((self.msgs[(c, x)] for (c, x) in edges if x == a and c != b), 0.0)
                 mm = _log_marginal_over_rows(self._factor(a, b), np.asarray(inc, dtype=np.float32))
                 top = mm.max()
                 mm = mm - top if np.isfinite(top) else np.zeros_like(mm)  # no support at all: no message
@@ -584,7 +667,8 @@ class JointTeamLocalizer:
                 break
         for n in names:
             m = self.members[n]
-            m.belief = np.asarray(m.hyps.unary + sum((self.msgs[(c, x)] for (c, x) in edges if x == n), 0.0), float)
+            into = np.asarray(sum((self.msgs[(c, x)] for (c, x) in edges if x == n), np.zeros(len(self._pair_hist(n)))), float)
+            m.belief = m.hyps.unary + (into if m.unit is None else into[m.unit])
             self._prune(m)
 
     # ------------------------------------------------------------------ reading out

@@ -232,3 +232,55 @@ def test_branching_adds_position_children_except_into_walls(cell):
     off.set_position("a", cell)
     off._regrid(off.members["a"], relative=True)
     assert len(off.members["a"].hyps) == n_delta
+
+
+@pytest.fixture(scope="module")
+def coarse_run():
+    """The team_run scenario's first 60 s with coarse pairs: members enter the pair factors at once."""
+    fp = load_floorplan(FLOORPLANS / "building48.txt")
+    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    rng = np.random.default_rng(7)
+    routes = team_routes(fp, 3, 60.0, rng)
+    names = ["a", "b", "c"]
+    tracks = {n: _walk(r, 1.3, 0.0) for n, r in zip(names, routes)}
+    log = simulate_beacons(tracks, fp, rmap, rng, sigma_db=4.0)
+    rounds = group_rounds(log, 20.0, 1.0)
+    disp = {n: _events(*tracks[n], d) for n, d in zip(names, (0.0, 15.0, -15.0))}
+    eng = JointTeamLocalizer(fp, rmap, JointParams(max_pathloss_db=115.0, coarse_pairs=True))
+    for n in names:
+        eng.join(n, 0.0)
+    assert all(eng.members[n].unit is not None for n in names) and len(eng.pair) == 3  # paired at once, by units
+    for t, kind, who, payload in merge_events(disp, rounds):
+        if kind == EVENT_DISPLACEMENT:
+            eng.displacement(who, payload)
+        else:
+            eng.beacon_round(t, payload.pathloss_db)
+        if t > 25.0:
+            break
+    return fp, eng, names
+
+
+def test_coarse_units_group_hypotheses_of_one_block_and_offset(coarse_run):
+    fp, eng, names = coarse_run
+    from scipy.special import logsumexp
+
+    assert any(eng.members[n].unit is not None for n in names)  # still on units after 25 s
+    for n in names:
+        m = eng.members[n]
+        if m.unit is None:
+            continue
+        assert len(m.reps) <= eng.params.max_hypotheses
+        assert np.array_equal(np.unique(m.unit), np.arange(len(m.reps)))  # no empty unit is kept
+        assert np.allclose(m.hyps.delta, m.reps.delta[m.unit])  # a unit is one compass offset
+        ref = np.array([logsumexp(m.hyps.unary[m.unit == u]) for u in range(len(m.reps))])
+        assert np.allclose(eng._pair_unary(m), ref)
+
+
+def test_coarse_pair_histories_equal_a_replay(coarse_run):
+    _, eng, _ = coarse_run
+    assert eng.pair
+    for (a, b), M in list(eng.pair.items()):
+        kept = M.copy()
+        eng._make_pair(a, b)
+        assert eng.pair[(a, b)].shape == kept.shape
+        assert np.allclose(eng.pair[(a, b)], kept)
