@@ -67,7 +67,7 @@ from .team import MemberState
 
 LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 
-__all__ = ["JointParams", "JointTeamLocalizer", "segment_hits_wall", "segment_hits_wall_reference"]
+__all__ = ["JointParams", "JointTeamLocalizer", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells"]
 
 
 @dataclass(frozen=True)
