@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -18,6 +20,7 @@ from pdr.displacement import Displacement
 from conftest import SMALL_PLAN_TEXT
 
 PLAN = parse_text_grid(SMALL_PLAN_TEXT)
+DEMO = Path(__file__).resolve().parents[1] / "recordings" / "demo"
 
 
 @settings(max_examples=60, deadline=None)
@@ -155,7 +158,7 @@ def test_clips_locate_engine_joint_end_to_end(tmp_path, capsys):
         warnings.simplefilter("ignore")
         build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=40, fs_hz=25.0))
         code = main(["locate", str(d), "--out", str(tmp_path / "out"), "--engine", "joint", "--json", "--quiet",
-                     "--no-figures"])
+                     "--no-figures", "--joint-option", "heading_offsets_deg=[-15, 0, 15]", "--joint-option", "branch_jitter_m=1"])
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     members = summary["members"] if isinstance(summary, dict) and "members" in summary else summary
@@ -163,6 +166,9 @@ def test_clips_locate_engine_joint_end_to_end(tmp_path, capsys):
     rows = (tmp_path / "out" / "positions.csv").read_text().splitlines()
     assert rows[0].startswith("t_s,member,x_m,y_m,n_candidates,converged")
     assert len(rows) > 10
+    runs = [json.loads(p.read_text()) for p in (tmp_path / "out").glob("*.json")]
+    assert any(r.get("settings", {}).get("engine_options") == {"heading_offsets_deg": [-15, 0, 15], "branch_jitter_m": 1}
+               for r in runs if isinstance(r, dict))
 
 
 def test_locate_settings_validate_the_engine():
@@ -284,3 +290,30 @@ def test_coarse_pair_histories_equal_a_replay(coarse_run):
         eng._make_pair(a, b)
         assert eng.pair[(a, b)].shape == kept.shape
         assert np.allclose(eng.pair[(a, b)], kept)
+
+
+@pytest.mark.parametrize("options, message", [
+    (["nonsense=1"], "not a parameter of the joint engine"),
+    (["start_spacing_m"], "give KEY=VALUE"),
+    (["start_spacing_m=six"], "VALUE must be JSON"),
+    (["start_spacing_m=-1"], "start_spacing_m"),
+    (["heading_offsets_deg=5"], "takes a [list]"),
+    (["max_hypotheses=[1,2]"], "single value"),
+])
+def test_joint_options_on_the_command_line_are_validated(tmp_path, capsys, options, message):
+    from clips_fusion.cli import main
+
+    args = ["locate", str(DEMO), "--out", str(tmp_path / "o"), "--engine", "joint", "--quiet"]
+    for o in options:
+        args += ["--joint-option", o]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and message in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_joint_options_need_the_joint_engine(tmp_path, capsys):
+    from clips_fusion.cli import main
+
+    assert main(["locate", str(DEMO), "--out", str(tmp_path / "o"), "--joint-option", "coarse_pairs=true"]) == 2
+    assert "--engine joint" in capsys.readouterr().err

@@ -40,6 +40,7 @@ Examples:
   clips locate rehearsal-3/ --out out/r3 --json
   clips locate rehearsal-3/scenario.toml --out out/r3-dr --no-rss     # dead-reckoning-only baseline
   clips locate rehearsal-3/ --out out/r3-joint --engine joint          # joint hypotheses of the whole team
+  clips locate rehearsal-3/ --out out/r3-j6 --engine joint --joint-option start_spacing_m=6   # a JointParams field
 """
 
 from __future__ import annotations
@@ -62,10 +63,50 @@ def add_arguments(parser) -> None:
                         help="clips: the paper's engine, candidate cells per member (default); joint: track hypotheses "
                              "(start, compass offset) of the whole team scored with every beacon so far (slower, "
                              "survives rotated compasses)")
+    parser.add_argument("--joint-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="a parameter of the joint engine (clips_fusion.joint.JointParams), repeatable; VALUE in "
+                             "JSON: start_spacing_m=6, coarse_pairs=true, heading_offsets_deg=[-20,0,20]")
     parser.add_argument("--no-rss", action="store_true", help="ignore the beacons: dead-reckoning-only elimination (baseline)")
     parser.add_argument("--no-share", action="store_true", help="no location / feasible-set sharing between members (baseline)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (faster)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def parse_joint_options(items, engine: str) -> dict:
+    """``--joint-option KEY=VALUE`` items -> JointParams keywords, validated (ClipsError on the first bad one)."""
+    import dataclasses
+
+    from clips_fusion.joint import JointParams
+    from pdr.errors import ClipsError
+
+    if not items:
+        return {}
+    if engine != "joint":
+        raise ClipsError("--joint-option sets a parameter of the joint engine; add --engine joint")
+    names = [f.name for f in dataclasses.fields(JointParams)]
+    opts = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ClipsError(f"--joint-option {item!r}: give KEY=VALUE, e.g. start_spacing_m=6")
+        if key not in names:
+            raise ClipsError(f"--joint-option {key!r} is not a parameter of the joint engine; parameters: {', '.join(names)}")
+        try:
+            value = json.loads(raw)
+        except ValueError:
+            raise ClipsError(f"--joint-option {key}={raw!r}: VALUE must be JSON: a number, true, false, null or a "
+                             f"[list] of numbers") from None
+        default = JointParams.__dataclass_fields__[key].default
+        if isinstance(default, tuple) != isinstance(value, list):
+            want = "a [list] of numbers" if isinstance(default, tuple) else "a single value, not a list"
+            raise ClipsError(f"--joint-option {key}={raw!r}: {key} takes {want} (default {default!r})")
+        opts[key] = tuple(value) if isinstance(value, list) else value
+    try:
+        JointParams(**opts)
+    except (TypeError, ValueError) as e:
+        raise ClipsError(f"--joint-option: {e}") from None
+    return opts
 
 
 def check_out_dir(out) -> Path:
@@ -149,6 +190,8 @@ def locate_to(scenario, out: Path, args, settings, command: str, quiet: bool = F
             "use_rss": settings.use_rss,
             "share_locations": settings.share_locations,
             "share_feasible": settings.share_feasible,
+            "engine": settings.engine,
+            "engine_options": {k: list(v) if isinstance(v, tuple) else v for k, v in settings.engine_options.items()},
         },
         "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
@@ -163,12 +206,14 @@ def run(args) -> int:
     from clips_fusion.scenario import load_scenario
 
     out = check_out_dir(args.out)
+    joint_options = parse_joint_options(getattr(args, "joint_option", []), args.engine)
     scenario = load_scenario(args.scenario)
     try:
         settings = LocateSettings(
             round_s=args.round_s,
             alpha_db=args.alpha_db,
             engine=args.engine,
+            engine_options=joint_options,
             use_rss=not args.no_rss,
             share_locations=not args.no_share,
             share_feasible=not args.no_share,
