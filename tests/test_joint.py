@@ -90,28 +90,38 @@ def _events(t_s, xy_m, delta_deg, cell_m=2.0):
     return [Displacement(float(t), float(v[0]), float(v[1]), ((0.04, 0.0), (0.0, 0.04))) for t, v in zip(ts, d)]
 
 
-@pytest.fixture(scope="module")
-def team_run():
-    """Four members on building48, phones whose headings are off by 0, +20, −30 and +10 degrees."""
+def _team_engine(offsets_deg, walk_m, params, stop_t_s=np.inf, check_joined=None):
+    """Members a, b, … on building48 walking ``walk_m`` with the given compass offsets; beacons
+    N(0, 4 dB); the engine fed every event up to ``stop_t_s``.  ``check_joined(eng)`` runs after the
+    joins.  Returns (floor plan, engine, tracks, names)."""
     fp = load_floorplan(FLOORPLANS / "building48.txt")
     rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
     rng = np.random.default_rng(7)
-    routes = team_routes(fp, 4, 90.0, rng)
-    names = ["a", "b", "c", "d"]
-    offsets = {"a": 0.0, "b": 20.0, "c": -30.0, "d": 10.0}
+    names = [chr(ord("a") + k) for k in range(len(offsets_deg))]
+    routes = team_routes(fp, len(names), walk_m, rng)
     tracks = {n: _walk(r, 1.3, 0.0) for n, r in zip(names, routes)}
     log = simulate_beacons(tracks, fp, rmap, rng, sigma_db=4.0)
     rounds = group_rounds(log, 20.0, 1.0)
-    disp = {n: _events(*tracks[n], offsets[n]) for n in names}
-    eng = JointTeamLocalizer(fp, rmap, JointParams(max_pathloss_db=115.0))
+    disp = {n: _events(*tracks[n], d) for n, d in zip(names, offsets_deg)}
+    eng = JointTeamLocalizer(fp, rmap, params)
     for n in names:
         eng.join(n, 0.0)
+    if check_joined is not None:
+        check_joined(eng)
     for t, kind, who, payload in merge_events(disp, rounds):
+        if t > stop_t_s:
+            break
         if kind == EVENT_DISPLACEMENT:
             eng.displacement(who, payload)
         else:
             eng.beacon_round(t, payload.pathloss_db)
     return fp, eng, tracks, names
+
+
+@pytest.fixture(scope="module")
+def team_run():
+    """Four members on building48, phones whose headings are off by 0, +20, −30 and +10 degrees."""
+    return _team_engine((0.0, 20.0, -30.0, 10.0), 90.0, JointParams(max_pathloss_db=115.0))
 
 
 def test_a_team_with_rotated_compasses_converges_on_the_truth(team_run):
@@ -242,27 +252,12 @@ def test_branching_adds_position_children_except_into_walls(cell):
 
 @pytest.fixture(scope="module")
 def coarse_run():
-    """The team_run scenario's first 60 s with coarse pairs: members enter the pair factors at once."""
-    fp = load_floorplan(FLOORPLANS / "building48.txt")
-    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
-    rng = np.random.default_rng(7)
-    routes = team_routes(fp, 3, 60.0, rng)
-    names = ["a", "b", "c"]
-    tracks = {n: _walk(r, 1.3, 0.0) for n, r in zip(names, routes)}
-    log = simulate_beacons(tracks, fp, rmap, rng, sigma_db=4.0)
-    rounds = group_rounds(log, 20.0, 1.0)
-    disp = {n: _events(*tracks[n], d) for n, d in zip(names, (0.0, 15.0, -15.0))}
-    eng = JointTeamLocalizer(fp, rmap, JointParams(max_pathloss_db=115.0, coarse_pairs=True))
-    for n in names:
-        eng.join(n, 0.0)
-    assert all(eng.members[n].unit is not None for n in names) and len(eng.pair) == 3  # paired at once, by units
-    for t, kind, who, payload in merge_events(disp, rounds):
-        if kind == EVENT_DISPLACEMENT:
-            eng.displacement(who, payload)
-        else:
-            eng.beacon_round(t, payload.pathloss_db)
-        if t > 25.0:
-            break
+    """Three members with coarse pairs, the first 25 s: they enter the pair factors at once, by units."""
+    def joined(eng):
+        assert all(m.unit is not None for m in eng.members.values()) and len(eng.pair) == 3
+
+    fp, eng, _, names = _team_engine((0.0, 15.0, -15.0), 60.0, JointParams(max_pathloss_db=115.0, coarse_pairs=True),
+                                     stop_t_s=25.0, check_joined=joined)
     return fp, eng, names
 
 
