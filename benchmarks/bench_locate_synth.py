@@ -6,6 +6,8 @@
     python benchmarks/bench_locate_synth.py --quick --members   # + the per-member table
     python benchmarks/bench_locate_synth.py --quick --figures /tmp/synth_fail   # PNGs of failing cases
     python benchmarks/bench_locate_synth.py --quick --extra     # + heading σ 30° and exact-DR diagnostics
+    python benchmarks/bench_locate_synth.py --quick --variants joint --joint-options '{"coarse_pairs": true}'
+                                                            # one variant, with JointParams changed (experiments)
 
 Every scenario is made by :func:`clips_fusion.demo_scenario.build_demo_scenario` (room-to-room
 routes, the project's gait synthesizer, phone files written and read back, beacons from the
