@@ -442,7 +442,6 @@ class JointTeamLocalizer:
             m.belief = None
             self._dirty = True
         h = m.hyps
-        jitter = np.zeros((1, 2))
         if relative:
             d_deg = np.asarray(pr.branch_offsets_deg, float)
             k_rel = np.asarray(pr.branch_scales, float)
