@@ -46,9 +46,9 @@ rather than carried.  On a large floor the walls alone take long to bring a memb
 ``start_spacing_m`` thins the starts to one per block, which pairs members after about 20 m there
 but, on plans of narrow rooms and symmetric wings, lets a mirrored start that happens to sit on the
 lattice beat the true one (benchmarks/bench_locate_synth.py), so it is an option, not the default.
-``coarse_pairs`` instead enters a member into the pair factors at once, through units of one start
-block and one δ scored on a representative track, and moves it to its own hypotheses once the
-walls have thinned them; an option too (see its parameter).
+By default (``coarse_pairs``) a member instead enters the pair factors at once, through units of one
+start block and one δ scored on a representative track, is pruned on that belief, and moves to its
+own hypotheses once it holds ``max_hypotheses`` (every round replayed then).
 """
 
 from __future__ import annotations
@@ -80,9 +80,11 @@ class JointParams:
         ``max_hypotheses`` units): the beacons are scored on each unit's representative track (the
         block's central start), the walls on every hypothesis, and a unit's unary is the
         log-sum-exp of its hypotheses'; it moves to its own hypotheses once the walls bring it to
-        ``max_hypotheses`` (the rounds are replayed then).  Off by default: the units' blurred
-        evidence can pull a whole team into a mirrored mode (the four-member team of
-        tests/test_joint.py converges 13-36 m off with it, within 2 m without).
+        ``max_hypotheses`` (the rounds are replayed then).
+    coarse_prune_on_belief : while on units, a member is pruned on its belief (walls and the
+        units' beacons), so it reaches its own hypotheses sooner.  Without it, the units' blurred
+        evidence alone pulled the four-member team of tests/test_joint.py into a mirrored mode
+        13-36 m off; with it that team converges within 2 m, after 22-38 m instead of 36-52 m.
     start_spacing_m : None: a walk may start on every accessible cell; else one start per block of
         about this side (:func:`start_cells`), fewer hypotheses on a large floor so members enter the
         pair factors sooner (the start is then only known to the block until ``branch_jitter_m``
@@ -118,7 +120,8 @@ class JointParams:
     heading_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)
     start_spacing_m: float | None = None
     branch_jitter_m: float | None = None
-    coarse_pairs: bool = False
+    coarse_pairs: bool = True
+    coarse_prune_on_belief: bool = True
     heading_prior_deg: float = 15.0
     regrid_gap_s: float | None = 20.0
     branch_every_m: float | None = 20.0
@@ -605,7 +608,8 @@ class JointTeamLocalizer:
 
     def _prune(self, m: _JMember) -> None:
         belief = m.hyps.unary if m.belief is None else m.belief
-        score = belief if self.params.prune_on_belief else m.hyps.unary
+        on_belief = self.params.prune_on_belief or (m.unit is not None and self.params.coarse_prune_on_belief)
+        score = belief if on_belief else m.hyps.unary
         keep = np.flatnonzero(score >= score.max() - self.params.prune_nats)
         if m.paired and keep.size > self.params.max_hypotheses:
             keep = keep[np.argsort(-belief[keep], kind="stable")[: self.params.max_hypotheses]]

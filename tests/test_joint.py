@@ -252,12 +252,14 @@ def test_branching_adds_position_children_except_into_walls(cell):
 
 @pytest.fixture(scope="module")
 def coarse_run():
-    """Three members with coarse pairs, the first 25 s: they enter the pair factors at once, by units."""
+    """Three members (default: coarse pairs), the first 15 s: they enter the pair factors at once, by
+    units, and are pruned (on their belief) while on them."""
     def joined(eng):
         assert all(m.unit is not None for m in eng.members.values()) and len(eng.pair) == 3
 
-    fp, eng, _, names = _team_engine((0.0, 15.0, -15.0), 60.0, JointParams(max_pathloss_db=115.0, coarse_pairs=True),
-                                     stop_t_s=25.0, check_joined=joined)
+    fp, eng, _, names = _team_engine((0.0, 15.0, -15.0), 60.0, JointParams(max_pathloss_db=115.0),
+                                     stop_t_s=15.0, check_joined=joined)
+    assert all(len(eng.members[n].hyps) < 5 * fp.n_accessible for n in names)  # pruned while on units
     return fp, eng, names
 
 
@@ -265,7 +267,7 @@ def test_coarse_units_group_hypotheses_of_one_block_and_offset(coarse_run):
     fp, eng, names = coarse_run
     from scipy.special import logsumexp
 
-    assert any(eng.members[n].unit is not None for n in names)  # still on units after 25 s
+    assert any(eng.members[n].unit is not None for n in names)  # still on units after 15 s
     for n in names:
         m = eng.members[n]
         if m.unit is None:
