@@ -83,21 +83,21 @@ def parse_joint_options(items, engine: str) -> dict:
         return {}
     if engine != "joint":
         raise ClipsError("--joint-option sets a parameter of the joint engine; add --engine joint")
-    names = [f.name for f in dataclasses.fields(JointParams)]
+    fields = {f.name: f for f in dataclasses.fields(JointParams)}
     opts = {}
     for item in items:
         key, sep, raw = item.partition("=")
         key = key.strip()
         if not sep or not key:
             raise ClipsError(f"--joint-option {item!r}: give KEY=VALUE, e.g. start_spacing_m=6")
-        if key not in names:
-            raise ClipsError(f"--joint-option {key!r} is not a parameter of the joint engine; parameters: {', '.join(names)}")
+        if key not in fields:
+            raise ClipsError(f"--joint-option {key!r} is not a parameter of the joint engine; parameters: {', '.join(fields)}")
         try:
             value = json.loads(raw)
         except ValueError:
             raise ClipsError(f"--joint-option {key}={raw!r}: VALUE must be JSON: a number, true, false, null or a "
                              f"[list] of numbers") from None
-        default = JointParams.__dataclass_fields__[key].default
+        default = fields[key].default
         if isinstance(default, tuple) != isinstance(value, list):
             want = "a [list] of numbers" if isinstance(default, tuple) else "a single value, not a list"
             raise ClipsError(f"--joint-option {key}={raw!r}: {key} takes {want} (default {default!r})")
