@@ -23,7 +23,7 @@ Scenario (built in a temporary folder; the shared data is only read, never copie
 Variants, all on the same scenario, dead reckoning and beacons, none of them told where anybody
 starts except the two "+ entry" rows:
 
-* ``CLIPS``: the job as ``clips locate`` runs it (Bayes grid filter, pairwise RSS likelihood
+* ``CLIPS``: the paper's engine as ``clips locate --engine clips`` runs it (Bayes grid filter, pairwise RSS likelihood
   with beacons not heard as censored evidence, location + feasible-set sharing; converged = 90 %
   of the belief within 3 m, held 3 events);
 * ``CLIPS, absence ignored``: the same, but a beacon not heard says nothing (the previous job);
@@ -314,7 +314,7 @@ def make_variants(mode: str, extra: bool) -> dict:
 
     Every variant but ENTRY ignores the known entry point (``use_entry_points=False``): the
     headline figures never know where anybody starts."""
-    base = dict(mode=mode, n_snapshots=1, use_entry_points=False)
+    base = dict(mode=mode, n_snapshots=1, use_entry_points=False, engine="clips")
     v = {
         "CLIPS": LocateSettings(**base),
         OLD: LocateSettings(**{**base, **OLD_CRITERION}),
@@ -506,7 +506,7 @@ def diagnose(label, title, teams, args, fp, rssmap, tmp: Path) -> None:
                                      args.alpha_db, hold_end_s=args.hold_end_s)
         sc = load_scenario(folder)
         names = sc.spec.member_names
-        settings = LocateSettings(mode=args.mode, n_snapshots=1, engine_options=args.extra_engine_options)
+        settings = LocateSettings(engine="clips", mode=args.mode, n_snapshots=1, engine_options=args.extra_engine_options)
         exact = {m: inflate_dr_covariance(truth_displacements(*sc.truth.track(m)), settings.heading_sigma_deg,
                                           settings.stride_sigma_frac) for m in names}
         print(f"\nteam {k}")

@@ -36,7 +36,7 @@ routes, speeds and beacons of a case depend on its floor, team size, σ and seed
 phone variants of one case share them exactly.
 
 Variants on every case (the same scenario, dead reckoning and beacons): ``CLIPS`` as
-``clips locate`` runs it (default :class:`~clips_fusion.locate.LocateSettings`, entry points
+``clips locate --engine clips`` runs it (:class:`~clips_fusion.locate.LocateSettings`, entry points
 used when the scenario has them), and the baselines ``no sharing`` (no location / feasible-set
 sharing) and ``DR only`` (no RSS: dead-reckoning-only elimination on the map), as in
 benchmarks/bench_locate_ilc.py.
@@ -243,7 +243,7 @@ def variant_settings(names=VARIANTS):
     """The settings of each variant (``names`` picks them, in order)."""
     from clips_fusion.locate import LocateSettings
 
-    base = dict(n_snapshots=4)
+    base = dict(n_snapshots=4, engine="clips")
     all_ = {
         "CLIPS": LocateSettings(**base),
         # clips locate --engine joint: joint track hypotheses (start, compass offset) of the team

@@ -43,6 +43,10 @@ from .scenario import BeaconRound, Scenario, TruthLog, group_rounds
 
 EVENT_DISPLACEMENT = 0  # at equal times displacements are applied before the round
 EVENT_ROUND = 1
+#: the team engines of ``LocateSettings.engine`` (``"auto"``: :func:`choose_engine`)
+ENGINES = ("auto", "clips", "joint")
+#: ``engine="auto"`` runs the joint engine for teams of at most this many members
+AUTO_JOINT_MAX_MEMBERS = 8
 
 
 # ----------------------------------------------------------------------------- results
@@ -62,7 +66,9 @@ class LocateSettings:
         False = ignore the beacons: dead-reckoning-only elimination from every cell (baseline).
     share_locations, share_feasible : bool
         Location sharing (mobile anchors) and feasible-set sharing, passed to the team engine.
-    engine : {"clips", "joint"}
+    engine : {"auto", "clips", "joint"}
+        ``"auto"`` (default): :func:`choose_engine` — the joint engine for a team of at most
+        :data:`AUTO_JOINT_MAX_MEMBERS` members, the paper's beyond.
         ``"clips"``: the paper's engine, per-member candidate cells coupled through the current
         beliefs (:class:`clips_fusion.team.TeamLocalizer`, configured by the fields below);
         ``"joint"``: joint track hypotheses (start, heading offset) of the whole team with the
@@ -134,7 +140,7 @@ class LocateSettings:
     share_locations: bool = True
     share_feasible: bool = True
     n_snapshots: int = 4
-    engine: str = "clips"
+    engine: str = "auto"
     mode: str = "bayes"
     estimate_spread_m: float = 4.0
     heading_sigma_deg: float | None = 12.0
@@ -161,8 +167,8 @@ class LocateSettings:
             raise ValueError(f"round_s = {self.round_s!r} must be a positive number of seconds")
         if self.alpha_db is not None and not (math.isfinite(self.alpha_db) and self.alpha_db > 0):
             raise ValueError(f"alpha_db = {self.alpha_db!r} must be a positive number of dB")
-        if self.engine not in ("clips", "joint"):
-            raise ValueError(f"engine = {self.engine!r}; allowed: clips, joint")
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine = {self.engine!r}; allowed: {', '.join(ENGINES)}")
         if self.mode not in ("bayes", "hard"):
             raise ValueError(f"mode = {self.mode!r}; allowed: bayes, hard")
         if self.heading_sigma_deg is not None and not (math.isfinite(self.heading_sigma_deg)
@@ -271,6 +277,7 @@ class LocateResult:
     n_rounds: int = 0
     n_displacements: int = 0
     timings_s: Mapping[str, float] = field(default_factory=dict)
+    engine: str = ""
 
 
 # ----------------------------------------------------------------------------- engine edge
@@ -294,13 +301,31 @@ def _as_state(raw, estimate_spread_m: float = 4.0) -> MemberState:
     return MemberState(cand, xy, conv)
 
 
+def choose_engine(engine: str, n_members: int) -> str:
+    """The team engine a run uses: ``engine`` itself, or for ``"auto"`` ``"joint"`` when the team has
+    at most :data:`AUTO_JOINT_MAX_MEMBERS` members and ``"clips"`` (the paper's) beyond.
+
+    Why: on every team measured the joint engine with its rigid-shift check converges more members
+    and reports fewer wrong fixes (benchmarks/bench_locate_synth.py, six floors, two seeds: 2 wrong
+    fixes against the paper engine's 11; ILC site2/F4: 5 of 12 members converged against 0), but it
+    keeps a pair matrix of up to ``max_hypotheses``² float32 (16 MB) per pair of members: 28 pairs
+    for 8 members, 435 for 30.
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r}; allowed: {', '.join(ENGINES)}")
+    if engine != "auto":
+        return engine
+    return "joint" if n_members <= AUTO_JOINT_MAX_MEMBERS else "clips"
+
+
 def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], settings: LocateSettings, t0_s: float = 0.0,
                 max_pathloss_db: float | None = None):
-    """Build the team engine (:class:`clips_fusion.team.TeamLocalizer`) with every member joined at ``t0_s``.
+    """Build the team engine (:func:`choose_engine`: :class:`clips_fusion.team.TeamLocalizer` or
+    :class:`clips_fusion.joint.JointTeamLocalizer`) with every member joined at ``t0_s``.
 
     ``max_pathloss_db`` (tx power − receiver sensitivity): with ``settings.use_unheard`` in
     pairwise mode, beacons not heard count as evidence (None: they do not)."""
-    if settings.engine == "joint":
+    if choose_engine(settings.engine, len(members)) == "joint":
         return make_joint_engine(floorplan, rssmap, members, settings, t0_s, max_pathloss_db)
     from .team import TeamLocalizer
 
@@ -692,7 +717,8 @@ def run_locate(
     """The whole job on a loaded scenario (dead reckoning, rounds, the team engine, summaries).
 
     ``displacements`` and ``rssmap`` may be passed to reuse them across runs (baselines).
-    ``progress(stage, fraction)`` is called with stage names ``"pdr"``, ``"rssmap"``, ``"team"``.
+    ``progress(stage, fraction)`` is called with stage names ``"pdr"``, ``"rssmap"``, ``"engine"``
+    (with the engine's name and why it was chosen), ``"team"``.
     """
     settings = settings or LocateSettings()
     spec = scenario.spec
@@ -716,6 +742,12 @@ def run_locate(
     rounds = group_rounds(scenario.beacons, spec.tx_power_dbm, round_s) if settings.use_rss else []
     starts = [float(ds[0].t_s) for ds in displacements.values() if len(ds)] + [r.t_s for r in rounds[:1]]
     t_first = min(starts) if starts else 0.0
+    chosen = choose_engine(settings.engine, len(names))
+    if settings.engine == "auto":
+        rule = "at most" if chosen == "joint" else "more than"
+        say("engine", f"{chosen} (auto: {len(names)} members, {rule} {AUTO_JOINT_MAX_MEMBERS})")
+    else:
+        say("engine", chosen)
     engine = make_engine(scenario.floorplan, rssmap, alpha_db, names, settings, t0_s=t_first,
                          max_pathloss_db=spec.tx_power_dbm - spec.sensitivity_dbm)
     if settings.use_entry_points:
@@ -733,7 +765,7 @@ def run_locate(
         progress=(lambda f, t: say("team", f)),
     )
     timings["team_s"] = time.perf_counter() - t0
-    return replace(res, timings_s=MappingProxyType(timings))
+    return replace(res, timings_s=MappingProxyType(timings), engine=chosen)
 
 
 # ----------------------------------------------------------------------------- outputs

@@ -317,8 +317,55 @@ def test_joint_options_on_the_command_line_are_validated(tmp_path, capsys, optio
 def test_joint_options_need_the_joint_engine(tmp_path, capsys):
     from clips_fusion.cli import main
 
-    assert main(["locate", str(DEMO), "--out", str(tmp_path / "o"), "--joint-option", "coarse_pairs=true"]) == 2
+    assert main(["locate", str(DEMO), "--out", str(tmp_path / "o"), "--engine", "clips",
+                 "--joint-option", "coarse_pairs=true"]) == 2
     assert "--engine joint" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_auto_engine_picks_joint_for_small_teams_only():
+    from clips_fusion.locate import AUTO_JOINT_MAX_MEMBERS, choose_engine
+
+    assert choose_engine("auto", 1) == "joint"
+    assert choose_engine("auto", AUTO_JOINT_MAX_MEMBERS) == "joint"
+    assert choose_engine("auto", AUTO_JOINT_MAX_MEMBERS + 1) == "clips"
+    assert choose_engine("clips", 2) == "clips" and choose_engine("joint", 30) == "joint"
+    with pytest.raises(ValueError, match="allowed: auto, clips, joint"):
+        choose_engine("fastest", 3)
+
+
+def test_make_engine_follows_the_choice():
+    from clips_fusion.locate import LocateSettings, make_engine
+    from clips_fusion.team import TeamLocalizer
+
+    fp = PLAN
+    rm = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    names = [f"m{k}" for k in range(9)]
+    assert isinstance(make_engine(fp, rm, 10.0, names[:3], LocateSettings()), JointTeamLocalizer)
+    assert isinstance(make_engine(fp, rm, 10.0, names, LocateSettings()), TeamLocalizer)
+    assert isinstance(make_engine(fp, rm, 10.0, names[:3], LocateSettings(engine="clips")), TeamLocalizer)
+
+
+def test_joint_options_refused_when_auto_picks_the_paper_engine(tmp_path, capsys):
+    """A team of 9 (the demo's five recordings, four of them twice): auto runs the paper's engine,
+    so --joint-option is an error before any work, and it says how to get the joint engine."""
+    import shutil
+
+    from clips_fusion.cli import main
+
+    folder = tmp_path / "big"
+    shutil.copytree(DEMO, folder)
+    toml = (folder / "scenario.toml").read_text()
+    extra = []
+    for k, block in enumerate(toml.split("[[members]]")[1:5]):
+        first = block.strip().splitlines()[0]
+        extra.append("[[members]]\n" + block.replace(first, f'name = "extra{k}"', 1))
+    (folder / "scenario.toml").write_text(toml.rstrip() + "\n\n" + "\n".join(extra))
+    assert main(["locate", str(folder), "--out", str(tmp_path / "o"), "--quiet",
+                 "--joint-option", "coarse_pairs=true"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "9 members" in err and "--engine joint" in err
+    assert not (tmp_path / "o").exists()
 
 
 # ----------------------------------------------------------------------------- BP and the cap

@@ -178,7 +178,7 @@ def _routes_scenario(seed=1, n=4, walk_m=80.0, sigma_db=2.0):
 
 def test_team_converges_on_exact_dead_reckoning():
     fp, rm, names, disps, rounds, truth = _routes_scenario()
-    eng = make_engine(fp, rm, 10.0, names, LocateSettings(), t0_s=0.0)
+    eng = make_engine(fp, rm, 10.0, names, LocateSettings(engine="clips"), t0_s=0.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = locate_team(eng, fp, names, disps, rounds, truth=truth)

@@ -37,7 +37,7 @@ def test_displacements_of_consecutive_recordings_are_concatenated(tmp_path, monk
 def test_entry_point_places_the_member():
     fp = parse_text_grid("WWWWWWW\nW11111W\nW1WWW1W\nW11111W\nWWWWWWW\n")
     rm = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
-    eng = make_engine(fp, rm, 10.0, ("a", "b"), LocateSettings(n_snapshots=1))
+    eng = make_engine(fp, rm, 10.0, ("a", "b"), LocateSettings(engine="clips", n_snapshots=1))
     start = tuple(float(v) for v in fp.cell_xy_m[3])
     sc = SimpleNamespace(floorplan=fp, spec=SimpleNamespace(members=(
         SimpleNamespace(name="a", start_xy_m=start), SimpleNamespace(name="b", start_xy_m=None))))

@@ -5,8 +5,10 @@ A team of five walks room-to-room routes through the bundled 96 m x 96 m test bu
 own gait synthesizer, their peer-to-peer beacons from the path-loss model plus 4 dB of noise, and
 the scenario carries the exact truth.  The scenario folder is recordings/demo/ (made by
 recordings/make_demo.py); when it is absent (or with --regenerate) it is generated into
-DIR/scenario/ first, in a few seconds.  Then it runs `clips locate` on it: dead reckoning,
-RSS matching at each beacon round, candidate elimination, location and feasible-set sharing.
+DIR/scenario/ first, in a few seconds.  Then it runs `clips locate` on it: dead reckoning, then,
+in time order, the beacon rounds and the walls scored by the team engine (the joint engine, which
+--engine auto picks for a team of this size; --engine clips runs the paper's candidate cells with
+location and feasible-set sharing).
 
 It prints where each member is, when each converged and how far it had walked, the error
 against the truth, and where the pictures are.  DIR holds the same files as `clips locate`
@@ -15,7 +17,7 @@ against the truth, and where the pictures are.  DIR holds the same files as `cli
 Examples:
   clips demo
   clips demo --out /tmp/clips-demo --json
-  clips demo --engine joint                                  # the joint engine (about 30 s)
+  clips demo --engine clips                                  # the paper's engine (about 10 s)
   clips locate recordings/demo --out out/demo --no-share     # the same scenario without sharing
 """
 
@@ -34,8 +36,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--regenerate", action="store_true", help="generate the scenario into DIR/scenario/ instead of using recordings/demo/")
     parser.add_argument("--members", type=int, default=5, metavar="N", help="team size when generating (2-8, default 5)")
     parser.add_argument("--seed", type=int, default=2026, help="random seed when generating (default 2026)")
-    parser.add_argument("--engine", choices=("clips", "joint"), default="clips",
-                        help="team engine, as in clips locate (default clips; joint: track hypotheses of the whole team)")
+    parser.add_argument("--engine", choices=("auto", "clips", "joint"), default="auto",
+                        help="team engine, as in clips locate (default auto: joint for teams of up to 8, which the "
+                             "demo's are; clips: the paper's candidate cells)")
     parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -73,8 +76,8 @@ def run(args) -> int:
         return 0
     n = len(scenario.members)
     print(f"CLIPS demo: {n} members on {scenario.floorplan.n_accessible} cells of {scenario.spec.cell_m:g} m "
-          f"({scenario.spec.floorplan.name}), scenario {folder}")
+          f"({scenario.spec.floorplan.name}), scenario {folder}, team engine {result.engine}")
     print(format_summary(result, out, scenario.truth is not None))
-    engine = "" if args.engine == "clips" else f" --engine {args.engine}"
+    engine = "" if args.engine == "auto" else f" --engine {args.engine}"
     print(f"done in {time.perf_counter() - t0:.1f} s; rerun with `clips locate {shlex.quote(str(folder))} --out DIR{engine}`")
     return 0

@@ -14,15 +14,19 @@ two were far apart or walled off.  An image floor plan takes its scale from pixe
 pixel) or width_m (the image's width in metres).  A member is converged when 90 % of its belief
 lies within 3 m of its estimate (the credible radius), held for 3 events.
 
-Then, in time order, it dead-reckons each member (displacement events every cell_m walked),
-matches the path losses of each beacon round against the simulated RSS map (Algorithm 1; here the
-pairwise likelihood of each pair's recent beacons, heard or not), eliminates grid candidates at
-each displacement event, and shares converged locations and feasible sets between the members.
-With --engine joint it instead keeps, per member, hypotheses of where the walk started and how the
-phone's compass is rotated (-30 to +30 degrees by 15, refined by +-5 degrees every 20 m walked),
-scores them against the walls and every beacon heard or missed so far, jointly for the whole team
-(loopy belief propagation), and reports the belief they give: slower, but a rotated compass no
-longer breaks the fix.
+It dead-reckons each member (displacement events every cell_m walked), then runs a team engine over
+the events in time order.  --engine auto (the default) picks the joint engine for a team of up to 8
+members and the paper's beyond (its memory grows with the number of pairs of members):
+  joint  keeps, per member, hypotheses of where the walk started and how the phone's compass is
+         rotated (-30 to +30 degrees by 15, refined by +-5 degrees every 20 m walked), scores them
+         against the walls and every beacon heard or missed so far, jointly for the whole team
+         (loopy belief propagation), and reports the belief they give; a member converges only when
+         no shift of the whole team fits as well (a floor of equal rooms cannot fake a fix).  A
+         rotated compass does not break it.
+  clips  the paper's engine: matches the path losses of each beacon round against the simulated
+         RSS map (Algorithm 1; here the pairwise likelihood of each pair's recent beacons, heard or
+         not), eliminates grid candidates at each displacement event, and shares converged
+         locations and feasible sets between the members.  Scales to large teams.
 
 Outputs in DIR (written to a temporary folder and moved into place only when the job succeeded):
   positions.csv      t_s, member, x_m, y_m, n_candidates, converged (x_m, y_m empty without estimate)
@@ -39,10 +43,10 @@ Examples:
   clips locate recordings/demo --out out/demo
   clips locate rehearsal-3/ --out out/r3 --json
   clips locate rehearsal-3/scenario.toml --out out/r3-dr --no-rss     # dead-reckoning-only baseline
-  clips locate rehearsal-3/ --out out/r3-joint --engine joint          # joint hypotheses of the whole team
-  clips locate rehearsal-3/ --out out/r3-j6 --engine joint --joint-option start_spacing_m=6   # a JointParams field
-  clips locate rehearsal-3/ --out out/r3-jc --engine joint --joint-option shift_check=true    # no fix the floor's
-                                     # repetition could fake (a corridor of equal rooms); withholds some right fixes too
+  clips locate rehearsal-3/ --out out/r3-clips --engine clips          # the paper's engine
+  clips locate rehearsal-3/ --out out/r3-j6 --joint-option start_spacing_m=6       # a JointParams field
+  clips locate rehearsal-3/ --out out/r3-nc --joint-option shift_check=false       # fixes the floor's repetition
+                                     # could fake too (a corridor of equal rooms): sooner, but not safe
 """
 
 from __future__ import annotations
@@ -61,10 +65,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
     parser.add_argument("--round-s", type=float, default=None, metavar="S", help="beacon round length in seconds (default: the scenario's round_s, else 1)")
     parser.add_argument("--alpha-db", type=float, default=None, metavar="DB", help="RSS matching slack (default: the scenario's alpha_db)")
-    parser.add_argument("--engine", choices=("clips", "joint"), default="clips",
-                        help="clips: the paper's engine, candidate cells per member (default); joint: track hypotheses "
-                             "(start, compass offset) of the whole team scored with every beacon so far (slower, "
-                             "survives rotated compasses)")
+    parser.add_argument("--engine", choices=("auto", "clips", "joint"), default="auto",
+                        help="auto (default): joint for a team of up to 8 members, clips beyond; clips: the paper's "
+                             "engine, candidate cells per member (scales to large teams); joint: track hypotheses "
+                             "(start, compass offset) of the whole team scored with every beacon so far (survives "
+                             "rotated compasses; a pair matrix of up to 16 MB per pair of members)")
     parser.add_argument("--joint-option", action="append", default=[], metavar="KEY=VALUE",
                         help="a parameter of the joint engine (clips_fusion.joint.JointParams), repeatable; VALUE in "
                              "JSON: start_spacing_m=6, coarse_pairs=true, heading_offsets_deg=[-20,0,20]")
@@ -83,8 +88,8 @@ def parse_joint_options(items, engine: str) -> dict:
 
     if not items:
         return {}
-    if engine != "joint":
-        raise ClipsError("--joint-option sets a parameter of the joint engine; add --engine joint")
+    if engine == "clips":
+        raise ClipsError("--joint-option sets a parameter of the joint engine; use --engine joint (or auto)")
     fields = {f.name: f for f in dataclasses.fields(JointParams)}
     opts = {}
     for item in items:
@@ -139,6 +144,8 @@ class Progress:
             while self._next <= fraction + 1e-9:
                 self._next += 0.25
             msg = f"team localization {100 * fraction:.0f} %"
+        elif stage == "engine":
+            msg = f"team engine: {fraction}"
         elif stage == "pdr" and isinstance(fraction, tuple):
             name, k, n = fraction
             msg = f"dead reckoning of {name} ({k + 1}/{n})"
@@ -199,17 +206,22 @@ def locate_to(scenario, out: Path, args, settings, command: str, quiet: bool = F
     }
     with atomic_output_dir(out) as tmp:
         result = run_locate(scenario, settings, progress=progress)
+        run_info["settings"]["engine_used"] = result.engine
         write_outputs(tmp, result, scenario, run_info, figures=not getattr(args, "no_figures", False))
     return result
 
 
 def run(args) -> int:
-    from clips_fusion.locate import LocateSettings, summary_json
+    from clips_fusion.locate import AUTO_JOINT_MAX_MEMBERS, LocateSettings, choose_engine, summary_json
     from clips_fusion.scenario import load_scenario
+    from pdr.errors import ClipsError
 
     out = check_out_dir(args.out)
     joint_options = parse_joint_options(getattr(args, "joint_option", []), args.engine)
     scenario = load_scenario(args.scenario)
+    if joint_options and choose_engine(args.engine, len(scenario.members)) != "joint":
+        raise ClipsError(f"--joint-option: the team has {len(scenario.members)} members, so --engine auto runs the "
+                         f"paper's engine (joint up to {AUTO_JOINT_MAX_MEMBERS}); add --engine joint to use the joint engine")
     try:
         settings = LocateSettings(
             round_s=args.round_s,
@@ -221,8 +233,6 @@ def run(args) -> int:
             share_feasible=not args.no_share,
         )
     except ValueError as e:
-        from pdr.errors import ClipsError
-
         raise ClipsError(f"{e}") from None
     result = locate_to(scenario, out, args, settings, "locate", quiet=args.quiet)
     if args.json:
