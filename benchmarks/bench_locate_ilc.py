@@ -332,8 +332,8 @@ def make_variants(mode: str, extra: bool) -> dict:
     v[ENTRY] = LocateSettings(**{**base, "use_entry_points": True})
     v[ENTRY_MAP] = LocateSettings(**{**base, "use_entry_points": True})
     v[ENTRY_EXACT] = LocateSettings(**{**base, "use_entry_points": True})
-    v[JOINT] = LocateSettings(**base, engine="joint")
-    v[JOINT_EXACT] = LocateSettings(**base, engine="joint")
+    v[JOINT] = LocateSettings(**{**base, "engine": "joint"})
+    v[JOINT_EXACT] = LocateSettings(**{**base, "engine": "joint"})
     v[JOINT_ENTRY] = LocateSettings(**{**base, "use_entry_points": True, "engine": "joint"})
     return v
 

@@ -247,7 +247,7 @@ def variant_settings(names=VARIANTS):
     all_ = {
         "CLIPS": LocateSettings(**base),
         # clips locate --engine joint: joint track hypotheses (start, compass offset) of the team
-        "joint": LocateSettings(**base, engine="joint", engine_options=dict(JOINT_OPTIONS)),
+        "joint": LocateSettings(**{**base, "engine": "joint"}, engine_options=dict(JOINT_OPTIONS)),
         "no sharing": LocateSettings(**base, share_locations=False, share_feasible=False),
         "DR only": LocateSettings(**base, use_rss=False),
         # the dead-reckoning model widened to cover a constant compass offset (settings only)
