@@ -1,0 +1,43 @@
+"""The benchmark scripts still import and build their variants (they are run by hand, not by CI:
+a broken one would otherwise only show when somebody next measures with it)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+SCRIPTS = sorted(p for p in BENCH.glob("*.py"))
+
+
+def _load(path: Path):
+    spec = importlib.util.spec_from_file_location(f"_bench_{path.stem}", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up there
+    sys.path.insert(0, str(BENCH))
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(BENCH))
+    return mod
+
+
+@pytest.mark.parametrize("path", SCRIPTS, ids=[p.stem for p in SCRIPTS])
+def test_benchmark_imports_and_has_a_main(path):
+    mod = _load(path)
+    assert callable(getattr(mod, "main", None)), f"{path.name} has no main()"
+
+
+def test_locate_benchmarks_build_every_variant():
+    from clips_fusion.locate import LocateSettings
+
+    ilc = _load(BENCH / "bench_locate_ilc.py")
+    variants = ilc.make_variants("bayes", True)
+    assert variants["CLIPS"].engine == "clips" and variants["joint"].engine == "joint"
+    assert all(isinstance(s, LocateSettings) for s in variants.values())
+    synth = _load(BENCH / "bench_locate_synth.py")
+    every = synth.variant_settings(tuple(synth.variant_settings.__defaults__[0]) + ("CLIPS, exact DR",))
+    assert every["CLIPS"].engine == "clips" and every["joint"].engine == "joint"
