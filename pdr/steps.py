@@ -705,9 +705,10 @@ def _principal_component(a: np.ndarray, fs_hz: float, window_s: float) -> np.nda
     """Gravity-free input: project on the local axis of largest variance (the vertical while walking).
 
     The 3x3 covariance is smoothed over ``window_s``; its principal eigenvector (a few vectorised
-    power iterations) is kept sign-continuous from sample to sample.
+    power iterations) is kept sign-continuous from sample to sample.  The smoothing is never longer
+    than the input (``np.convolve(..., mode="same")`` would return the kernel's length).
     """
-    n = max(1, int(round(window_s * fs_hz)))
+    n = max(1, min(int(round(window_s * fs_hz)), len(a)))
     a = a - a.mean(axis=0)
     k = np.ones(n) / n
     cov = np.empty((len(a), 3, 3))

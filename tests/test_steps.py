@@ -363,3 +363,15 @@ def test_a_weak_shake_is_judged_over_neighbouring_windows():
     assert detect_steps_in(rec, StepParams(sinusoid_median_windows=1)).count > 0
     with pytest.raises(ValueError, match="sinusoid_median_windows"):
         StepParams(sinusoid_median_windows=2)
+
+
+def test_gravity_free_input_shorter_than_a_window():
+    """Between half a window and one window of linear acceleration (a 3-4 s phyphox export): the
+    principal-axis smoothing used to take the window's length and fail to broadcast."""
+    w = synthesize_walk([(0, 0), (0, 10)], 1.3, fs_hz=50.0, seed=2)
+    acc = w.recording.sensors[ACCELEROMETER]
+    t = acc.t_s[:150]
+    lin = acc.values[:150] - np.median(acc.values, axis=0)
+    s = detect_steps(t, lin)
+    assert s.grid_t_s.shape == s.gait_mps2.shape
+    assert s.count <= 8
