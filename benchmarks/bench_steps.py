@@ -14,8 +14,12 @@ then mean / median / worst of each column and the detector's speed (real-time ra
 
 A second table counts the steps found in synthetic hand shaking (:func:`pdr.synth.synthesize_shaking`,
 10 s at 50 Hz, seeds 0–39, at the generator's random 3–6 Hz and at fixed 2–6 Hz; the truth is 0
-steps): recordings with any step and total steps, for ``pdr.steps`` and ``lp3+peaks``.  Target:
-no step anywhere.
+steps): recordings with any step and total steps, for ``pdr.steps`` (with the recording's
+gyroscope, as :func:`~pdr.steps.detect_steps_in` runs it), ``pdr.steps`` on the accelerometer
+alone (a recording without a gyroscope) and ``lp3+peaks``.  Target: no step anywhere.  A third
+table does the same for gentle shakes (2–2.5 cm at 2–3 Hz, 50 and 100 Hz sampling), where the
+wrist's tilt of gravity cancels part of the hand's acceleration and only the gyroscope tells
+them from a phone carried in hand (``--gentle-seeds``, default 300 per frequency).
 ``--sweep`` also reruns the detector with each main parameter moved off its default (how much
 the figures depend on the defaults: they were not fitted to these files).
 
@@ -24,7 +28,7 @@ windowed peak detection 93.7 % mean, the ILC baseline 97.8 % mean / 89.3 % worst
 
 Usage::
 
-    python benchmarks/bench_steps.py [--data ../shared/data/oxford-steps] [--sweep] [--no-shake]
+    python benchmarks/bench_steps.py [--data ../shared/data/oxford-steps] [--sweep] [--no-shake] [--gentle-seeds N]
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from pdr.formats import load_recording
 from pdr.formats.oxford import hardware_step_times
 from pdr.resample import uniform_grid
 from pdr.recording import ACCELEROMETER
-from pdr.steps import StepParams, detect_steps_in
+from pdr.steps import StepParams, detect_steps, detect_steps_in
 from pdr.synth import synthesize_shaking
 
 SWEEP = [
@@ -90,44 +94,57 @@ def _fmt(a: float | None) -> str:
     return "     —" if a is None else f"{100 * a:6.1f}"
 
 
-def count_shake_steps(recordings) -> tuple[int, int, int, int]:
-    """(recordings with steps, steps) for pdr.steps and for the baseline over shaking recordings."""
-    ours_n = ours_s = base_n = base_s = 0
+def count_shake_steps(recordings) -> tuple[int, ...]:
+    """(recordings with steps, steps) for pdr.steps with the gyroscope, on the accelerometer alone,
+    and for the baseline, over shaking recordings."""
+    out = [0] * 6
     for rec in recordings:
         acc = rec.sensors[ACCELEROMETER]
-        c = detect_steps_in(rec).count
-        b = baseline_lowpass_peaks(acc.t_s, acc.values)
-        ours_n, ours_s, base_n, base_s = ours_n + (c > 0), ours_s + c, base_n + (b > 0), base_s + b
-    return ours_n, ours_s, base_n, base_s
+        counts = (detect_steps_in(rec).count, detect_steps(acc.t_s, acc.values).count,
+                  baseline_lowpass_peaks(acc.t_s, acc.values))
+        for i, c in enumerate(counts):
+            out[2 * i] += c > 0
+            out[2 * i + 1] += c
+    return tuple(out)
 
 
-def shaking_table() -> None:
-    """Steps found in synthetic hand shaking (truth 0), ours vs the baseline, per shake frequency."""
-    head = f"{'ours: recs>0':>12s} {'steps':>6s} {'lp3pk: recs>0':>14s} {'steps':>6s}"
-    print(f"\n{'hand shaking, 10 s, 40 seeds':34s} {head}")
-    tot = [0, 0, 0, 0]
+SHAKE_HEAD = (f"{'ours: recs>0':>12s} {'steps':>6s} {'accel only: recs>0':>18s} {'steps':>6s} "
+              f"{'lp3pk: recs>0':>14s} {'steps':>6s}")
+
+
+def _shake_row(label: str, c) -> str:
+    return f"{label:34s} {c[0]:12d} {c[1]:6d} {c[2]:18d} {c[3]:6d} {c[4]:14d} {c[5]:6d}"
+
+
+def shaking_table(gentle_seeds: int = 300) -> None:
+    """Steps found in synthetic hand shaking (truth 0), ours (with and without the gyroscope) vs
+    the baseline, per shake frequency."""
+    print(f"\n{'hand shaking, 10 s, 40 seeds':34s} {SHAKE_HEAD}")
+    tot = [0] * 6
     for hz in SHAKE_HZ:
         counts = count_shake_steps(synthesize_shaking(10.0, shake_hz=hz, fs_hz=50.0, seed=seed) for seed in SHAKE_SEEDS)
-        for i, v in enumerate(counts):
-            tot[i] += v
-        label = "random 3–6 Hz" if hz is None else f"{hz:g} Hz"
-        print(f"{label:34s} {counts[0]:12d} {counts[1]:6d} {counts[2]:14d} {counts[3]:6d}")
-    print(f"{'all ' + str(len(SHAKE_HZ) * len(SHAKE_SEEDS)) + ' recordings':34s} {tot[0]:12d} {tot[1]:6d} {tot[2]:14d} "
-          f"{tot[3]:6d}   (target: 0 steps)")
-    # gentle shakes (2 cm, 5-10 cm above): the wrist's tilt of gravity can cancel most of the hand's
-    # acceleration, leaving 0.5-0.8 m/s² RMS, the hardest case for the polarisation test
-    print(f"\n{'gentle shaking, 2 cm, 10 s, 120 recs':34s} {head}")
-    for hz in (2.0, 2.5, 3.0):
-        counts = count_shake_steps(synthesize_shaking(10.0, shake_hz=hz, displacement_m=0.02, fs_hz=fs, seed=seed)
-                                   for seed in range(60) for fs in (50.0, 100.0))
-        print(f"{f'{hz:g} Hz, 50 + 100 Hz sampling':34s} {counts[0]:12d} {counts[1]:6d} {counts[2]:14d} {counts[3]:6d}")
+        tot = [a + b for a, b in zip(tot, counts)]
+        print(_shake_row("random 3–6 Hz" if hz is None else f"{hz:g} Hz", counts))
+    print(_shake_row(f"all {len(SHAKE_HZ) * len(SHAKE_SEEDS)} recordings", tot) + "   (target: 0 steps)")
+    # gentle shakes (2-2.5 cm, 5-10 cm above): the wrist's tilt of gravity can cancel most of the
+    # hand's acceleration, leaving 0.5-0.8 m/s² RMS polarised like a phone carried in hand: the
+    # hardest case for the accelerometer, decided by the gyroscope (one-axis rotation at f)
+    print(f"\n{f'gentle shaking, 2-2.5 cm, {gentle_seeds} seeds':34s} {SHAKE_HEAD}")
+    for hz in (2.0, 2.1, 2.25, 2.5, 3.0):
+        # displacements spread over 2-2.5 cm (golden-ratio sequence), both sampling rates
+        counts = count_shake_steps(
+            synthesize_shaking(10.0, shake_hz=hz, displacement_m=0.02 + 0.005 * ((seed * 0.618034) % 1.0),
+                               fs_hz=(50.0, 100.0)[seed % 2], seed=seed)
+            for seed in range(gentle_seeds))
+        print(_shake_row(f"{hz:g} Hz, 50 + 100 Hz sampling", counts))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="oxford-steps folder")
     ap.add_argument("--sweep", action="store_true", help="also rerun with each main parameter moved off its default")
-    ap.add_argument("--no-shake", action="store_true", help="skip the synthetic hand-shaking table")
+    ap.add_argument("--no-shake", action="store_true", help="skip the synthetic hand-shaking tables")
+    ap.add_argument("--gentle-seeds", type=int, default=300, help="seeds per frequency of the gentle-shake table")
     args = ap.parse_args(argv)
     paths = recordings(args.data)
     if not paths:
@@ -173,7 +190,7 @@ def main(argv=None) -> int:
     print(f"\ntarget: mean >= 99 %, worst >= 95 %   "
           f"speed: {total_s:.0f} s of recordings in {total_run_s:.2f} s = {total_s / total_run_s:,.0f}x real time")
     if not args.no_shake:
-        shaking_table()
+        shaking_table(args.gentle_seeds)
     if args.sweep:
         print(f"\n{'parameter change (pdr.steps)':34s} {'mean%':>7s} {'median%':>8s} {'worst%':>7s}")
         for change in SWEEP:

@@ -41,10 +41,32 @@ not depend on the sample rate, the phone's placement or its orientation:
    overlaps running cadences and the band, but it moves the phone along one axis at one
    frequency (ρ ≥ 0.97), while gait is elliptical — vertical bounce and forward surge in
    quadrature — and rich in heel-strike harmonics (ρ ≤ 0.85 on the Oxford and ILC walks).
+   A gentle shake (2–2.5 cm at 2–2.25 Hz, where the wrist's tilt of gravity cancels part of the
+   hand's acceleration) can fall to ρ ≈ 0.85, inside the range of hand-held walking.  When the
+   recording has a gyroscope, its angular rate ``ω`` (box-averaged onto the same grid) decides
+   those: a window is also *shaking* when the median over the same windows of
+
+   .. math:: ρ_ω = λ_{max}\\big(\\mathrm{Re}\\textstyle\\sum_{|f - f_c| ≤ b f_c + 0.3} Ω_f Ω_f^H\\big)
+             \\big/ \\textstyle\\sum_{f ≥ f_{lo}} \\lVert Ω_f\\rVert^2
+
+   reaches ``max_rotation_fraction``, with ``Ω_f`` the Hann-tapered spectrum of ``ω`` (mean
+   removed) and ``f_c`` the window's step frequency (``1/τ*`` after the harmonic check below,
+   so a window locked onto a stride is judged at the step frequency its neighbours agree on):
+   a shaken wrist turns the phone about one axis at the frequency it is counted at (ρ_ω ≥ 0.96
+   over 3-window medians of 2–3.5 Hz, 2–10 cm shakes), while a walking phone turns little and
+   over several axes at that frequency (ρ_ω ≤ 0.86 on the ILC walks, ≤ 0.47 on the Sensor
+   Logger walk), or mostly at the stride frequency ``f_c / 2`` (leg and arm swing: pocket,
+   armband, swinging hand).  The band is centred on the step frequency, not on the
+   acceleration's strongest frequency: a swinging hand's acceleration peaks at the stride
+   frequency too.  Windows where the gyroscope is absent, too slow
+   (< ``2 (f_max (1 + b) + 0.3)`` Hz) or has gaps are judged as before, and so is all of a
+   recording without one.
    Its step period is ``T = τ*`` (parabolic refinement), divided by ``k ∈ {2, 3}`` when a walking
    window within ``window_s`` has a higher ``r*`` and a period ``T / k`` (±10 %): a window that
    straddles a start or a stop can lock onto a stride or a multiple of it, cadence does not
-   change that fast.  A grid point is walking when any walking window covers it.
+   change that fast.  A grid point is walking when any walking window covers it, unless the
+   window centred nearest to it is periodic and shaking by the gyroscope (a walking window
+   that reaches into a shake would otherwise carry up to ``window_s / 2`` of it).
 4. **Peak picking.**  Candidate steps are the local maxima of ``x`` above the adaptive threshold
    ``θ[k] = threshold_factor · max(RMS_walk[k], M[k])``: ``RMS_walk`` is the RMS of the
    walking windows interpolated between their centres (so the noise of a still phone next to a
@@ -75,6 +97,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +119,8 @@ __all__ = [
     "window_periodicity_reference",
     "window_sinusoid_fraction",
     "window_sinusoid_fraction_reference",
+    "window_rotation_fraction",
+    "window_rotation_fraction_reference",
 ]
 
 
@@ -151,10 +176,23 @@ class StepParams:
         ρ ≤ 0.85 on the Oxford and ILC walks, ≥ 0.97 for a phone shaken by hand.
     sinusoid_band_frac : float
         Half-width of the band ``B`` around the dominant frequency ``f*``:
-        ``|f − f*| ≤ sinusoid_band_frac · f* + 0.3 Hz`` (0–0.5).
+        ``|f − f*| ≤ sinusoid_band_frac · f* + 0.3 Hz`` (0–0.5); the gyroscope test uses the
+        same half-width around the step frequency ``f_c``.
+    max_rotation_fraction : float or None
+        With a gyroscope stream, a window is also *shaking* when at least this share of its
+        dynamic angular rate is one linearly polarised sinusoid at the window's step frequency
+        ``f_c = 1/τ*``:
+        ``ρ_ω = λ_max(Re Σ_{|f − f_c| ≤ b f_c + 0.3} Ω_f Ω_fᴴ) / Σ_{f ≥ f_lo} ‖Ω_f‖²``
+        (``b = sinusoid_band_frac``; median over ``sinusoid_median_windows`` windows; (0, 1],
+        ``None``: the gyroscope is ignored).  Medians of 3 windows: hand shaking at 2–3.5 Hz,
+        2–10 cm, ρ_ω ≥ 0.96 (≥ 0.98 in all but 9 of 14,910 windows); walking, ρ_ω ≤ 0.86 on the ILC
+        walks (hand-held) and ≤ 0.77 on synthetic walks and runs at every placement (their
+        rotation is at the stride frequency ``f_c / 2``), so 0.93 leaves 0.07 to walking and
+        0.03 to shaking.  A window locked onto a stride that the harmonic check cannot correct
+        sees a leg's swing at ``f_c`` (ρ_ω ≈ 1) and is dropped: its neighbours carry the steps.
     sinusoid_median_windows : int
         The shaking test compares ``max_sinusoid_fraction`` with the median ρ of this many
-        consecutive windows (odd, 1–9; 1: each window alone).  One window's ρ is a noisy
+        consecutive windows (odd, 1–9; 1: each window alone), and likewise ``ρ_ω``.  One window's ρ is a noisy
         estimate: a weak shake (2 cm at 2 Hz, where the wrist's tilt of gravity cancels much of
         the hand's acceleration) scatters ρ over 0.91–0.95 and single windows slipped under
         the bar; gait does not change its polarisation from one window to the next.
@@ -189,6 +227,7 @@ class StepParams:
     max_sinusoid_fraction: float = 0.92
     sinusoid_band_frac: float = 0.15
     sinusoid_median_windows: int = 3
+    max_rotation_fraction: float | None = 0.93
     fill_gaps: bool = True
     fill_threshold_factor: float = 0.2
 
@@ -244,6 +283,8 @@ class StepParams:
         rng("stride_fold_min", self.stride_fold_min, -1.0, 1.0)
         rng("max_sinusoid_fraction", self.max_sinusoid_fraction, 0.0, 1.0, lo_open=True)
         rng("sinusoid_band_frac", self.sinusoid_band_frac, 0.0, 0.5)
+        if self.max_rotation_fraction is not None:
+            rng("max_rotation_fraction", self.max_rotation_fraction, 0.0, 1.0, lo_open=True)
         k = self.sinusoid_median_windows
         if not (isinstance(k, (int, np.integer)) and not isinstance(k, bool) and 1 <= k <= 9 and k % 2 == 1):
             raise ValueError(f"StepParams.sinusoid_median_windows = {k!r} must be an odd integer in 1..9")
@@ -281,6 +322,10 @@ class Steps:
     window_sinusoid_fraction : ndarray (w,)
         Share ``ρ`` of each window's 3-D dynamic power in one linear sinusoid (NaN for scalar
         input); windows with ``ρ ≥ max_sinusoid_fraction`` are shaking.
+    window_rotation_fraction : ndarray (w,)
+        Share ``ρ_ω`` of each window's dynamic angular rate in one linear sinusoid at its step
+        frequency (NaN without a usable gyroscope, or without a step period); windows whose
+        median ``ρ_ω`` reaches ``max_rotation_fraction`` are shaking.
     """
 
     t_s: np.ndarray
@@ -296,11 +341,12 @@ class Steps:
     window_band_fraction: np.ndarray
     fs_hz: float
     window_sinusoid_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    window_rotation_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self):
         for name in ("t_s", "cadence_hz", "grid_t_s", "gait_mps2", "threshold_mps2", "walking", "window_t_s",
                      "window_periodicity", "window_cadence_hz", "window_rms_mps2", "window_band_fraction",
-                     "window_sinusoid_fraction"):
+                     "window_sinusoid_fraction", "window_rotation_fraction"):
             a = np.array(getattr(self, name))
             a.setflags(write=False)
             object.__setattr__(self, name, a)
@@ -614,7 +660,8 @@ def median_of_neighbours(x: np.ndarray, k: int) -> np.ndarray:
         return x.copy()
     pad = np.concatenate([np.full(h, np.nan), x, np.full(h, np.nan)])
     view = np.lib.stride_tricks.sliding_window_view(pad, 2 * h + 1)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN neighbourhoods give NaN
         return np.nanmedian(view, axis=1)
 
 
@@ -645,6 +692,75 @@ def window_sinusoid_fraction_reference(a, starts, win, fs_hz, f_lo_hz, band_frac
                 c += np.real(np.outer(v, np.conj(v)))
         out.append(min(1.0, max(0.0, float(np.linalg.eigvalsh(c)[-1]) / total)))
     return np.array(out)
+
+
+def window_rotation_fraction(w: np.ndarray, starts: np.ndarray, win: int, fs_hz: float, centre_hz: np.ndarray,
+                             f_lo_hz: float, band_frac: float = 0.15) -> np.ndarray:
+    """Share of each window's dynamic angular rate in one linearly polarised sinusoid at a given
+    frequency (vectorised).
+
+    For the window ``w[s : s + win]`` (k axes, mean removed, Hann taper) with spectrum ``Ω_f``
+    and its own centre frequency ``f_c`` (``centre_hz``, one per window: the step frequency),
+
+    .. math:: ρ_ω = λ_{max}\\big(\\mathrm{Re} \\textstyle\\sum_{f∈B} Ω_f Ω_f^H\\big)
+       \\big/ \\sum_{f ≥ f_{lo}} \\lVert Ω_f\\rVert^2,
+       \\qquad B = \\{f ≥ f_{lo} : |f − f_c| ≤ b f_c + 0.3\\ \\mathrm{Hz}\\}
+
+    (``b = band_frac``).  As :func:`window_sinusoid_fraction`, but the band is placed at
+    ``f_c`` rather than at the strongest frequency: a phone rotated back and forth at ``f_c``
+    about one axis gives ρ_ω near 1, rotation at another frequency (a leg's swing at half the
+    step frequency) or over several axes gives less.  Returns (m,) values in [0, 1]; NaN where
+    ``centre_hz`` is not finite, 0 for a window without dynamic rotation.
+    """
+    w = np.asarray(w, dtype=np.float64)
+    if w.ndim == 1:
+        w = w[:, None]
+    win = min(int(win), w.shape[0])
+    fc = np.asarray(centre_hz, dtype=np.float64).reshape(-1)
+    seg = w[np.asarray(starts)[:, None] + np.arange(win)[None, :]]  # (m windows, win, k)
+    seg = seg - seg.mean(axis=1, keepdims=True)
+    x = sp_fft.rfft(seg * np.hanning(win)[None, :, None], axis=1)  # (m, nf, k)
+    f = sp_fft.rfftfreq(win, 1.0 / fs_hz)
+    above = f >= f_lo_hz
+    total = np.sum((x.real ** 2 + x.imag ** 2) * above[None, :, None], axis=(1, 2))
+    fcz = np.where(np.isfinite(fc), fc, 0.0)
+    in_b = (np.abs(f[None, :] - fcz[:, None]) <= band_frac * fcz[:, None] + 0.3) & above[None, :]
+    # Re Σ_B Ω Ωᴴ = Σ_B (Re Ω Re Ωᵀ + Im Ω Im Ωᵀ)
+    xr = np.concatenate([x.real, x.imag], axis=1)
+    wb = np.concatenate([in_b, in_b], axis=1)[:, :, None]
+    c = np.matmul(np.swapaxes(xr * wb, 1, 2), xr)
+    lam = np.linalg.eigvalsh(c)[:, -1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = np.where(total > 0, lam / total, 0.0)
+    return np.where(np.isfinite(fc), np.clip(rho, 0.0, 1.0), np.nan)
+
+
+def window_rotation_fraction_reference(w, starts, win, fs_hz, centre_hz, f_lo_hz, band_frac=0.15) -> np.ndarray:
+    """Plain reference of :func:`window_rotation_fraction`: a DFT sum and a loop per window and bin."""
+    w = np.asarray(w, dtype=np.float64)
+    if w.ndim == 1:
+        w = w[:, None]
+    win = min(int(win), w.shape[0])
+    n = np.arange(win)
+    h = 0.5 - 0.5 * np.cos(2 * np.pi * n / (win - 1)) if win > 1 else np.ones(1)
+    out = []
+    for s, fc in zip(starts, centre_hz):
+        if not math.isfinite(fc):
+            out.append(math.nan)
+            continue
+        seg = w[s : s + win] - w[s : s + win].mean(axis=0)
+        total = 0.0
+        c = np.zeros((w.shape[1], w.shape[1]))
+        for m in range(win // 2 + 1):
+            fr = m * fs_hz / win
+            if fr < f_lo_hz:
+                continue
+            v = np.sum((h * np.exp(-2j * np.pi * m * n / win))[:, None] * seg, axis=0)
+            total += float(np.sum(np.abs(v) ** 2))
+            if abs(fr - fc) <= band_frac * fc + 0.3:
+                c += np.real(np.outer(v, np.conj(v)))
+        out.append(0.0 if total <= 0 else min(1.0, max(0.0, float(np.linalg.eigvalsh(c)[-1]) / total)))
+    return np.array(out, dtype=float)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -726,16 +842,19 @@ def _principal_component(a: np.ndarray, fs_hz: float, window_s: float) -> np.nda
     return np.sum(a * e, axis=1)
 
 
-def _clean(t_s, accel_mps2):
+def _clean(t_s, accel_mps2, *, name="accel_mps2", zero_rows=True):
+    """Finite, sorted, duplicate-free samples; all-zero rows dropped when ``zero_rows``."""
     t = np.asarray(t_s, dtype=np.float64).reshape(-1)
     a = np.asarray(accel_mps2, dtype=np.float64)
     if a.ndim == 1:
         a = a[:, None]
     if a.ndim != 2 or a.shape[0] != t.shape[0] or a.shape[1] not in (1, 3):
-        raise ValueError(
-            f"accel_mps2 must be (n, 3) (or (n,) magnitude) with n = len(t_s) = {t.shape[0]}, got {a.shape}"
-        )
-    ok = np.isfinite(t) & np.all(np.isfinite(a), axis=1) & ~np.all(a == 0.0, axis=1)
+        what = "(n, 3) (or (n,) magnitude)" if name == "accel_mps2" else "(n, 3)"
+        t_name = "t_s" if name == "accel_mps2" else "gyro_t_s"
+        raise ValueError(f"{name} must be {what} with n = len({t_name}) = {t.shape[0]}, got {a.shape}")
+    ok = np.isfinite(t) & np.all(np.isfinite(a), axis=1)
+    if zero_rows:
+        ok &= ~np.all(a == 0.0, axis=1)
     t, a = t[ok], a[ok]
     if len(t) > 1 and np.any(np.diff(t) <= 0):
         order = np.argsort(t, kind="stable")
@@ -745,12 +864,29 @@ def _clean(t_s, accel_mps2):
     return t, a
 
 
+def _gyro_on_grid(gyro_t_s, gyro_rads, grid: np.ndarray, p: StepParams):
+    """The gyroscope box-averaged onto the step grid and the grid points it covers (a sample within
+    ``max_gap_s``), or ``None`` when it is missing, too short or too slow to show a rotation at
+    the fastest cadence's band edge (``2 (f_max (1 + b) + 0.3)`` Hz)."""
+    t, w = _clean(gyro_t_s, gyro_rads, name="gyro_rads", zero_rows=False)
+    if w.shape[1] != 3:
+        raise ValueError(f"gyro_rads must be (n, 3) with n = len(gyro_t_s) = {len(t)}, got {w.shape}")
+    if len(t) < 4:
+        return None
+    need_hz = 2.0 * (p.cadence_range_hz[1] * (1.0 + p.sinusoid_band_frac) + 0.3)
+    if 1.0 / float(np.median(np.diff(t))) < need_hz:
+        return None
+    j = np.searchsorted(t, grid)
+    gap = np.minimum(np.abs(grid - t[np.clip(j - 1, 0, len(t) - 1)]), np.abs(t[np.clip(j, 0, len(t) - 1)] - grid))
+    return box_resample(t, w, grid), gap <= p.max_gap_s
+
+
 def _empty(fs_hz: float) -> Steps:
     z = np.zeros(0)
     return Steps(z, z, z, z, z, np.zeros(0, bool), z, z, z, z, z, fs_hz)
 
 
-def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
+def detect_steps(t_s, accel_mps2, params: StepParams | None = None, *, gyro_t_s=None, gyro_rads=None) -> Steps:
     """Detect steps in a tri-axial accelerometer stream (any rate, placement, orientation).
 
     Parameters
@@ -762,6 +898,11 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
         it).  A 1-D array is taken as a ready-made scalar gait signal.
     params : StepParams, optional
         Detector settings; defaults when omitted.
+    gyro_t_s, gyro_rads : array_like (k,), (k, 3), optional
+        The gyroscope of the same device on the same clock (rad/s, device frame; bias is
+        harmless): with it, windows whose rotation is one sinusoid at the step frequency are
+        shaking (``max_rotation_fraction``).  Give both or neither; without them (or where the
+        gyroscope has gaps) the result is that of the accelerometer alone.
 
     Returns
     -------
@@ -774,6 +915,8 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
     See the module docstring for the five stages and their equations.
     """
     p = params or StepParams()
+    if (gyro_t_s is None) != (gyro_rads is None):
+        raise ValueError("gyro_t_s and gyro_rads go together: give both or neither")
     t, a = _clean(t_s, accel_mps2)
     fs = float(p.fs_hz)
     win = int(round(p.window_s * fs))
@@ -851,16 +994,41 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
         & (cad >= p.cadence_range_hz[0])
         & (cad <= p.cadence_range_hz[1])
     )
+    reach = max(1, int(round(p.window_s / p.hop_s)))
+    rot = np.full(len(starts), np.nan)
+    gyro = None
+    if gyro_t_s is not None and p.max_rotation_fraction is not None:
+        gyro = _gyro_on_grid(gyro_t_s, gyro_rads, grid, p)
+    if gyro is not None:
+        # a wrist shaking the phone turns it about one axis at the frequency it is counted at; the
+        # step frequency is the one the walking windows agree on (a window locked onto a stride
+        # would see a leg's swing there)
+        wg, g_ok = gyro
+        cg = np.concatenate([[0], np.cumsum(g_ok)])
+        covered = (cg[starts + wlen] - cg[starts]) >= 0.9 * wlen
+        f_c = fs / _harmonic_consistency(lag, r_star, walk_w, reach)
+        rot = window_rotation_fraction(wg, starts, wlen, fs, np.where(covered, f_c, np.nan), p.band_hz[0],
+                                       p.sinusoid_band_frac)
+        with np.errstate(invalid="ignore"):  # NaN (no gyroscope there, no period) is never shaking
+            turned = median_of_neighbours(rot, p.sinusoid_median_windows) >= p.max_rotation_fraction
+        # periodic windows the gyroscope calls shaking (not those without a step period to judge)
+        turned &= (r_star >= p.min_periodicity) & (cad >= p.cadence_range_hz[0]) & (cad <= p.cadence_range_hz[1])
+        walk_w &= ~turned
+    else:
+        turned = np.zeros(len(starts), dtype=bool)
     centres = starts + wlen / 2.0
     # walking mask: union of walking windows (difference array)
     d = np.zeros(len(x) + 1)
     np.add.at(d, starts[walk_w], 1)
     np.add.at(d, np.minimum(starts[walk_w] + wlen, len(x)), -1)
     walking = (np.cumsum(d)[:-1] > 0) & valid
+    if turned.any():  # a walking window reaching into a shake does not carry its steps there
+        nearest = np.searchsorted(0.5 * (centres[1:] + centres[:-1]), np.arange(len(x)))
+        walking &= ~turned[nearest]
 
     # local step period (samples) from the walking windows (0.5 s when there are none)
     # a window straddling a start or a stop can lock onto a stride or a multiple of it
-    lag = _harmonic_consistency(lag, r_star, walk_w, max(1, int(round(p.window_s / p.hop_s))))
+    lag = _harmonic_consistency(lag, r_star, walk_w, reach)
     cad = fs / lag
     if walk_w.any():
         period = np.interp(np.arange(len(x)), centres[walk_w], lag[walk_w])
@@ -881,7 +1049,7 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
     cand = np.flatnonzero(is_pk & walking & (x > thr))
     if len(cand) == 0:
         return Steps(np.zeros(0), np.zeros(0), grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms,
-                     band_fraction, fs, sinus)
+                     band_fraction, fs, sinus, rot)
     spacing = np.maximum(p.min_interval_s * fs, p.interval_fraction * period[cand])
     keep = cand[_greedy_spacing(cand, x[cand], spacing)]
     keep.sort()
@@ -904,18 +1072,19 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None) -> Steps:
     t_steps = grid[0] + (keep + np.clip(off, -0.5, 0.5)) / fs
     cadence = fs / period[keep]
     return Steps(t_steps, cadence, grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms, band_fraction, fs,
-                 sinus)
+                 sinus, rot)
 
 
 def detect_steps_in(recording: Recording, params: StepParams | None = None) -> Steps:
-    """:func:`detect_steps` on a recording's specific force (else its linear acceleration).
+    """:func:`detect_steps` on a recording's specific force (else its linear acceleration), with
+    its gyroscope when it has one.
 
     Raises
     ------
     DataError
         When the recording has no accelerometer, linear acceleration or gravity stream.
     """
-    from .recording import LINEAR_ACCELERATION
+    from .recording import GYROSCOPE, LINEAR_ACCELERATION
 
     sf = recording.specific_force()
     if sf is None and recording.has(LINEAR_ACCELERATION):
@@ -925,4 +1094,7 @@ def detect_steps_in(recording: Recording, params: StepParams | None = None) -> S
             "the recording has no accelerometer (nor linear acceleration) data; steps need one",
             recording.source or None,
         )
+    if recording.has(GYROSCOPE):
+        g = recording.sensors[GYROSCOPE]
+        return detect_steps(sf.t_s, sf.values, params, gyro_t_s=g.t_s, gyro_rads=g.values)
     return detect_steps(sf.t_s, sf.values, params)

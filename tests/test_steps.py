@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pdr.errors import DataError
-from pdr.recording import ACCELEROMETER, GRAVITY, LINEAR_ACCELERATION, Recording, SensorSeries
+from pdr.recording import ACCELEROMETER, GRAVITY, GYROSCOPE, LINEAR_ACCELERATION, Recording, SensorSeries
 from pdr.steps import (
     StepParams,
     Steps,
@@ -19,6 +19,8 @@ from pdr.steps import (
     median_of_neighbours,
     window_periodicity,
     window_periodicity_reference,
+    window_rotation_fraction,
+    window_rotation_fraction_reference,
     window_sinusoid_fraction,
     window_sinusoid_fraction_reference,
 )
@@ -159,18 +161,60 @@ def test_shaking_inside_the_cadence_range_has_no_steps(seed):
 @settings(max_examples=15, deadline=None, derandomize=True)
 @given(st.floats(2.0, 6.0), st.floats(0.02, 0.10), st.integers(0, 10_000), st.sampled_from([50.0, 100.0]))
 def test_property_shaking_has_no_steps(shake_hz, displacement_m, seed, fs_hz):
-    """Derandomized (the same examples every run, as CI's profile does anyway): the gentlest
-    corner of this range still fails now and then (see the xfail below), and a suite that fails at
-    random teaches people to ignore it."""
+    """Derandomized (the same examples every run, as CI's profile does anyway)."""
     rec = synthesize_shaking(10.0, shake_hz=shake_hz, displacement_m=displacement_m, fs_hz=fs_hz, seed=seed)
     assert detect_steps_in(rec).count == 0
 
 
-@pytest.mark.xfail(strict=True, reason="known limit (issue 3): a 2 cm shake at 2.0 Hz with the generator's ±15° wrist "
-                   "tilt is polarised like a phone held in hand while walking (rho 0.89-0.93; ILC walks reach 0.85); "
-                   "about 1 in 40 such recordings counts steps. Found by the property test above (seed 427).")
-def test_gentle_2hz_shake_known_to_count_steps():
+def test_gentle_2hz_shake_is_rejected_by_the_gyroscope():
+    """Found by the property test above (seed 427): a 2.3 cm shake at 2.0 Hz, where the ±15° wrist
+    tilt of gravity cancels part of the hand's acceleration, is polarised like a phone held in hand
+    while walking (ρ 0.89-0.93, 17 steps on the accelerometer alone).  The gyroscope sees the
+    wrist turn the phone about one axis at the counted frequency: ρ_ω ≈ 1 in every window."""
     rec = synthesize_shaking(10.0, shake_hz=2.0, displacement_m=0.0234375, fs_hz=50.0, seed=427)
+    s = detect_steps_in(rec)
+    assert s.count == 0
+    assert np.all(s.window_rotation_fraction > 0.98)
+    assert np.all(s.window_sinusoid_fraction < 0.94)  # the accelerometer alone cannot tell
+
+
+def test_shake_without_gyroscope_behaves_as_before():
+    """The same shake recorded without a gyroscope (or with the test switched off) is judged by
+    the accelerometer alone, exactly as before the gyroscope test: 17 steps (a known limit)."""
+    kw = dict(shake_hz=2.0, displacement_m=0.0234375, fs_hz=50.0, seed=427)
+    acc_only = synthesize_shaking(10.0, include=(ACCELEROMETER,), **kw)
+    s = detect_steps_in(acc_only)
+    assert s.count == 17
+    assert np.all(np.isnan(s.window_rotation_fraction))
+    rec = synthesize_shaking(10.0, **kw)
+    acc = rec.sensors[ACCELEROMETER]
+    assert detect_steps(acc.t_s, acc.values).count == 17
+    assert detect_steps_in(rec, StepParams(max_rotation_fraction=None)).count == 17
+    np.testing.assert_array_equal(detect_steps(acc.t_s, acc.values).t_s, s.t_s)
+
+
+def test_unusable_gyroscope_is_ignored():
+    """A gyroscope too slow to show the rotation (5 Hz) or absent over the shake is ignored."""
+    rec = synthesize_shaking(10.0, shake_hz=2.0, displacement_m=0.0234375, fs_hz=50.0, seed=427)
+    acc, gyr = rec.sensors[ACCELEROMETER], rec.sensors[GYROSCOPE]
+    slow = detect_steps(acc.t_s, acc.values, gyro_t_s=gyr.t_s[::10], gyro_rads=gyr.values[::10])
+    assert slow.count == 17 and np.all(np.isnan(slow.window_rotation_fraction))
+    early = gyr.t_s < 1.0  # one second of gyroscope, then nothing
+    s = detect_steps(acc.t_s, acc.values, gyro_t_s=gyr.t_s[early], gyro_rads=gyr.values[early])
+    assert s.count == 17 and np.all(np.isnan(s.window_rotation_fraction))
+    with pytest.raises(ValueError, match="gyro_t_s and gyro_rads go together"):
+        detect_steps(acc.t_s, acc.values, gyro_t_s=gyr.t_s)
+    with pytest.raises(ValueError, match=r"gyro_rads must be \(n, 3\)"):
+        detect_steps(acc.t_s, acc.values, gyro_t_s=gyr.t_s, gyro_rads=gyr.values[:, :2])
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.sampled_from([2.0, 2.1, 2.25]), st.floats(0.02, 0.025), st.integers(0, 100_000),
+       st.sampled_from([50.0, 100.0]))
+def test_property_gentle_shaking_with_gyroscope_has_no_steps(shake_hz, displacement_m, seed, fs_hz):
+    """The corner the accelerometer cannot decide (about 1 in 70 such recordings counts steps on
+    it alone): 0 steps in 6,000 of them with the gyroscope (benchmarks/bench_steps.py)."""
+    rec = synthesize_shaking(10.0, shake_hz=shake_hz, displacement_m=displacement_m, fs_hz=fs_hz, seed=seed)
     assert detect_steps_in(rec).count == 0
 
 
@@ -182,6 +226,22 @@ def test_walk_then_shaking_counts_only_the_walk(placement):
     s = detect_steps(np.concatenate([acc.t_s, sh.t_s]), np.concatenate([acc.values, sh.values]))
     assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
     assert not np.any(s.t_s > acc.t_s[-1] + 0.5)
+
+
+@pytest.mark.parametrize("placement", ["hand", "swinging"])
+def test_walk_then_shaking_with_gyroscope_counts_only_the_walk(placement):
+    """The gentle 2 Hz shake of seed 427 (counted on the accelerometer alone) after a walk, both
+    with their gyroscopes on one clock."""
+    w = synthesize_walk([(0, 0), (0, 40)], 1.3, placement=placement, seed=7, pause_s=2.0)
+    t_end = w.recording.sensors[ACCELEROMETER].t_s[-1]
+    sh = synthesize_shaking(10.0, shake_hz=2.0, displacement_m=0.0234375, fs_hz=50.0, seed=427, t0_s=t_end + 0.5)
+    t, v = {}, {}
+    for name in (ACCELEROMETER, GYROSCOPE):
+        a, b = w.recording.sensors[name], sh.sensors[name]
+        t[name], v[name] = np.concatenate([a.t_s, b.t_s]), np.concatenate([a.values, b.values])
+    s = detect_steps(t[ACCELEROMETER], v[ACCELEROMETER], gyro_t_s=t[GYROSCOPE], gyro_rads=v[GYROSCOPE])
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+    assert not np.any(s.t_s > t_end + 0.5)
 
 
 @pytest.mark.parametrize("placement", ["hand", "pocket", "bag", "armband", "swinging"])
@@ -224,6 +284,44 @@ def test_window_sinusoid_fraction_matches_reference(win, f_hz, band_frac, noise,
     )
 
 
+def test_rotation_fraction_exact_cases():
+    """One axis at the centre frequency: 1; at half of it (a leg's swing, counted at the step
+    frequency): 0; two axes in quadrature: 1/2; no rotation: 0; no centre: NaN."""
+    fs = 50.0
+    t = np.arange(400) / fs
+    starts = np.array([0, 100, 200])
+    c = np.full(3, 2.0)
+    one = np.outer(np.sin(2 * np.pi * 2.0 * t), [0.6, 0.0, 0.8]) + [0.01, 0.02, 0.0]  # a bias is harmless
+    half = np.outer(np.sin(2 * np.pi * 1.0 * t), [1.0, 0.0, 0.0])
+    circle = np.column_stack([np.sin(2 * np.pi * 2.0 * t), np.cos(2 * np.pi * 2.0 * t), np.zeros_like(t)])
+    assert np.all(window_rotation_fraction(one, starts, 200, fs, c, 0.5) > 0.99)
+    assert np.all(window_rotation_fraction(half, starts, 200, fs, c, 0.5) < 0.01)
+    assert np.all(window_rotation_fraction(half, starts, 200, fs, c / 2, 0.5) > 0.99)
+    assert np.all(np.abs(window_rotation_fraction(circle, starts, 200, fs, c, 0.5) - 0.5) < 0.01)
+    assert np.all(window_rotation_fraction(np.zeros((400, 3)), starts, 200, fs, c, 0.5) == 0.0)
+    got = window_rotation_fraction(one, starts, 200, fs, np.array([2.0, np.nan, 2.0]), 0.5)
+    assert np.isnan(got[1]) and np.all(got[[0, 2]] > 0.99)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(40, 160), st.floats(0.5, 5.0), st.floats(0.3, 4.0), st.floats(0.0, 0.3), st.floats(0.0, 1.0),
+       st.integers(0, 2**31 - 1))
+def test_window_rotation_fraction_matches_reference(win, f_hz, centre_hz, band_frac, noise, seed):
+    rng = np.random.default_rng(seed)
+    fs = 50.0
+    n = 300
+    t = np.arange(n) / fs
+    w = np.outer(np.sin(2 * np.pi * f_hz * t), rng.normal(size=3)) + noise * rng.normal(size=(n, 3))
+    starts = np.arange(0, n - win + 1, max(1, win // 3))
+    centre = centre_hz * rng.uniform(0.8, 1.2, len(starts))
+    centre[rng.uniform(size=len(starts)) < 0.2] = np.nan
+    np.testing.assert_allclose(
+        window_rotation_fraction(w, starts, win, fs, centre, 0.5, band_frac),
+        window_rotation_fraction_reference(w, starts, win, fs, centre, 0.5, band_frac),
+        atol=1e-9,
+    )
+
+
 def test_short_or_empty_input():
     s = detect_steps(np.arange(10) / 50.0, np.ones((10, 3)))
     assert s.count == 0 and s.cadence_hz.shape == (0,)
@@ -250,6 +348,9 @@ def test_short_or_empty_input():
         (dict(stride_fold_min=2.0), "stride_fold_min"),
         (dict(max_sinusoid_fraction=0.0), r"max_sinusoid_fraction = 0.0 is outside the allowed range \(0.0, 1.0\]"),
         (dict(sinusoid_band_frac=0.8), "sinusoid_band_frac"),
+        (dict(max_rotation_fraction=0.0), r"max_rotation_fraction = 0.0 is outside the allowed range \(0.0, 1.0\]"),
+        (dict(max_rotation_fraction=1.5), "max_rotation_fraction"),
+        (dict(max_rotation_fraction="0.9"), "max_rotation_fraction"),
         (dict(fill_gaps=1), "fill_gaps"),
         (dict(fill_threshold_factor=0.5), "fill_threshold_factor"),
     ],
@@ -321,6 +422,19 @@ def test_oxford_recordings(parts):
     assert 1.4 < np.median(s.cadence_hz) < 2.2
 
 
+def test_ilc_walks_count_the_same_with_the_gyroscope():
+    """Phones held in hand (they turn at the step frequency, ρ_ω up to 0.86): the gyroscope test
+    changes no walk's count."""
+    from pdr.formats import load_recording
+
+    folder = shared_path("ilc20", "data", "site2", "F4", "path_data_files")
+    for path in sorted(folder.glob("*.txt")):
+        rec = load_recording(path)
+        s = detect_steps_in(rec)
+        assert np.isfinite(s.window_rotation_fraction).any()
+        assert s.count == detect_steps_in(rec, StepParams(max_rotation_fraction=None)).count, path.name
+
+
 def test_ilc_walk_cadence():
     from pdr.formats import load_recording
 
@@ -366,12 +480,15 @@ def test_median_of_neighbours_agrees_with_a_loop(values, k):
 def test_a_weak_shake_is_judged_over_neighbouring_windows():
     """2 cm at 2 Hz, seed 707: the wrist's tilt of gravity cancels most of the hand's acceleration
     and single windows' ρ scatter over 0.91–0.95 (8 steps counted, window by window); the median
-    of three windows keeps every one of them above the bar."""
+    of three windows keeps every one of them above the bar (on the accelerometer alone: the
+    gyroscope would reject them anyway)."""
     rec = synthesize_shaking(10.0, shake_hz=2.0, displacement_m=0.02, fs_hz=50.0, seed=707)
-    s = detect_steps_in(rec)
+    acc_only = StepParams(max_rotation_fraction=None)
+    s = detect_steps_in(rec, acc_only)
     assert s.window_sinusoid_fraction.min() < StepParams().max_sinusoid_fraction  # single windows do slip under
     assert s.count == 0
-    assert detect_steps_in(rec, StepParams(sinusoid_median_windows=1)).count > 0
+    assert detect_steps_in(rec, StepParams(sinusoid_median_windows=1, max_rotation_fraction=None)).count > 0
+    assert detect_steps_in(rec, StepParams(sinusoid_median_windows=1)).count == 0
     with pytest.raises(ValueError, match="sinusoid_median_windows"):
         StepParams(sinusoid_median_windows=2)
 
