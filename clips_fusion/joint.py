@@ -58,10 +58,20 @@ the engine's (wrong) one differ by about 2 nats after 30-45 m, while plain loopy
 only if no rigid shift of the whole team fits as well (:mod:`clips_fusion.ambiguity`, scored with
 this engine's own walls and beacons on each member's most probable track): on the synthetic floors
 that withheld 19 of 21 wrong fixes (seeds 1 and 2) and kept 102 of 103 right ones, most of them
-later; on ILC it changed one of 72 member runs.  Two more options, measured and not the default (the
-README has the figures): ``bp_edge_weight`` (tree-reweighted BP: calibrated on a symmetric
-two-mode team, see tests/test_joint.py, but slower to converge) and ``cap_block_m`` (the cap keeps
-a foothold per block).
+later; on ILC it changed one of 72 member runs.
+
+Overconfident BP, and the truth lost early.  Loopy BP on a dense team graph counts the same
+evidence many times around its loops.  On ILC site2/F4 (benchmarks/bench_locate_ilc.py, exact dead
+reckoning, round-robin team 1) the true hypothesis of a member was 8-10 nats below the best after
+10 m walked (3-4 beacon rounds) and was pruned by 20 m for five of six members; then the others'
+messages pulled the sixth away from its truth (92 nats below at 40 m).  Since the sixth session the
+messages are fractional (``bp_edge_weight`` ρ = 0.6, tree-reweighted BP with a constant edge
+weight; :func:`team_bp`): the same team kept the truth for every member and converged on it.  Over
+seeds 1 and 2 and both ILC team sets (48 member runs per dead reckoning) ρ = 0.6 met both goals of
+the issue for 27 member runs with exact dead reckoning (12 with plain BP) and 10 with the phones (9),
+with 1 and 8 wrong fixes (6 and 13).  On the synthetic floors, whose teams are smaller, it converges
+later: 37 of 144 member runs within 50 m and within 3 m against 49 (the README has the tables).
+``cap_block_m`` (the cap keeps a foothold per block) is an option, measured and not the default.
 """
 
 from __future__ import annotations
@@ -124,8 +134,8 @@ class JointParams:
         evidence that is not independent: errors of the RSS map repeat along a walk).
     prune_on_belief : prune on the BP belief (walls and beacons); False: on the walls alone (loopy
         BP can be overconfident; the cap still keeps the best by belief).
-    bp_edge_weight : ρ, the edge weight of tree-reweighted (fractional) BP; 1 is plain loopy BP, None
-        is ρ = 2/n for the n paired members (the edge appearance probability of a spanning tree of the
+    bp_edge_weight : ρ, the edge weight of tree-reweighted (fractional) BP (0.6; module notes); 1 is
+        plain loopy BP, None is ρ = 2/n for the n paired members (the edge appearance probability of a spanning tree of the
         complete team graph).  Messages ``m_ab(x_b) = log Σ_xa exp(M_ab/ρ + u_a + ρ Σ_{c≠b} m_ca −
         (1−ρ) m_ba)``, beliefs ``u_a + ρ Σ_c m_ca`` (Wainwright, Jaakkola & Willsky 2003).
     cap_block_m : when the cap ``max_hypotheses`` bites, first the best hypothesis (by belief) of
@@ -166,7 +176,7 @@ class JointParams:
     prune_nats: float = 12.0
     prune_on_belief: bool = False
     pair_weight: float = 1.0
-    bp_edge_weight: float | None = 1.0
+    bp_edge_weight: float | None = 0.6
     cap_block_m: float | None = None
     shift_check: bool = True
     shift_max_m: float | None = None
