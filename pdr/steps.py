@@ -629,18 +629,27 @@ def window_sinusoid_fraction(a: np.ndarray, starts: np.ndarray, win: int, fs_hz:
     near 1 means one axis, one frequency: a phone shaken by hand.  Returns (w,) values in [0, 1]
     (0 for a window without dynamic power).
     """
-    a = np.asarray(a, dtype=np.float64)
-    if a.ndim == 1:
-        a = a[:, None]
-    win = min(int(win), a.shape[0])
-    seg = a[np.asarray(starts)[:, None] + np.arange(win)[None, :]]  # (w, win, k)
-    seg = seg - seg.mean(axis=1, keepdims=True)
-    x = sp_fft.rfft(seg * np.hanning(win)[None, :, None], axis=1)  # (w, nf, k)
-    f = sp_fft.rfftfreq(win, 1.0 / fs_hz)
+    x, f = _window_spectra(a, starts, win, fs_hz)
     pw = np.sum(x.real ** 2 + x.imag ** 2, axis=2) * (f >= f_lo_hz)[None, :]
     total = pw.sum(axis=1)
     f_star = f[np.argmax(pw, axis=1)]
     in_b = (np.abs(f[None, :] - f_star[:, None]) <= band_frac * f_star[:, None] + 0.3) & (f >= f_lo_hz)[None, :]
+    return _in_band_share(x, in_b, total)
+
+
+def _window_spectra(x: np.ndarray, starts: np.ndarray, win: int, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hann-tapered spectra of the windows ``x[s : s + win]`` (mean removed): X (w, nf, k), f (nf,) Hz."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    win = min(int(win), x.shape[0])
+    seg = x[np.asarray(starts)[:, None] + np.arange(win)[None, :]]  # (w, win, k)
+    seg = seg - seg.mean(axis=1, keepdims=True)
+    return sp_fft.rfft(seg * np.hanning(win)[None, :, None], axis=1), sp_fft.rfftfreq(win, 1.0 / fs_hz)
+
+
+def _in_band_share(x: np.ndarray, in_b: np.ndarray, total: np.ndarray) -> np.ndarray:
+    """``λ_max(Re Σ_{f∈B} X_f X_fᴴ) / total`` per window, in [0, 1] (0 where ``total`` is 0)."""
     # Re Σ_B X Xᴴ = Σ_B (Re X Re Xᵀ + Im X Im Xᵀ): one batched matrix product over [Re, Im] bins
     xr = np.concatenate([x.real, x.imag], axis=1)  # (w, 2 nf, k)
     wb = np.concatenate([in_b, in_b], axis=1)[:, :, None]
@@ -665,14 +674,19 @@ def median_of_neighbours(x: np.ndarray, k: int) -> np.ndarray:
         return np.nanmedian(view, axis=1)
 
 
+def _reference_hann(x, win):
+    """(x as (n, k) float, window length, sample index, symmetric Hann taper) for the references."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        x = x[:, None]
+    win = min(int(win), x.shape[0])
+    n = np.arange(win)
+    return x, win, n, (0.5 - 0.5 * np.cos(2 * np.pi * n / (win - 1)) if win > 1 else np.ones(1))
+
+
 def window_sinusoid_fraction_reference(a, starts, win, fs_hz, f_lo_hz, band_frac=0.15) -> np.ndarray:
     """Plain reference of :func:`window_sinusoid_fraction`: a DFT sum and a loop per window and bin."""
-    a = np.asarray(a, dtype=np.float64)
-    if a.ndim == 1:
-        a = a[:, None]
-    win = min(int(win), a.shape[0])
-    n = np.arange(win)
-    h = 0.5 - 0.5 * np.cos(2 * np.pi * n / (win - 1)) if win > 1 else np.ones(1)
+    a, win, n, h = _reference_hann(a, win)
     out = []
     for s in starts:
         w = a[s : s + win] - a[s : s + win].mean(axis=0)
@@ -712,37 +726,18 @@ def window_rotation_fraction(w: np.ndarray, starts: np.ndarray, win: int, fs_hz:
     step frequency) or over several axes gives less.  Returns (m,) values in [0, 1]; NaN where
     ``centre_hz`` is not finite, 0 for a window without dynamic rotation.
     """
-    w = np.asarray(w, dtype=np.float64)
-    if w.ndim == 1:
-        w = w[:, None]
-    win = min(int(win), w.shape[0])
     fc = np.asarray(centre_hz, dtype=np.float64).reshape(-1)
-    seg = w[np.asarray(starts)[:, None] + np.arange(win)[None, :]]  # (m windows, win, k)
-    seg = seg - seg.mean(axis=1, keepdims=True)
-    x = sp_fft.rfft(seg * np.hanning(win)[None, :, None], axis=1)  # (m, nf, k)
-    f = sp_fft.rfftfreq(win, 1.0 / fs_hz)
+    x, f = _window_spectra(w, starts, win, fs_hz)  # (m windows, nf, k)
     above = f >= f_lo_hz
     total = np.sum((x.real ** 2 + x.imag ** 2) * above[None, :, None], axis=(1, 2))
     fcz = np.where(np.isfinite(fc), fc, 0.0)
     in_b = (np.abs(f[None, :] - fcz[:, None]) <= band_frac * fcz[:, None] + 0.3) & above[None, :]
-    # Re Σ_B Ω Ωᴴ = Σ_B (Re Ω Re Ωᵀ + Im Ω Im Ωᵀ)
-    xr = np.concatenate([x.real, x.imag], axis=1)
-    wb = np.concatenate([in_b, in_b], axis=1)[:, :, None]
-    c = np.matmul(np.swapaxes(xr * wb, 1, 2), xr)
-    lam = np.linalg.eigvalsh(c)[:, -1]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = np.where(total > 0, lam / total, 0.0)
-    return np.where(np.isfinite(fc), np.clip(rho, 0.0, 1.0), np.nan)
+    return np.where(np.isfinite(fc), _in_band_share(x, in_b, total), np.nan)
 
 
 def window_rotation_fraction_reference(w, starts, win, fs_hz, centre_hz, f_lo_hz, band_frac=0.15) -> np.ndarray:
     """Plain reference of :func:`window_rotation_fraction`: a DFT sum and a loop per window and bin."""
-    w = np.asarray(w, dtype=np.float64)
-    if w.ndim == 1:
-        w = w[:, None]
-    win = min(int(win), w.shape[0])
-    n = np.arange(win)
-    h = 0.5 - 0.5 * np.cos(2 * np.pi * n / (win - 1)) if win > 1 else np.ones(1)
+    w, win, n, h = _reference_hann(w, win)
     out = []
     for s, fc in zip(starts, centre_hz):
         if not math.isfinite(fc):

@@ -268,15 +268,18 @@ def test_sinusoid_fraction_separates_linear_from_elliptical_motion():
     assert np.all(window_sinusoid_fraction(np.zeros((400, 3)), starts, 200, fs, 0.5) == 0.0)
 
 
+def _noisy_sinusoid_windows(win, f_hz, noise, seed, fs=50.0, n=300):
+    """(rng, fs, a 3-axis sinusoid along a random axis plus noise, window starts a third of a window apart)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / fs
+    x = np.outer(np.sin(2 * np.pi * f_hz * t), rng.normal(size=3)) + noise * rng.normal(size=(n, 3))
+    return rng, fs, x, np.arange(0, n - win + 1, max(1, win // 3))
+
+
 @settings(max_examples=15, deadline=None)
 @given(st.integers(40, 160), st.floats(0.5, 5.0), st.floats(0.0, 0.3), st.floats(0.0, 1.0), st.integers(0, 2**31 - 1))
 def test_window_sinusoid_fraction_matches_reference(win, f_hz, band_frac, noise, seed):
-    rng = np.random.default_rng(seed)
-    fs = 50.0
-    n = 300
-    t = np.arange(n) / fs
-    a = np.outer(np.sin(2 * np.pi * f_hz * t), rng.normal(size=3)) + noise * rng.normal(size=(n, 3))
-    starts = np.arange(0, n - win + 1, max(1, win // 3))
+    rng, fs, a, starts = _noisy_sinusoid_windows(win, f_hz, noise, seed)
     np.testing.assert_allclose(
         window_sinusoid_fraction(a, starts, win, fs, 0.5, band_frac),
         window_sinusoid_fraction_reference(a, starts, win, fs, 0.5, band_frac),
@@ -307,12 +310,7 @@ def test_rotation_fraction_exact_cases():
 @given(st.integers(40, 160), st.floats(0.5, 5.0), st.floats(0.3, 4.0), st.floats(0.0, 0.3), st.floats(0.0, 1.0),
        st.integers(0, 2**31 - 1))
 def test_window_rotation_fraction_matches_reference(win, f_hz, centre_hz, band_frac, noise, seed):
-    rng = np.random.default_rng(seed)
-    fs = 50.0
-    n = 300
-    t = np.arange(n) / fs
-    w = np.outer(np.sin(2 * np.pi * f_hz * t), rng.normal(size=3)) + noise * rng.normal(size=(n, 3))
-    starts = np.arange(0, n - win + 1, max(1, win // 3))
+    rng, fs, w, starts = _noisy_sinusoid_windows(win, f_hz, noise, seed)
     centre = centre_hz * rng.uniform(0.8, 1.2, len(starts))
     centre[rng.uniform(size=len(starts)) < 0.2] = np.nan
     np.testing.assert_allclose(
