@@ -69,8 +69,9 @@ messages are fractional (``bp_edge_weight`` ρ = 0.6, tree-reweighted BP with a 
 weight; :func:`team_bp`): the same team kept the truth for every member and converged on it.  Over
 seeds 1 and 2 and both ILC team sets (48 member runs per dead reckoning) ρ = 0.6 met both goals of
 the issue for 27 member runs with exact dead reckoning (12 with plain BP) and 10 with the phones (9),
-with 1 and 8 wrong fixes (6 and 13).  On the synthetic floors, whose teams are smaller, it converges
-later: 37 of 144 member runs within 50 m and within 3 m against 49 (the README has the tables).
+with 1 and 8 wrong fixes (6 and 13).  On the synthetic floors of benchmarks/bench_locate_synth.py
+(teams of four) it converges more members (118 of 144 against 105) but later: 45 within 50 m and
+within 3 m against 49, with 4 wrong fixes against 2 (the README has the tables).
 ``cap_block_m`` (the cap keeps a foothold per block) is an option, measured and not the default.
 """
 
@@ -135,8 +136,8 @@ class JointParams:
     prune_on_belief : prune on the BP belief (walls and beacons); False: on the walls alone (loopy
         BP can be overconfident; the cap still keeps the best by belief).
     bp_edge_weight : ρ, the edge weight of tree-reweighted (fractional) BP (0.6; module notes); 1 is
-        plain loopy BP, None is ρ = 2/n for the n paired members (the edge appearance probability of a spanning tree of the
-        complete team graph).  Messages ``m_ab(x_b) = log Σ_xa exp(M_ab/ρ + u_a + ρ Σ_{c≠b} m_ca −
+        plain loopy BP, None is ρ = 2/n for the n paired members (the edge appearance probability of
+        a spanning tree of the complete team graph).  Messages ``m_ab(x_b) = log Σ_xa exp(M_ab/ρ + u_a + ρ Σ_{c≠b} m_ca −
         (1−ρ) m_ba)``, beliefs ``u_a + ρ Σ_c m_ca`` (Wainwright, Jaakkola & Willsky 2003).
     cap_block_m : when the cap ``max_hypotheses`` bites, first the best hypothesis (by belief) of
         every block of about this side (among those the pruning keeps) is kept, then the rest by

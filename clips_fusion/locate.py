@@ -305,11 +305,11 @@ def choose_engine(engine: str, n_members: int) -> str:
     """The team engine a run uses: ``engine`` itself, or for ``"auto"`` ``"joint"`` when the team has
     at most :data:`AUTO_JOINT_MAX_MEMBERS` members and ``"clips"`` (the paper's) beyond.
 
-    Why: on every team measured the joint engine with its rigid-shift check converges more members
-    and reports fewer wrong fixes (benchmarks/bench_locate_synth.py, six floors, two seeds: 2 wrong
-    fixes against the paper engine's 11; ILC site2/F4: 5 of 12 members converged against 0), but it
-    keeps a pair matrix of up to ``max_hypotheses``² float32 (16 MB) per pair of members: 28 pairs
-    for 8 members, 435 for 30.
+    Why: the joint engine (fractional BP, rigid-shift check) converges more members and reports
+    fewer wrong fixes than the paper's (benchmarks/bench_locate_synth.py, six floors, two seeds, 144
+    member runs: 118 converged against 75, 4 wrong fixes against 11; benchmarks/bench_locate_ilc.py,
+    ILC site2/F4, seed 1: 13 of 24 converged against 0), but it keeps a pair matrix of up to
+    ``max_hypotheses``² float32 (16 MB) per pair of members: 28 pairs for 8 members, 435 for 30.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(ENGINES)}")
