@@ -47,6 +47,8 @@ EVENT_ROUND = 1
 ENGINES = ("auto", "clips", "joint")
 #: ``engine="auto"`` runs the joint engine for teams of at most this many members
 AUTO_JOINT_MAX_MEMBERS = 8
+#: the final error is taken at the last estimate with truth when it is at most this much older, s
+FINAL_TRUTH_GAP_S = 2.0
 
 
 # ----------------------------------------------------------------------------- results
@@ -233,6 +235,9 @@ class MemberSummary:
 
     ``distance_to_converge_m`` is measured where the member converged for good (stayed converged
     to the end); ``distance_to_first_convergence_m`` where it first converged at all.
+    ``final_error_m`` is the error at the last estimate the truth covers, if that is at most
+    :data:`FINAL_TRUTH_GAP_S` before the member's last estimate (truth logs often end a moment
+    before the recording does); else None.
     """
 
     name: str
@@ -572,8 +577,9 @@ def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m:
         final_xy = (float(timeline.xy_m[-1, 0]), float(timeline.xy_m[-1, 1]))
     err = position_errors_m(timeline, truth)
     final_err = med_after = None
-    if n and np.isfinite(err[-1]):
-        final_err = float(err[-1])
+    known = np.flatnonzero(np.isfinite(err))
+    if known.size and timeline.t_s[-1] - timeline.t_s[known[-1]] <= FINAL_TRUTH_GAP_S:
+        final_err = float(err[known[-1]])
     if k is not None:
         after = err[k:]
         after = after[np.isfinite(after)]

@@ -3,6 +3,7 @@ on exact dead reckoning (no pdr involved: displacements are cut from known route
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from pathlib import Path
 from types import SimpleNamespace
@@ -74,6 +75,18 @@ def test_summarize_member_with_truth():
     assert s.distance_walked_m == 7.0
     js = s.to_json()
     assert js["distance_to_converge_m"] == 4.0 and js["final_x_m"] == 4.0
+
+
+def test_final_error_where_the_truth_ends_a_moment_early():
+    """Truth ending 1 s before the last estimate: the final error is taken at the last estimate it
+    covers; ending 4 s before (more than FINAL_TRUTH_GAP_S): none."""
+    tl = _timeline()
+    short = TruthLog([0.0, 2.0], np.array(["m", "m"], dtype=object), [[0.0, 0.0], [2.0, 0.5]])
+    s = summarize_member(tl, short)
+    assert s.final_error_m == pytest.approx(0.5) and s.median_error_after_convergence_m == pytest.approx(0.5)
+    slow = dataclasses.replace(tl, t_s=tl.t_s * 2.0)  # estimates at 0, 2, 4, 6 s: the truth covers 0-2 s
+    s = summarize_member(slow, short)
+    assert s.final_error_m is None and s.median_error_after_convergence_m is None
 
 
 def test_summarize_member_without_truth_or_convergence():

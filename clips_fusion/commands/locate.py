@@ -167,8 +167,8 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
         err = ""
         if truth and s.final_error_m is not None:
             err = f"; final error {s.final_error_m:.1f} m"
-            if s.median_error_after_convergence_m is not None:
-                err += f", median {s.median_error_after_convergence_m:.1f} m after converging"
+        if truth and s.median_error_after_convergence_m is not None:
+            err += f"{',' if err else ';'} median {s.median_error_after_convergence_m:.1f} m after converging"
         lines.append(f"{m}: {where}, {conv}; walked {s.distance_walked_m:.0f} m{err}")
     from clips_fusion.plots_locate import candidates_file
 
