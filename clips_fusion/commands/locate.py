@@ -20,7 +20,7 @@ members and the paper's beyond (its memory grows with the number of pairs of mem
   joint  keeps, per member, hypotheses of where the walk started and how the phone's compass is
          rotated (-30 to +30 degrees by 15, refined by +-5 degrees every 20 m walked), scores them
          against the walls and every beacon heard or missed so far, jointly for the whole team
-         (loopy belief propagation), and reports the belief they give; a member converges only when
+         (fractional belief propagation), and reports the belief they give; a member converges only when
          no shift of the whole team fits as well (a floor of equal rooms cannot fake a fix).  A
          rotated compass does not break it.
   clips  the paper's engine: matches the path losses of each beacon round against the simulated
