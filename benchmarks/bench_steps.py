@@ -20,6 +20,11 @@ alone (a recording without a gyroscope) and ``lp3+peaks``.  Target: no step anyw
 table does the same for gentle shakes (2–2.5 cm at 2–3 Hz, 50 and 100 Hz sampling), where the
 wrist's tilt of gravity cancels part of the hand's acceleration and only the gyroscope tells
 them from a phone carried in hand (``--gentle-seeds``, default 300 per frequency).
+A fourth table counts synthetic walks with the phone in a hand swinging at the side
+(:func:`pdr.synth.synthesize_walk`, ``placement="swinging"``, 160 m, 100 Hz, ``--swing-seeds``
+seeds per speed) at 0.5–0.8 m/s, where the arm swings near its pendular frequency and its
+acceleration is polarised like a shake: ``pdr.steps`` with the gyroscope (its swing index keeps
+those windows), on the accelerometer alone, and ``lp3+peaks``; target ±1 % (issue 3).
 ``--sweep`` also reruns the detector with each main parameter moved off its default (how much
 the figures depend on the defaults: they were not fitted to these files).
 
@@ -29,6 +34,7 @@ windowed peak detection 93.7 % mean, the ILC baseline 97.8 % mean / 89.3 % worst
 Usage::
 
     python benchmarks/bench_steps.py [--data ../shared/data/oxford-steps] [--sweep] [--no-shake] [--gentle-seeds N]
+                                     [--swing-seeds N]
 """
 
 from __future__ import annotations
@@ -46,7 +52,7 @@ from pdr.formats.oxford import hardware_step_times
 from pdr.resample import uniform_grid
 from pdr.recording import ACCELEROMETER
 from pdr.steps import StepParams, detect_steps, detect_steps_in
-from pdr.synth import synthesize_shaking
+from pdr.synth import synthesize_shaking, synthesize_walk
 
 SWEEP = [
     {},
@@ -61,6 +67,8 @@ SWEEP = [
     {"max_sinusoid_fraction": 0.88}, {"max_sinusoid_fraction": 1.0}, {"fill_gaps": False},
 ]
 
+SWING_SPEEDS_MPS = [0.5, 0.55, 0.6, 0.65, 0.7, 0.8]
+SWING_ROUTE = [(0, 0), (0, 50), (40, 50), (40, 10), (10, 10)]  # 160 m, three turns
 SHAKE_HZ = [None, 2.0, 2.5, 3.0, 3.25, 3.5, 4.0, 5.0, 6.0]  # None: the generator's random 3–6 Hz
 SHAKE_SEEDS = range(40)
 
@@ -139,12 +147,34 @@ def shaking_table(gentle_seeds: int = 300) -> None:
         print(_shake_row(f"{hz:g} Hz, 50 + 100 Hz sampling", counts))
 
 
+def swinging_table(seeds: int = 3) -> None:
+    """Steps counted in slow synthetic walks with a swinging hand (truth from the generator), ours
+    with the gyroscope and on the accelerometer alone vs the baseline, per speed."""
+    heads = ("truth", "ours", "acc%", "accel only", "acc%", "lp3pk", "acc%")
+    print(f"\n{f'swinging hand, 160 m, {seeds} seeds':34s} " + " ".join(f"{h:>{max(6, len(h))}s}" for h in heads))
+    for v in SWING_SPEEDS_MPS:
+        truth = ours = acc_only = base = 0
+        worst = [1.0, 1.0, 1.0]
+        for seed in range(seeds):
+            w = synthesize_walk(SWING_ROUTE, v, placement="swinging", seed=seed, pause_s=3.0)
+            acc = w.recording.sensors[ACCELEROMETER]
+            counts = (detect_steps_in(w.recording).count, detect_steps(acc.t_s, acc.values).count,
+                      baseline_lowpass_peaks(acc.t_s, acc.values))
+            worst = [min(a, accuracy(c, w.step_count)) for a, c in zip(worst, counts)]
+            truth += w.step_count
+            ours, acc_only, base = ours + counts[0], acc_only + counts[1], base + counts[2]
+        print(f"{f'{v:g} m/s (worst seed %)':34s} {truth:6d} {ours:6d} {_fmt(worst[0])} {acc_only:10d} "
+              f"{_fmt(worst[1])} {base:6d} {_fmt(worst[2])}")
+    print(f"{'':34s} (target: every seed within ±1 %)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="oxford-steps folder")
     ap.add_argument("--sweep", action="store_true", help="also rerun with each main parameter moved off its default")
     ap.add_argument("--no-shake", action="store_true", help="skip the synthetic hand-shaking tables")
     ap.add_argument("--gentle-seeds", type=int, default=300, help="seeds per frequency of the gentle-shake table")
+    ap.add_argument("--swing-seeds", type=int, default=3, help="seeds per speed of the swinging-hand table (0: skip it)")
     args = ap.parse_args(argv)
     paths = recordings(args.data)
     if not paths:
@@ -191,6 +221,8 @@ def main(argv=None) -> int:
           f"speed: {total_s:.0f} s of recordings in {total_run_s:.2f} s = {total_s / total_run_s:,.0f}x real time")
     if not args.no_shake:
         shaking_table(args.gentle_seeds)
+    if args.swing_seeds > 0:
+        swinging_table(args.swing_seeds)
     if args.sweep:
         print(f"\n{'parameter change (pdr.steps)':34s} {'mean%':>7s} {'median%':>8s} {'worst%':>7s}")
         for change in SWEEP:

@@ -61,12 +61,33 @@ not depend on the sample rate, the phone's placement or its orientation:
    frequency too.  Windows where the gyroscope is absent, too slow
    (< ``2 (f_max (1 + b) + 0.3)`` Hz) or has gaps are judged as before, and so is all of a
    recording without one.
-   Its step period is ``T = τ*`` (parabolic refinement), divided by ``k ∈ {2, 3}`` when a walking
-   window within ``window_s`` has a higher ``r*`` and a period ``T / k`` (±10 %): a window that
-   straddles a start or a stop can lock onto a stride or a multiple of it, cadence does not
-   change that fast.  A grid point is walking when any walking window covers it, unless the
-   window centred nearest to it is periodic and shaking by the gyroscope (a walking window
-   that reaches into a shake would otherwise carry up to ``window_s / 2`` of it).
+   One gait is polarised like a shake: a phone swung by the arm at a stride frequency near the
+   arm's pendular frequency ``√(g/r) / 2π`` (0.64 Hz for ``r = 0.6`` m: slow walking).  A
+   pendulum's tangential specific force ``(g − r ω²) θ`` vanishes there, and its tension
+   ``g cos θ + r θ̇²``, along the arm (one device axis), peaks twice per swing, at the step
+   frequency: ρ reaches 0.93 (``pdr.synth``'s swinging hand at 0.55–0.7 m/s, where most windows
+   were dropped and up to 55 % of the steps lost).  The gyroscope shows the swing: a window is
+   *not shaking* by ρ when the median over ``sinusoid_median_windows`` windows of
+   the swing index
+
+   .. math:: σ = \\min\\big(r_a(T), −r_ω(T)\\big)
+
+   reaches ``min_swing_index``: ``r_a`` and ``r_ω`` are the normalised autocorrelations (as
+   ``r`` above, summed over the three axes) of the specific force and of the angular rate at the
+   window's step period ``T = τ*``.  A swinging limb turns the phone one way on one step and
+   back on the next (``r_ω(T) ≈ −1``: rotation at the stride frequency) while its acceleration
+   repeats every step (``r_a(T) ≈ +1``): σ ≥ 0.76 on those windows; a shaken phone translates
+   and turns at one frequency, so ``r_a`` and ``r_ω`` share a sign, and a phone that does not
+   turn has ``r_ω ≈ 0``: σ ≤ 0 (3-window medians over 2,420 synthetic shakes of 0.6–6 Hz,
+   2–10 cm).  Without a gyroscope such a walk is still taken for a shake (a known limit: the
+   accelerometer alone cannot tell a pendulum's tension from a phone shaken along one axis).
+   A walking window's step period is ``T = τ*`` (parabolic refinement), divided by
+   ``k ∈ {2, 3}`` when a walking window within ``window_s`` has a higher ``r*`` and a period
+   ``T / k`` (±10 %): a window that straddles a start or a stop can lock onto a stride or a
+   multiple of it, cadence does not change that fast.  A grid point is walking when any walking
+   window covers it, unless the window centred nearest to it is periodic and shaking by the
+   gyroscope (a walking window that reaches into a shake would otherwise carry up to
+   ``window_s / 2`` of it).
 4. **Peak picking.**  Candidate steps are the local maxima of ``x`` above the adaptive threshold
    ``θ[k] = threshold_factor · max(RMS_walk[k], M[k])``: ``RMS_walk`` is the RMS of the
    walking windows interpolated between their centres (so the noise of a still phone next to a
@@ -121,6 +142,9 @@ __all__ = [
     "window_sinusoid_fraction_reference",
     "window_rotation_fraction",
     "window_rotation_fraction_reference",
+    "window_lag_correlation",
+    "window_lag_correlation_reference",
+    "window_swing_index",
 ]
 
 
@@ -190,6 +214,17 @@ class StepParams:
         rotation is at the stride frequency ``f_c / 2``), so 0.93 leaves 0.07 to walking and
         0.03 to shaking.  A window locked onto a stride that the harmonic check cannot correct
         sees a leg's swing at ``f_c`` (ρ_ω ≈ 1) and is dropped: its neighbours carry the steps.
+    min_swing_index : float or None
+        With a gyroscope stream (and ``max_rotation_fraction`` not ``None``), a window the
+        accelerometer calls shaking (``max_sinusoid_fraction``) is walking when the median over
+        ``sinusoid_median_windows`` windows of its swing index ``σ = min(r_a(T), −r_ω(T))``
+        (:func:`window_swing_index`) reaches this value ((0, 1]; ``None``: no swing test): the
+        phone turns back and forth once per stride while its acceleration repeats every step, a
+        limb's swing (the swinging hand near the arm's pendular frequency, ρ up to 0.93).
+        3-window medians where ρ is at or above the bar: σ ≥ 0.76 on synthetic swinging-hand
+        walks at 0.5–0.8 m/s (25–200 Hz), σ ≤ 0 on 2,420 synthetic shakes at 0.6–6 Hz,
+        2–10 cm, so 0.5 leaves 0.26 to walking and 0.5 to shaking.  The gyroscope test
+        ``max_rotation_fraction`` still applies.
     sinusoid_median_windows : int
         The shaking test compares ``max_sinusoid_fraction`` with the median ρ of this many
         consecutive windows (odd, 1–9; 1: each window alone), and likewise ``ρ_ω``.  One window's ρ is a noisy
@@ -228,6 +263,7 @@ class StepParams:
     sinusoid_band_frac: float = 0.15
     sinusoid_median_windows: int = 3
     max_rotation_fraction: float | None = 0.93
+    min_swing_index: float | None = 0.5
     fill_gaps: bool = True
     fill_threshold_factor: float = 0.2
 
@@ -285,6 +321,8 @@ class StepParams:
         rng("sinusoid_band_frac", self.sinusoid_band_frac, 0.0, 0.5)
         if self.max_rotation_fraction is not None:
             rng("max_rotation_fraction", self.max_rotation_fraction, 0.0, 1.0, lo_open=True)
+        if self.min_swing_index is not None:
+            rng("min_swing_index", self.min_swing_index, 0.0, 1.0, lo_open=True)
         k = self.sinusoid_median_windows
         if not (isinstance(k, (int, np.integer)) and not isinstance(k, bool) and 1 <= k <= 9 and k % 2 == 1):
             raise ValueError(f"StepParams.sinusoid_median_windows = {k!r} must be an odd integer in 1..9")
@@ -326,6 +364,11 @@ class Steps:
         Share ``ρ_ω`` of each window's dynamic angular rate in one linear sinusoid at its step
         frequency (NaN without a usable gyroscope, or without a step period); windows whose
         median ``ρ_ω`` reaches ``max_rotation_fraction`` are shaking.
+    window_swing_index : ndarray (w,)
+        Swing index ``σ = min(r_a(T), −r_ω(T))`` (:func:`window_swing_index`) of the windows
+        that need it: those whose median ``ρ`` reaches ``max_sinusoid_fraction`` and their
+        neighbours (NaN elsewhere, and without a usable gyroscope, a step period or 3-axis
+        input); windows whose median ``σ`` reaches ``min_swing_index`` are not shaking.
     """
 
     t_s: np.ndarray
@@ -342,11 +385,12 @@ class Steps:
     fs_hz: float
     window_sinusoid_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
     window_rotation_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    window_swing_index: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self):
         for name in ("t_s", "cadence_hz", "grid_t_s", "gait_mps2", "threshold_mps2", "walking", "window_t_s",
                      "window_periodicity", "window_cadence_hz", "window_rms_mps2", "window_band_fraction",
-                     "window_sinusoid_fraction", "window_rotation_fraction"):
+                     "window_sinusoid_fraction", "window_rotation_fraction", "window_swing_index"):
             a = np.array(getattr(self, name))
             a.setflags(write=False)
             object.__setattr__(self, name, a)
@@ -758,6 +802,88 @@ def window_rotation_fraction_reference(w, starts, win, fs_hz, centre_hz, f_lo_hz
     return np.array(out, dtype=float)
 
 
+def window_lag_correlation(v: np.ndarray, starts: np.ndarray, win: int, lag_samples: np.ndarray) -> np.ndarray:
+    """Normalised unbiased autocorrelation of each window of a multi-axis signal at the window's own
+    lag (vectorised).
+
+    For the window ``v[s : s + N]`` (k axes, mean removed: ``u_n``) and its lag ``τ``
+
+    .. math:: r(τ) = \\frac{N}{N-τ}\\,\\frac{\\sum_n u_n \\cdot u_{n+τ}}{\\sum_n \\lVert u_n\\rVert^2}
+
+    (the sum of the axes' lagged products: independent of the device's orientation), linearly
+    interpolated between ``⌊τ⌋`` and ``⌊τ⌋ + 1`` for a fractional lag, as :func:`window_periodicity`
+    defines ``r`` for one axis.  Returns (w,) values: NaN where ``lag_samples`` is not finite or
+    outside ``[0, N - 2]``, 0 for a window without dynamic signal.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    if v.ndim == 1:
+        v = v[:, None]
+    win = min(int(win), v.shape[0])
+    starts = np.asarray(starts, dtype=int).reshape(-1)
+    lag = np.asarray(lag_samples, dtype=np.float64).reshape(-1)
+    n = np.arange(win)
+    seg = v[starts[:, None] + n[None, :]]  # (w, N, k)
+    seg = seg - seg.mean(axis=1, keepdims=True)
+    e0 = np.sum(seg * seg, axis=(1, 2))
+    ok = np.isfinite(lag) & (lag >= 0) & (lag <= win - 2)
+    lz = np.where(ok, lag, 0.0)
+    i0 = np.floor(lz).astype(int)
+    frac = lz - i0
+
+    def lagged(i):  # N / (N - i) Σ_n u_n · u_{n+i} for the integer lags i (w,)
+        j = np.minimum(n[None, :] + i[:, None], win - 1)
+        prod = np.sum(seg * np.take_along_axis(seg, j[:, :, None], axis=1), axis=2)
+        return np.sum(np.where(n[None, :] < win - i[:, None], prod, 0.0), axis=1) * win / (win - i)
+
+    num = (1.0 - frac) * lagged(i0) + frac * lagged(i0 + 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.where(e0 > 0, num / np.where(e0 > 0, e0, 1.0), 0.0)
+    return np.where(ok, r, np.nan)
+
+
+def window_lag_correlation_reference(v, starts, win, lag_samples) -> np.ndarray:
+    """Plain reference of :func:`window_lag_correlation`: a dot product per window, axis and lag."""
+    v = np.asarray(v, dtype=np.float64)
+    if v.ndim == 1:
+        v = v[:, None]
+    win = min(int(win), v.shape[0])
+    out = []
+    for s, tau in zip(starts, lag_samples):
+        if not (math.isfinite(tau) and 0 <= tau <= win - 2):
+            out.append(math.nan)
+            continue
+        u = v[s : s + win] - v[s : s + win].mean(axis=0)
+        e0 = float(np.sum(u * u))
+        if e0 <= 0:
+            out.append(0.0)
+            continue
+
+        def r(i):
+            return sum(float(np.dot(u[: win - i, k], u[i:, k])) for k in range(u.shape[1])) / e0 * win / (win - i)
+
+        i0 = int(math.floor(tau))
+        out.append((1.0 - (tau - i0)) * r(i0) + (tau - i0) * r(i0 + 1))
+    return np.array(out, dtype=float)
+
+
+def window_swing_index(accel_mps2: np.ndarray, gyro_rads: np.ndarray, starts: np.ndarray, win: int,
+                       lag_samples: np.ndarray) -> np.ndarray:
+    """How much each window looks like a limb swinging once per stride: ``σ = min(r_a(T), −r_ω(T))``.
+
+    ``r_a`` and ``r_ω`` are the 3-D autocorrelations (:func:`window_lag_correlation`) of the
+    specific force and of the angular rate at the window's step period ``T`` (``lag_samples``).
+    A phone swung by an arm or a leg turns one way on one step and back on the next (``r_ω(T)``
+    near -1: rotation at the stride frequency) while its acceleration repeats every step
+    (``r_a(T)`` near +1: the pendulum's tension ``g cos θ + r θ̇²`` peaks twice per swing), so
+    ``σ`` is near 1.  A shaken phone translates and turns at one frequency, so ``r_a`` and ``r_ω`` have
+    the same sign and ``σ ≤ 0``; a phone that does not turn has ``r_ω ≈ 0``.  NaN where either
+    correlation is (no lag).
+    """
+    r_a = window_lag_correlation(accel_mps2, starts, win, lag_samples)
+    r_w = window_lag_correlation(gyro_rads, starts, win, lag_samples)
+    return np.minimum(r_a, -r_w)
+
+
 # ---------------------------------------------------------------------------------------------
 # 4. peak picking
 
@@ -972,9 +1098,28 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None, *, gyro_t_s=
     m1 = (c1[starts + wlen] - c1[starts]) / wlen
     var_total = np.maximum((c2[starts + wlen] - c2[starts]) / wlen - m1 * m1, 1e-12)
     band_fraction = np.minimum(rms / np.sqrt(var_total), 1.0)
+    gyro = None
+    if gyro_t_s is not None and p.max_rotation_fraction is not None:
+        gyro = _gyro_on_grid(gyro_t_s, gyro_rads, grid, p)
+    if gyro is not None:  # the gyroscope's samples on the grid, and the windows it covers
+        wg, g_ok = gyro
+        cg = np.concatenate([[0], np.cumsum(g_ok)])
+        covered = (cg[starts + wlen] - cg[starts]) >= 0.9 * wlen
+    swing = np.full(len(starts), np.nan)
     if ag.shape[1] == 3:
         sinus = window_sinusoid_fraction(ag, starts, wlen, fs, p.band_hz[0], p.sinusoid_band_frac)
         not_shaking = median_of_neighbours(sinus, p.sinusoid_median_windows) < p.max_sinusoid_fraction
+        if gyro is not None and p.min_swing_index is not None and not not_shaking.all():
+            # a limb swinging once per stride (the gyroscope shows it) puts its tension on one axis
+            # at the step frequency: walking, whatever the polarisation of the acceleration.  Only
+            # the windows called shaking and their neighbours (for the median) need the index.
+            h = p.sinusoid_median_windows // 2
+            near = np.pad(~not_shaking, h)
+            near = np.lib.stride_tricks.sliding_window_view(near, 2 * h + 1).any(axis=1)
+            need = np.flatnonzero(near & covered & np.isfinite(lag))
+            swing[need] = window_swing_index(ag, wg, starts[need], wlen, lag[need])
+            with np.errstate(invalid="ignore"):  # NaN (no gyroscope there, no period) is no swing
+                not_shaking |= median_of_neighbours(swing, p.sinusoid_median_windows) >= p.min_swing_index
     else:  # a scalar signal cannot show polarisation; the band fraction alone rejects shaking
         sinus = np.full(len(starts), np.nan)
         not_shaking = np.ones(len(starts), dtype=bool)
@@ -991,16 +1136,10 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None, *, gyro_t_s=
     )
     reach = max(1, int(round(p.window_s / p.hop_s)))
     rot = np.full(len(starts), np.nan)
-    gyro = None
-    if gyro_t_s is not None and p.max_rotation_fraction is not None:
-        gyro = _gyro_on_grid(gyro_t_s, gyro_rads, grid, p)
     if gyro is not None:
         # a wrist shaking the phone turns it about one axis at the frequency it is counted at; the
         # step frequency is the one the walking windows agree on (a window locked onto a stride
         # would see a leg's swing there)
-        wg, g_ok = gyro
-        cg = np.concatenate([[0], np.cumsum(g_ok)])
-        covered = (cg[starts + wlen] - cg[starts]) >= 0.9 * wlen
         f_c = fs / _harmonic_consistency(lag, r_star, walk_w, reach)
         rot = window_rotation_fraction(wg, starts, wlen, fs, np.where(covered, f_c, np.nan), p.band_hz[0],
                                        p.sinusoid_band_frac)
@@ -1044,7 +1183,7 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None, *, gyro_t_s=
     cand = np.flatnonzero(is_pk & walking & (x > thr))
     if len(cand) == 0:
         return Steps(np.zeros(0), np.zeros(0), grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms,
-                     band_fraction, fs, sinus, rot)
+                     band_fraction, fs, sinus, rot, swing)
     spacing = np.maximum(p.min_interval_s * fs, p.interval_fraction * period[cand])
     keep = cand[_greedy_spacing(cand, x[cand], spacing)]
     keep.sort()
@@ -1067,7 +1206,7 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None, *, gyro_t_s=
     t_steps = grid[0] + (keep + np.clip(off, -0.5, 0.5)) / fs
     cadence = fs / period[keep]
     return Steps(t_steps, cadence, grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms, band_fraction, fs,
-                 sinus, rot)
+                 sinus, rot, swing)
 
 
 def detect_steps_in(recording: Recording, params: StepParams | None = None) -> Steps:

@@ -19,10 +19,13 @@ from pdr.steps import (
     median_of_neighbours,
     window_periodicity,
     window_periodicity_reference,
+    window_lag_correlation,
+    window_lag_correlation_reference,
     window_rotation_fraction,
     window_rotation_fraction_reference,
     window_sinusoid_fraction,
     window_sinusoid_fraction_reference,
+    window_swing_index,
 )
 from pdr.synth import synthesize_shaking, synthesize_standing, synthesize_walk
 from conftest import shared_path
@@ -228,11 +231,12 @@ def test_walk_then_shaking_counts_only_the_walk(placement):
     assert not np.any(s.t_s > acc.t_s[-1] + 0.5)
 
 
-@pytest.mark.parametrize("placement", ["hand", "swinging"])
-def test_walk_then_shaking_with_gyroscope_counts_only_the_walk(placement):
+@pytest.mark.parametrize("placement, speed_mps", [("hand", 1.3), ("swinging", 1.3), ("swinging", 0.6)])
+def test_walk_then_shaking_with_gyroscope_counts_only_the_walk(placement, speed_mps):
     """The gentle 2 Hz shake of seed 427 (counted on the accelerometer alone) after a walk, both
-    with their gyroscopes on one clock."""
-    w = synthesize_walk([(0, 0), (0, 40)], 1.3, placement=placement, seed=7, pause_s=2.0)
+    with their gyroscopes on one clock (at 0.6 m/s the swinging hand's windows are kept by the
+    swing index: the shake's are not)."""
+    w = synthesize_walk([(0, 0), (0, 40)], speed_mps, placement=placement, seed=7, pause_s=2.0)
     t_end = w.recording.sensors[ACCELEROMETER].t_s[-1]
     sh = synthesize_shaking(10.0, shake_hz=2.0, displacement_m=0.0234375, fs_hz=50.0, seed=427, t0_s=t_end + 0.5)
     t, v = {}, {}
@@ -252,6 +256,112 @@ def test_running_counts(placement, speed_mps):
     w = synthesize_walk(ROUTE, speed_mps, placement=placement, seed=1, pause_s=3.0)
     s = detect_steps_in(w.recording)
     assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+
+
+# --- a hand swinging at the side at slow walking speeds (issue 3) ------------------------------
+
+
+@pytest.mark.parametrize("fs_hz", [25.0, 50.0, 100.0, 200.0])
+@pytest.mark.parametrize("speed_mps", [0.5, 0.55, 0.6, 0.65, 0.7, 0.8])
+def test_slow_swinging_hand_counts(speed_mps, fs_hz):
+    """Near the arm's pendular frequency (0.55-0.7 m/s in pdr.synth) the swing's tension puts the
+    acceleration on one axis at the step frequency, as a shake does: the accelerometer's ρ test
+    dropped most windows (153 of 326 steps at 0.6 m/s).  The gyroscope's swing index keeps them."""
+    w = synthesize_walk(ROUTE, speed_mps, placement="swinging", fs_hz=fs_hz, jitter_s=0.2 / fs_hz,
+                        seed=int(fs_hz) + 3, pause_s=2.0)
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+    assert np.median(np.abs(s.cadence_hz / np.median(w.cadence_hz) - 1)) < 0.03
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(st.floats(0.5, 0.8), st.sampled_from([25.0, 50.0, 100.0, 200.0]), st.integers(0, 10_000))
+def test_property_slow_swinging_hand_counts_within_one_percent(speed_mps, fs_hz, seed):
+    w = synthesize_walk([(0, 0), (0, 60), (30, 60)], speed_mps, placement="swinging", fs_hz=fs_hz, seed=seed,
+                        pause_s=2.0, jitter_s=0.2 / fs_hz)
+    assert _count_ok(detect_steps_in(w.recording).count, w.step_count)
+
+
+def test_slow_swinging_hand_is_polarised_like_a_shake_and_kept_by_its_swing():
+    """The mechanism at 0.6 m/s: most periodic windows reach the accelerometer's shaking bar
+    (median ρ ≥ max_sinusoid_fraction); their swing index (the phone turns back and forth once per
+    stride while its acceleration repeats every step) is far above min_swing_index; without the
+    swing test the walk loses more than 30 % of its steps again."""
+    w = synthesize_walk(ROUTE, 0.6, placement="swinging", seed=0, pause_s=3.0)
+    p = StepParams()
+    s = detect_steps_in(w.recording)
+    periodic = s.window_periodicity >= p.min_periodicity
+    polarised = periodic & (median_of_neighbours(s.window_sinusoid_fraction, 3) >= p.max_sinusoid_fraction)
+    assert polarised.sum() > 0.5 * periodic.sum()
+    assert np.all(median_of_neighbours(s.window_swing_index, 3)[polarised] > 0.7)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+    off = detect_steps_in(w.recording, StepParams(min_swing_index=None))
+    assert off.count < 0.7 * w.step_count
+    assert np.all(np.isnan(off.window_swing_index))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known limit: without a gyroscope the swinging hand near the arm's pendular frequency is polarised "
+    "like a shake (median rho about 0.92) and most of its windows are dropped (153 of 326 steps at "
+    "0.6 m/s); the accelerometer alone cannot tell a pendulum's tension from a phone shaken along one axis"))
+def test_slow_swinging_hand_without_gyroscope_counts():
+    w = synthesize_walk(ROUTE, 0.6, placement="swinging", seed=0, pause_s=3.0, include=(ACCELEROMETER,))
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "pre-existing, not the swing test: below about 0.95 Hz cadence (0.36 m/s in pdr.synth) the band of "
+    "the gyroscope's rho_omega around f_c (sinusoid_band_frac * f_c + 0.3 Hz) reaches the stride "
+    "frequency f_c / 2, so a walk's sway looks like a wrist shaking at f_c and every placement is dropped "
+    "(0-12 of 461 steps at 0.3 m/s; the accelerometer alone counts them all)"))
+@pytest.mark.parametrize("placement", ["hand", "pocket"])
+def test_very_slow_walk_with_gyroscope_counts(placement):
+    w = synthesize_walk(ROUTE, 0.3, placement=placement, seed=0, pause_s=2.0)
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(st.floats(0.6, 2.0), st.floats(0.02, 0.10), st.integers(0, 10_000), st.sampled_from([50.0, 100.0]))
+def test_property_slow_shaking_has_no_steps(shake_hz, displacement_m, seed, fs_hz):
+    """Below the generator's 2-6 Hz: a shaken phone turns at the frequency it moves at, so its
+    swing index stays low whether it is counted at that frequency or, waved sideways (the
+    magnitude then oscillates at twice it), at twice it."""
+    rec = synthesize_shaking(10.0, shake_hz=shake_hz, displacement_m=displacement_m, fs_hz=fs_hz, seed=seed)
+    assert detect_steps_in(rec).count == 0
+
+
+def test_swing_index_exact_cases():
+    """Acceleration at f on one axis and rotation at f/2 (a pendulum's tension and its swing): 1;
+    rotation at f (a wrist shaking): -1; acceleration and rotation at f/2 (a phone waved at half
+    the counted frequency): -1; no rotation: 0; no lag, or one longer than the window: NaN."""
+    fs, f = 50.0, 1.25  # a 40-sample step period
+    t = np.arange(600) / fs
+    starts = np.array([0, 100, 200, 400])
+    lag = np.full(4, fs / f)
+    acc_f = np.outer(np.cos(2 * np.pi * f * t), [1.0, 0.0, 0.0]) + [-9.8, 0.0, 0.0]
+    acc_half = np.outer(np.sin(np.pi * f * t), [0.0, 1.0, 0.0]) + [-9.8, 0.0, 0.0]
+    rot_half = np.outer(np.cos(np.pi * f * t), [0.0, 0.0, 2.0]) + [0.01, 0.0, 0.0]  # a bias is harmless
+    rot_f = np.outer(np.cos(2 * np.pi * f * t), [0.0, 0.6, 0.8])
+    np.testing.assert_allclose(window_swing_index(acc_f, rot_half, starts, 200, lag), 1.0, atol=0.02)
+    np.testing.assert_allclose(window_swing_index(acc_f, rot_f, starts, 200, lag), -1.0, atol=0.02)
+    np.testing.assert_allclose(window_swing_index(acc_half, rot_half, starts, 200, lag), -1.0, atol=0.02)
+    np.testing.assert_allclose(window_swing_index(acc_f, np.zeros((600, 3)), starts, 200, lag), 0.0, atol=1e-12)
+    got = window_swing_index(acc_f, rot_half, starts, 200, np.array([40.0, np.nan, 40.0, 250.0]))
+    assert np.isnan(got[1]) and np.isnan(got[3]) and np.all(got[[0, 2]] > 0.98)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(40, 160), st.floats(0.5, 5.0), st.floats(0.0, 1.0), st.integers(0, 2**31 - 1))
+def test_window_lag_correlation_matches_reference(win, f_hz, noise, seed):
+    rng, fs, v, starts = _noisy_sinusoid_windows(win, f_hz, noise, seed)
+    lag = rng.uniform(-2.0, win + 2.0, len(starts))
+    lag = np.where(rng.uniform(size=len(starts)) < 0.3, np.round(lag), lag)  # integer lags too
+    lag[rng.uniform(size=len(starts)) < 0.2] = np.nan
+    for x in (v, v[:, 0]):  # three axes and one
+        np.testing.assert_allclose(window_lag_correlation(x, starts, win, lag),
+                                   window_lag_correlation_reference(x, starts, win, lag), atol=1e-9)
 
 
 def test_sinusoid_fraction_separates_linear_from_elliptical_motion():
@@ -349,6 +459,8 @@ def test_short_or_empty_input():
         (dict(max_rotation_fraction=0.0), r"max_rotation_fraction = 0.0 is outside the allowed range \(0.0, 1.0\]"),
         (dict(max_rotation_fraction=1.5), "max_rotation_fraction"),
         (dict(max_rotation_fraction="0.9"), "max_rotation_fraction"),
+        (dict(min_swing_index=0.0), r"min_swing_index = 0.0 is outside the allowed range \(0.0, 1.0\]"),
+        (dict(min_swing_index=1.5), "min_swing_index"),
         (dict(fill_gaps=1), "fill_gaps"),
         (dict(fill_threshold_factor=0.5), "fill_threshold_factor"),
     ],
