@@ -29,8 +29,9 @@ The team posterior is ``p({h}) ∝ Π_a exp(u_a(h_a)) Π_{a<b} exp(M_ab(h_a, h_b
 marginals come from loopy belief propagation (sum-product in the log domain, damped, warm-started)
 over the team graph.  A member's position belief is the push-forward of its marginal through
 ``x_h(t)``; its reported candidates, centre and credible radius are those of that belief on the
-grid, and it converges when 90 % of the belief lies within ``converge_radius_m`` of the centre for
-``converge_hold`` events in a row (the job's rule, :mod:`clips_fusion.locate`).
+grid, and it converges when ``converge_mass`` (80 %) of the belief lies within ``converge_radius_m``
+of the centre for ``converge_hold`` events in a row (the job's rule, :mod:`clips_fusion.locate`, with
+its own mass) and no rigid shift of the team fits as well (below).
 
 It is online (every state uses only the events so far).  Hypotheses are pruned when their belief
 falls ``prune_nats`` below the best; a member enters the pair factors only once it holds at most
@@ -145,16 +146,28 @@ class JointParams:
         belief alone).
     shift_check : a member converges only if the team's placement is not ambiguous: moving the whole
         team (each paired member's most probable track) by any shift beyond ``converge_radius_m``
-        must leave the unshifted placement ``converge_mass`` of the probability (a flat prior on
+        must leave the unshifted placement ``shift_mass`` of the probability (a flat prior on
         the shift; N(0, cell²) when a member of the team was placed on a known entry point)
         (:func:`clips_fusion.ambiguity.rigid_shift_mass`); after a failed check the member is
         checked again once it has walked ``shift_recheck_m`` more (module notes; False: the
         credible radius alone).
+    shift_mass : the share of the probability the unshifted placement must keep (0.9), apart from
+        ``converge_mass`` (the share of the belief within ``converge_radius_m``): the two are different
+        questions, how sure the engine is where a member is on its track, and whether the whole
+        team could be somewhere else.
     shift_max_m : the largest shift the check scores (None: any shift that keeps a cell on the plan).
     bp_iterations, bp_damping : loopy BP sweeps per update (at most) and the damping of the messages.
     bp_tolerance_nats : a BP update stops early once no message moves by more than this.
     bp_every_rounds : run BP after every this many beacon rounds (and on demand).
-    converge_radius_m, converge_mass, converge_hold, release_radius_m : the convergence rule.
+    converge_radius_m, converge_mass, converge_hold, release_radius_m : the convergence rule: a
+        member converges when ``converge_mass`` (0.8) of its belief lies within
+        ``converge_radius_m`` of the centre for ``converge_hold`` events in a row (and the shift
+        check passes); it is released above ``release_radius_m``.  0.8 rather than the paper
+        engine's 0.9 (measured in the seventh session, module notes): fractional BP spreads the
+        belief over the hypotheses next to the truth, and with exact dead reckoning members sat at
+        80-85 % within 3 m for tens of metres with an error of about 1 m.
+    candidate_mass : the reported candidate cells (``n_candidates``, the FCR) are the fewest cells
+        holding this share of the belief (0.9, as the paper's engine reports them).
     """
 
     heading_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)
@@ -182,12 +195,14 @@ class JointParams:
     shift_check: bool = True
     shift_max_m: float | None = None
     shift_recheck_m: float = 5.0
+    shift_mass: float = 0.9
     bp_iterations: int = 8
     bp_damping: float = 0.5
     bp_every_rounds: int = 3
     bp_tolerance_nats: float = 1e-3
     converge_radius_m: float = 3.0
-    converge_mass: float = 0.9
+    converge_mass: float = 0.8
+    candidate_mass: float = 0.9
     converge_hold: int = 3
     release_radius_m: float = 5.0
 
@@ -198,6 +213,7 @@ class JointParams:
                   ("sigma_db", self.sigma_db, 0.1, 30), ("outlier", self.outlier, 0.0, 0.5),
                   ("prune_nats", self.prune_nats, 1.0, 100), ("bp_tolerance_nats", self.bp_tolerance_nats, 0.0, 10.0), ("pair_weight", self.pair_weight, 0.01, 1.0), ("bp_damping", self.bp_damping, 0.0, 0.95),
                   ("converge_radius_m", self.converge_radius_m, 0.1, 100), ("converge_mass", self.converge_mass, 0.5, 1.0),
+                  ("shift_mass", self.shift_mass, 0.5, 1.0), ("candidate_mass", self.candidate_mass, 0.5, 1.0),
                   ("release_radius_m", self.release_radius_m, self.converge_radius_m, 1000))
         for name, v, lo, hi in checks:
             if not (math.isfinite(v) and lo <= v <= hi):
@@ -845,7 +861,7 @@ class JointTeamLocalizer:
         spread = float(np.sqrt((w * d**2).sum()))
         order_c = np.argsort(-cw)
         cum_c = np.cumsum(cw[order_c])
-        n_keep = int(min(np.searchsorted(cum_c, self.params.converge_mass) + 1, np.count_nonzero(cw)))
+        n_keep = int(min(np.searchsorted(cum_c, self.params.candidate_mass) + 1, np.count_nonzero(cw)))
         cells = np.sort(order_c[:n_keep])
         return cells, cw[cells], (float(centre[0]), float(centre[1])), spread, radius
 
@@ -873,7 +889,7 @@ class JointTeamLocalizer:
                     return
                 check = self.placement_check(m.name)
                 self.shift_checks.append((m.name, m.walked_m, check.mass, check.best_other_m, check.margin_nats))
-                if check.mass < pr.converge_mass:
+                if check.mass < pr.shift_mass:
                     m.shift_failed_at_m = m.walked_m
                     return
             m.latched = True

@@ -103,8 +103,9 @@ class LocateSettings:
         ``"spread"``: the 90 % credible cells form one cluster of RMS spread <= ``converge_radius_m``;
         ``"radius"``: the credible radius (the disc about the estimate holding ``converge_mass``
         of the belief) is <= ``converge_radius_m`` (:class:`clips_fusion.candidates.EliminationParams`).
-    converge_mass : float
-        ``p`` of the credible radius.
+    converge_mass : float or None
+        ``p`` of the credible radius; None: the engine's own (0.9 for the paper's engine, 0.8 for
+        the joint engine: :class:`clips_fusion.joint.JointParams`).
     pair_window_s, pair_bp_iterations, peer_points :
         Pairwise-likelihood options of the engine (:class:`clips_fusion.team.TeamLocalizer`).
         ``peer_points`` (256; the engine's default is 64): a sender's broad belief is reduced to
@@ -154,7 +155,7 @@ class LocateSettings:
     release_radius_m: float | None = 5.0
     cell_capacity: int = 2
     converge_rule: str = "radius"
-    converge_mass: float = 0.9
+    converge_mass: float | None = None
     pair_window_s: float | None = None
     pair_bp_iterations: int = 0
     peer_points: int = 256
@@ -336,8 +337,8 @@ def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], sett
 
     from .candidates import EliminationParams
 
-    opts = {"params": EliminationParams(mode=settings.mode, converge_rule=settings.converge_rule,
-                                        converge_mass=settings.converge_mass),
+    mass = {} if settings.converge_mass is None else {"converge_mass": settings.converge_mass}
+    opts = {"params": EliminationParams(mode=settings.mode, converge_rule=settings.converge_rule, **mass),
             "converge_radius_m": settings.converge_radius_m,
             "cell_capacity": settings.cell_capacity,
             "converge_hold": settings.converge_hold,
@@ -370,8 +371,9 @@ def make_joint_engine(floorplan, rssmap, members: Sequence[str], settings: Locat
     """Build :class:`clips_fusion.joint.JointTeamLocalizer` from the job's settings."""
     from .joint import JointParams, JointTeamLocalizer
 
-    opts = {"sigma_db": settings.rss_sigma_db, "converge_hold": settings.converge_hold,
-            "converge_mass": settings.converge_mass}
+    opts = {"sigma_db": settings.rss_sigma_db, "converge_hold": settings.converge_hold}
+    if settings.converge_mass is not None:
+        opts["converge_mass"] = settings.converge_mass
     if settings.converge_radius_m is not None:
         opts["converge_radius_m"] = settings.converge_radius_m
     if settings.release_radius_m is not None:

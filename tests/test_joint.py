@@ -496,9 +496,36 @@ def test_with_the_shift_check_a_member_latches_only_after_a_passed_check():
     failed check left its member unconverged at the time."""
     _, eng, _, names = _team_engine((0.0, 20.0, -30.0, 10.0), 70.0, JointParams(max_pathloss_db=115.0, shift_check=True))
     assert eng.shift_checks, "no member came near converging: the test says nothing"
-    passed = {n for (n, _, mass, _, _) in eng.shift_checks if mass >= eng.params.converge_mass}
+    passed = {n for (n, _, mass, _, _) in eng.shift_checks if mass >= eng.params.shift_mass}
     for n in names:
         if eng.members[n].distance_at_convergence_m is not None:
             assert n in passed, n
     chk = eng.placement_check(names[0])
     assert np.array_equal(chk.shifts_m[0], [0.0, 0.0]) and 0.0 <= chk.mass <= 1.0 and np.isfinite(chk.scores[0])
+
+
+def test_the_convergence_mass_changes_when_members_converge_not_their_belief_or_candidates():
+    """converge_mass is the convergence rule only: with 0.8 and 0.9 the engine holds the same belief
+    and reports the same candidate cells (candidate_mass); with 0.8 no member converges later, and
+    the rigid-shift check keeps its own bar (shift_mass)."""
+    runs = {}
+    for mass in (0.8, 0.9):
+        params = JointParams(max_pathloss_db=115.0, converge_mass=mass)
+        _, eng, tracks, names = _team_engine((0.0, 20.0, -30.0, 10.0), 60.0, params)
+        runs[mass] = eng
+    lo, hi = runs[0.8], runs[0.9]
+    some = False
+    for n in names:
+        a, b = lo.state(n), hi.state(n)
+        assert np.array_equal(a.candidates, b.candidates) and np.allclose(a.weights, b.weights), n
+        assert a.radius_m <= b.radius_m + 1e-9, n  # the disc holding 80 % is no larger than the one holding 90 %
+        if b.distance_at_convergence_m is not None:
+            assert a.distance_at_convergence_m is not None and a.distance_at_convergence_m <= b.distance_at_convergence_m, n
+        some |= a.distance_at_convergence_m is not None
+    assert some, "nobody converged: the test says nothing"
+
+
+def test_joint_params_validate_the_masses():
+    for name in ("converge_mass", "shift_mass", "candidate_mass"):
+        with pytest.raises(ValueError, match=name):
+            JointParams(**{name: 0.3})
