@@ -25,6 +25,11 @@ A fourth table counts synthetic walks with the phone in a hand swinging at the s
 seeds per speed) at 0.5–0.8 m/s, where the arm swings near its pendular frequency and its
 acceleration is polarised like a shake: ``pdr.steps`` with the gyroscope (its swing index keeps
 those windows), on the accelerometer alone, and ``lp3+peaks``; target ±1 % (issue 3).
+A fifth table counts very slow synthetic walks (0.3–0.5 m/s, 0.86–1.12 Hz cadence: a first
+responder searching a smoke-filled floor) at every placement (160 m, 100 Hz, ``--slow-seeds``
+seeds per speed and placement), where the walk's sway at the stride frequency falls within one
+spectral bin of the band of the gyroscope's shake test (the stride guard keeps it out): same
+columns, target ±1 % (issue 3).
 ``--sweep`` also reruns the detector with each main parameter moved off its default (how much
 the figures depend on the defaults: they were not fitted to these files).
 
@@ -34,7 +39,7 @@ windowed peak detection 93.7 % mean, the ILC baseline 97.8 % mean / 89.3 % worst
 Usage::
 
     python benchmarks/bench_steps.py [--data ../shared/data/oxford-steps] [--sweep] [--no-shake] [--gentle-seeds N]
-                                     [--swing-seeds N]
+                                     [--swing-seeds N] [--slow-seeds N]
 """
 
 from __future__ import annotations
@@ -68,6 +73,8 @@ SWEEP = [
 ]
 
 SWING_SPEEDS_MPS = [0.5, 0.55, 0.6, 0.65, 0.7, 0.8]
+SLOW_SPEEDS_MPS = [0.3, 0.35, 0.4, 0.45, 0.5]
+PLACEMENTS = ["hand", "pocket", "bag", "armband", "swinging"]
 SWING_ROUTE = [(0, 0), (0, 50), (40, 50), (40, 10), (10, 10)]  # 160 m, three turns
 SHAKE_HZ = [None, 2.0, 2.5, 3.0, 3.25, 3.5, 4.0, 5.0, 6.0]  # None: the generator's random 3–6 Hz
 SHAKE_SEEDS = range(40)
@@ -168,6 +175,29 @@ def swinging_table(seeds: int = 3) -> None:
     print(f"{'':34s} (target: every seed within ±1 %)")
 
 
+def slow_walk_table(seeds: int = 2) -> None:
+    """Steps counted in very slow synthetic walks at every placement (truth from the generator),
+    ours with the gyroscope and on the accelerometer alone vs the baseline, per speed."""
+    heads = ("truth", "ours", "acc%", "accel only", "acc%", "lp3pk", "acc%")
+    title = f"slow walks, 5 placements x {seeds} seeds"
+    print(f"\n{title:34s} " + " ".join(f"{h:>{max(6, len(h))}s}" for h in heads))
+    for v in SLOW_SPEEDS_MPS:
+        truth = ours = acc_only = base = 0
+        worst = [1.0, 1.0, 1.0]
+        for placement in PLACEMENTS:
+            for seed in range(seeds):
+                w = synthesize_walk(SWING_ROUTE, v, placement=placement, seed=seed, pause_s=3.0)
+                acc = w.recording.sensors[ACCELEROMETER]
+                counts = (detect_steps_in(w.recording).count, detect_steps(acc.t_s, acc.values).count,
+                          baseline_lowpass_peaks(acc.t_s, acc.values))
+                worst = [min(a, accuracy(c, w.step_count)) for a, c in zip(worst, counts)]
+                truth += w.step_count
+                ours, acc_only, base = ours + counts[0], acc_only + counts[1], base + counts[2]
+        print(f"{f'{v:g} m/s (worst walk %)':34s} {truth:6d} {ours:6d} {_fmt(worst[0])} {acc_only:10d} "
+              f"{_fmt(worst[1])} {base:6d} {_fmt(worst[2])}")
+    print(f"{'':34s} (target: every walk within ±1 %)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="oxford-steps folder")
@@ -175,6 +205,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-shake", action="store_true", help="skip the synthetic hand-shaking tables")
     ap.add_argument("--gentle-seeds", type=int, default=300, help="seeds per frequency of the gentle-shake table")
     ap.add_argument("--swing-seeds", type=int, default=3, help="seeds per speed of the swinging-hand table (0: skip it)")
+    ap.add_argument("--slow-seeds", type=int, default=2,
+                    help="seeds per speed and placement of the slow-walk table (0: skip it)")
     args = ap.parse_args(argv)
     paths = recordings(args.data)
     if not paths:
@@ -223,6 +255,8 @@ def main(argv=None) -> int:
         shaking_table(args.gentle_seeds)
     if args.swing_seeds > 0:
         swinging_table(args.swing_seeds)
+    if args.slow_seeds > 0:
+        slow_walk_table(args.slow_seeds)
     if args.sweep:
         print(f"\n{'parameter change (pdr.steps)':34s} {'mean%':>7s} {'median%':>8s} {'worst%':>7s}")
         for change in SWEEP:

@@ -46,21 +46,31 @@ not depend on the sample rate, the phone's placement or its orientation:
    recording has a gyroscope, its angular rate ``ω`` (box-averaged onto the same grid) decides
    those: a window is also *shaking* when the median over the same windows of
 
-   .. math:: ρ_ω = λ_{max}\\big(\\mathrm{Re}\\textstyle\\sum_{|f - f_c| ≤ b f_c + 0.3} Ω_f Ω_f^H\\big)
-             \\big/ \\textstyle\\sum_{f ≥ f_{lo}} \\lVert Ω_f\\rVert^2
+   .. math:: ρ_ω = λ_{max}\\big(\\mathrm{Re}\\textstyle\\sum_{f ∈ B} Ω_f Ω_f^H\\big)
+             \\big/ \\textstyle\\sum_{f ≥ f_{lo}} \\lVert Ω_f\\rVert^2,
+             \\qquad B = \\{f ≥ f_{lo} : |f - f_c| ≤ b f_c + 0.3\\} \\setminus S
 
    reaches ``max_rotation_fraction``, with ``Ω_f`` the Hann-tapered spectrum of ``ω`` (mean
    removed) and ``f_c`` the window's step frequency (``1/τ*`` after the harmonic check below,
-   so a window locked onto a stride is judged at the step frequency its neighbours agree on):
+   so a window locked onto a stride is judged at the step frequency its neighbours agree on,
+   and ``S`` the stride guard below):
    a shaken wrist turns the phone about one axis at the frequency it is counted at (ρ_ω ≥ 0.96
    over 3-window medians of 2–3.5 Hz, 2–10 cm shakes), while a walking phone turns little and
    over several axes at that frequency (ρ_ω ≤ 0.86 on the ILC walks, ≤ 0.47 on the Sensor
    Logger walk), or mostly at the stride frequency ``f_c / 2`` (leg and arm swing: pocket,
    armband, swinging hand).  The band is centred on the step frequency, not on the
    acceleration's strongest frequency: a swinging hand's acceleration peaks at the stride
-   frequency too.  Windows where the gyroscope is absent, too slow
-   (< ``2 (f_max (1 + b) + 0.3)`` Hz) or has gaps are judged as before, and so is all of a
-   recording without one.
+   frequency too.  The *stride guard* ``S`` is the bins below ``f_c / 2 + Δf`` (``Δf = 1 /
+   window_s``, the bin spacing) when the rotation reverses from one step to the next
+   (``r_ω(1/f_c) ≤ 0``, with ``r_ω`` the 3-axis autocorrelation of the swing index below), and
+   empty when it repeats.  Below 1.57 Hz cadence (with the defaults) the band reaches the two
+   bins around the stride frequency, which hold most of a rotation there: at 0.3 m/s (0.86 Hz
+   cadence, sway at 0.43 Hz) 90 % of a walk's rotation above ``f_lo`` was in the 0.5 Hz bin,
+   inside the band, and ρ_ω ≈ 1 dropped the walk at every placement.  A 4 s spectrum cannot
+   split those bins between ``f_c`` and ``f_c / 2``; the sign of ``r_ω`` can (a limb's sway
+   ``r_ω ≈ −1``, a wrist shaking the phone ``≈ +1``).  Windows where the gyroscope is absent,
+   too slow (< ``2 (f_max (1 + b) + 0.3)`` Hz) or has gaps are judged as before, and so is all
+   of a recording without one.
    One gait is polarised like a shake: a phone swung by the arm at a stride frequency near the
    arm's pendular frequency ``√(g/r) / 2π`` (0.64 Hz for ``r = 0.6`` m: slow walking).  A
    pendulum's tangential specific force ``(g − r ω²) θ`` vanishes there, and its tension
@@ -206,14 +216,18 @@ class StepParams:
         With a gyroscope stream, a window is also *shaking* when at least this share of its
         dynamic angular rate is one linearly polarised sinusoid at the window's step frequency
         ``f_c = 1/τ*``:
-        ``ρ_ω = λ_max(Re Σ_{|f − f_c| ≤ b f_c + 0.3} Ω_f Ω_fᴴ) / Σ_{f ≥ f_lo} ‖Ω_f‖²``
-        (``b = sinusoid_band_frac``; median over ``sinusoid_median_windows`` windows; (0, 1],
-        ``None``: the gyroscope is ignored).  Medians of 3 windows: hand shaking at 2–3.5 Hz,
-        2–10 cm, ρ_ω ≥ 0.96 (≥ 0.98 in all but 9 of 14,910 windows); walking, ρ_ω ≤ 0.86 on the ILC
-        walks (hand-held) and ≤ 0.77 on synthetic walks and runs at every placement (their
-        rotation is at the stride frequency ``f_c / 2``), so 0.93 leaves 0.07 to walking and
-        0.03 to shaking.  A window locked onto a stride that the harmonic check cannot correct
-        sees a leg's swing at ``f_c`` (ρ_ω ≈ 1) and is dropped: its neighbours carry the steps.
+        ``ρ_ω = λ_max(Re Σ_{f∈B} Ω_f Ω_fᴴ) / Σ_{f ≥ f_lo} ‖Ω_f‖²``,
+        ``B = {f ≥ f_lo : |f − f_c| ≤ b f_c + 0.3}`` less, when the rotation reverses over a
+        step, the stride's bins ``f < f_c / 2 + Δf`` (``Δf`` the bin spacing; the stride guard,
+        :func:`window_rotation_fraction`; ``b = sinusoid_band_frac``; median over
+        ``sinusoid_median_windows`` windows; (0, 1], ``None``: the gyroscope is ignored).
+        Medians of 3 windows: hand shaking at 2–3.5 Hz, 2–10 cm, ρ_ω ≥ 0.96 (≥ 0.98 in all but 9
+        of 14,910 windows); walking, ρ_ω ≤ 0.86 on the ILC walks (hand-held) and ≤ 0.77 on
+        synthetic walks and runs at every placement (their rotation is at the stride frequency
+        ``f_c / 2``; ≤ 0.56 at 0.3–2 m/s: without the stride guard ≈ 1 at 0.3–0.36 m/s), so 0.93
+        leaves 0.07 to walking and 0.03 to shaking.  A window locked onto a stride that the
+        harmonic check cannot correct sees a leg's swing at ``f_c`` (ρ_ω ≈ 1) and is dropped: its
+        neighbours carry the steps.
     min_swing_index : float or None
         With a gyroscope stream (and ``max_rotation_fraction`` not ``None``), a window the
         accelerometer calls shaking (``max_sinusoid_fraction``) is walking when the median over
@@ -757,30 +771,57 @@ def window_rotation_fraction(w: np.ndarray, starts: np.ndarray, win: int, fs_hz:
     """Share of each window's dynamic angular rate in one linearly polarised sinusoid at a given
     frequency (vectorised).
 
-    For the window ``w[s : s + win]`` (k axes, mean removed, Hann taper) with spectrum ``Ω_f``
-    and its own centre frequency ``f_c`` (``centre_hz``, one per window: the step frequency),
+    For the window ``w[s : s + N]`` (k axes, mean removed, Hann taper) with spectrum ``Ω_f`` on
+    bins ``Δf = f_s / N`` apart and its own centre frequency ``f_c`` (``centre_hz``, one per
+    window: the step frequency),
 
     .. math:: ρ_ω = λ_{max}\\big(\\mathrm{Re} \\textstyle\\sum_{f∈B} Ω_f Ω_f^H\\big)
        \\big/ \\sum_{f ≥ f_{lo}} \\lVert Ω_f\\rVert^2,
-       \\qquad B = \\{f ≥ f_{lo} : |f − f_c| ≤ b f_c + 0.3\\ \\mathrm{Hz}\\}
+       \\qquad B = \\{f ≥ f_{lo} : |f − f_c| ≤ b f_c + 0.3\\ \\mathrm{Hz}\\} \\setminus S,
 
-    (``b = band_frac``).  As :func:`window_sinusoid_fraction`, but the band is placed at
+    (``b = band_frac``) where ``S = {f < f_c/2 + Δf}`` when the rotation reverses from one step to
+    the next, ``r_ω(1/f_c) ≤ 0`` (:func:`window_lag_correlation` of ``w`` at the step period),
+    and ``S = ∅`` when it repeats.  As :func:`window_sinusoid_fraction`, but the band is placed at
     ``f_c`` rather than at the strongest frequency: a phone rotated back and forth at ``f_c``
     about one axis gives ρ_ω near 1, rotation at another frequency (a leg's swing at half the
-    step frequency) or over several axes gives less.  Returns (m,) values in [0, 1]; NaN where
-    ``centre_hz`` is not finite, 0 for a window without dynamic rotation.
+    step frequency) or over several axes gives less.
+
+    ``S`` is the stride guard.  A tone puts most of its Hann-window power in the two bins within
+    ``Δf`` of it, so the bins below ``f_c/2 + Δf`` carry a rotation at the stride frequency
+    ``f_c/2``, and below ``f_c ≈ 1.57`` Hz (4 s windows, ``b = 0.15``) the band reaches them: a
+    limb's sway, which turns the phone about one axis, looked like a rotation at ``f_c`` (ρ_ω ≈ 1
+    at cadences up to 0.94 Hz, where the 0.5 Hz bin enters the band).  The spectrum cannot tell
+    the two frequencies apart there; the time domain can: a rotation at ``f_c`` repeats every
+    step period (``r_ω ≈ +1``, a shaking wrist), one at ``f_c/2`` reverses (``r_ω ≈ −1``, a
+    swinging limb).  ``r_ω`` is computed only for the windows where ``S`` meets the band.
+
+    Returns (m,) values in [0, 1]; NaN where ``centre_hz`` is not finite, 0 for a window without
+    dynamic rotation.
     """
     fc = np.asarray(centre_hz, dtype=np.float64).reshape(-1)
+    starts = np.asarray(starts).reshape(-1)
     x, f = _window_spectra(w, starts, win, fs_hz)  # (m windows, nf, k)
+    n_win = min(int(win), np.asarray(w).shape[0])
     above = f >= f_lo_hz
     total = np.sum((x.real ** 2 + x.imag ** 2) * above[None, :, None], axis=(1, 2))
-    fcz = np.where(np.isfinite(fc), fc, 0.0)
-    in_b = (np.abs(f[None, :] - fcz[:, None]) <= band_frac * fcz[:, None] + 0.3) & above[None, :]
-    return np.where(np.isfinite(fc), _in_band_share(x, in_b, total), np.nan)
+    ok = np.isfinite(fc)
+    fcz = np.where(ok, fc, 0.0)
+    half_width = band_frac * fcz + 0.3
+    # the stride guard: S = {f < f_c/2 + Δf} matters where the band starts below f_c/2 + Δf
+    guard_hz = fcz / 2.0 + fs_hz / n_win
+    guard = ok & (fcz > 0) & (np.maximum(fcz - half_width, f_lo_hz) < guard_hz)
+    if guard.any():
+        i = np.flatnonzero(guard)
+        r_w = window_lag_correlation(w, starts[i], n_win, fs_hz / fcz[i])
+        guard[i[r_w > 0]] = False  # NaN (no lag in the window) is no repetition
+    in_b = (np.abs(f[None, :] - fcz[:, None]) <= half_width[:, None]) & above[None, :]
+    in_b &= ~(guard[:, None] & (f[None, :] < guard_hz[:, None]))
+    return np.where(ok, _in_band_share(x, in_b, total), np.nan)
 
 
 def window_rotation_fraction_reference(w, starts, win, fs_hz, centre_hz, f_lo_hz, band_frac=0.15) -> np.ndarray:
-    """Plain reference of :func:`window_rotation_fraction`: a DFT sum and a loop per window and bin."""
+    """Plain reference of :func:`window_rotation_fraction`: a DFT sum and a loop per window and bin,
+    the stride guard decided by :func:`window_lag_correlation_reference` on every window."""
     w, win, n, h = _reference_hann(w, win)
     out = []
     for s, fc in zip(starts, centre_hz):
@@ -788,6 +829,7 @@ def window_rotation_fraction_reference(w, starts, win, fs_hz, centre_hz, f_lo_hz
             out.append(math.nan)
             continue
         seg = w[s : s + win] - w[s : s + win].mean(axis=0)
+        repeats = fc <= 0 or window_lag_correlation_reference(w, [s], win, [fs_hz / fc])[0] > 0
         total = 0.0
         c = np.zeros((w.shape[1], w.shape[1]))
         for m in range(win // 2 + 1):
@@ -796,7 +838,8 @@ def window_rotation_fraction_reference(w, starts, win, fs_hz, centre_hz, f_lo_hz
                 continue
             v = np.sum((h * np.exp(-2j * np.pi * m * n / win))[:, None] * seg, axis=0)
             total += float(np.sum(np.abs(v) ** 2))
-            if abs(fr - fc) <= band_frac * fc + 0.3:
+            stride_bin = fr < fc / 2 + fs_hz / win
+            if abs(fr - fc) <= band_frac * fc + 0.3 and (repeats or not stride_bin):
                 c += np.real(np.outer(v, np.conj(v)))
         out.append(0.0 if total <= 0 else min(1.0, max(0.0, float(np.linalg.eigvalsh(c)[-1]) / total)))
     return np.array(out, dtype=float)

@@ -231,12 +231,29 @@ def test_walk_then_shaking_counts_only_the_walk(placement):
     assert not np.any(s.t_s > acc.t_s[-1] + 0.5)
 
 
-@pytest.mark.parametrize("placement, speed_mps", [("hand", 1.3), ("swinging", 1.3), ("swinging", 0.6)])
+@pytest.mark.parametrize("placement, speed_mps", [("hand", 1.3), ("swinging", 1.3), ("swinging", 0.6), ("pocket", 0.3),
+                                                  ("hand", 0.35)])
 def test_walk_then_shaking_with_gyroscope_counts_only_the_walk(placement, speed_mps):
     """The gentle 2 Hz shake of seed 427 (counted on the accelerometer alone) after a walk, both
     with their gyroscopes on one clock (at 0.6 m/s the swinging hand's windows are kept by the
-    swing index: the shake's are not)."""
-    w = synthesize_walk([(0, 0), (0, 40)], speed_mps, placement=placement, seed=7, pause_s=2.0)
+    swing index: the shake's are not; at 0.3-0.35 m/s the walk's sway is kept out of ρ_ω's band
+    by the stride guard: the shake's rotation is not)."""
+    _walk_then_gentle_shake_with_gyroscope(placement, speed_mps, pause_s=2.0)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known limit, pre-existing and at any speed: a shake that starts within about 2.5 step periods of a "
+    "walk's last step (here 0.5 s of standing, then 0.5 s) gets 1-2 steps in its first 0.6 s.  The windows "
+    "that straddle the walk's end and the shake's onset are walking (the walk's rhythm dominates them, "
+    "rho_omega 0.55-0.8), those centred on the onset are not periodic (r* < 0.6) so they cannot veto it, "
+    "and the steps join the walk's bout (bout_gap_periods)"))
+@pytest.mark.parametrize("placement", ["hand", "pocket"])
+def test_shaking_right_after_a_walk_with_gyroscope_counts_only_the_walk(placement):
+    _walk_then_gentle_shake_with_gyroscope(placement, 1.3, pause_s=0.5)
+
+
+def _walk_then_gentle_shake_with_gyroscope(placement, speed_mps, pause_s):
+    w = synthesize_walk([(0, 0), (0, 40)], speed_mps, placement=placement, seed=7, pause_s=pause_s)
     t_end = w.recording.sensors[ACCELEROMETER].t_s[-1]
     sh = synthesize_shaking(10.0, shake_hz=2.0, displacement_m=0.0234375, fs_hz=50.0, seed=427, t0_s=t_end + 0.5)
     t, v = {}, {}
@@ -310,16 +327,75 @@ def test_slow_swinging_hand_without_gyroscope_counts():
     assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pre-existing, not the swing test: below about 0.95 Hz cadence (0.36 m/s in pdr.synth) the band of "
-    "the gyroscope's rho_omega around f_c (sinusoid_band_frac * f_c + 0.3 Hz) reaches the stride "
-    "frequency f_c / 2, so a walk's sway looks like a wrist shaking at f_c and every placement is dropped "
-    "(0-12 of 461 steps at 0.3 m/s; the accelerometer alone counts them all)"))
 @pytest.mark.parametrize("placement", ["hand", "pocket"])
 def test_very_slow_walk_with_gyroscope_counts(placement):
+    """Was a strict xfail (0 and 12 of 461 steps): at 0.3 m/s (0.86 Hz cadence) the band of ρ_ω
+    reached the 0.5 Hz bin, which holds the sway's rotation at the stride frequency."""
     w = synthesize_walk(ROUTE, 0.3, placement=placement, seed=0, pause_s=2.0)
     s = detect_steps_in(w.recording)
     assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+
+
+# --- very slow walking, 0.3-0.5 m/s (issue 3: a first responder searching a smoke-filled floor) --
+
+
+@pytest.mark.parametrize("placement", ["hand", "pocket", "bag", "armband", "swinging"])
+@pytest.mark.parametrize("speed_mps, fs_hz, seed", [(0.3, 100.0, 1), (0.33, 50.0, 2), (0.36, 25.0, 3),
+                                                    (0.4, 200.0, 4), (0.45, 50.0, 5), (0.5, 100.0, 6)])
+def test_slow_walks_count_with_the_gyroscope(placement, speed_mps, fs_hz, seed):
+    """0.86-1.12 Hz cadence: the stride frequency (the sway's rotation) is 0.43-0.56 Hz, within
+    one 0.25 Hz bin of the band of ρ_ω; the stride guard keeps those bins out of it."""
+    w = synthesize_walk(ROUTE, speed_mps, placement=placement, fs_hz=fs_hz, jitter_s=0.2 / fs_hz, seed=seed,
+                        pause_s=2.0)
+    s = detect_steps_in(w.recording)
+    assert _count_ok(s.count, w.step_count), (s.count, w.step_count)
+    assert np.median(np.abs(s.cadence_hz / np.median(w.cadence_hz) - 1)) < 0.03
+    periodic = s.window_periodicity >= StepParams().min_periodicity
+    assert np.nanmax(median_of_neighbours(s.window_rotation_fraction, 3)[periodic]) < 0.7
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(st.floats(0.3, 0.5), st.sampled_from(["hand", "pocket", "bag", "armband", "swinging"]),
+       st.sampled_from([25.0, 50.0, 100.0, 200.0]), st.integers(0, 10_000))
+def test_property_slow_walks_count_within_one_percent(speed_mps, placement, fs_hz, seed):
+    w = synthesize_walk([(0, 0), (0, 30), (20, 30)], speed_mps, placement=placement, fs_hz=fs_hz, seed=seed,
+                        pause_s=2.0, jitter_s=0.2 / fs_hz)
+    assert _count_ok(detect_steps_in(w.recording).count, w.step_count)
+
+
+def test_slow_walk_sway_is_not_a_rotation_at_the_step_frequency():
+    """The mechanism at 0.3 m/s (a pocket: the leg's 25° sway, once per stride): every periodic
+    window's rotation reverses from one step to the next (r_ω(T) ≈ −1), and ρ_ω, which was ≈ 1
+    (the 0.5 Hz bin nearest the 0.43 Hz stride frequency was in the band and held 90 % of the
+    power above f_lo), stays far below the bar."""
+    w = synthesize_walk(ROUTE, 0.3, placement="pocket", seed=0, pause_s=2.0)
+    p = StepParams()
+    s = detect_steps_in(w.recording)
+    periodic = np.flatnonzero(s.window_periodicity >= p.min_periodicity)
+    assert len(periodic) > 0.95 * len(s.window_t_s)
+    assert np.all(np.abs(s.window_cadence_hz[periodic] - 0.86) < 0.05)
+    gyr = w.recording.sensors[GYROSCOPE]
+    wg = box_resample(gyr.t_s, gyr.values, s.grid_t_s)
+    starts = np.round((s.window_t_s[periodic] - s.grid_t_s[0]) * p.fs_hz - 100).astype(int)
+    r_w = window_lag_correlation(wg, starts, 200, p.fs_hz / s.window_cadence_hz[periodic])
+    assert np.all(r_w < -0.5) and np.median(r_w) < -0.95
+    assert np.all(median_of_neighbours(s.window_rotation_fraction, 3)[periodic] < 0.6)
+
+
+@pytest.mark.parametrize("shake_hz", [0.6, 0.75, 0.9, 1.1, 1.3, 1.5])
+def test_slow_shakes_keep_their_rotation_at_the_counted_frequency(shake_hz):
+    """The stride guard leaves a shaken wrist alone: its rotation repeats every step period, so
+    windows counted at the shake frequency keep ρ_ω near 1 (the band's bins near f_c / 2 hold
+    part of a tone at f_c too: without the time-domain check, ρ_ω fell to 0.4 at these
+    frequencies), and no step is counted."""
+    for seed in (0, 1, 2):
+        rec = synthesize_shaking(10.0, shake_hz=shake_hz, displacement_m=0.06, fs_hz=50.0, seed=seed)
+        s = detect_steps_in(rec)
+        assert s.count == 0
+        at_f = (s.window_periodicity >= StepParams().min_periodicity) & (
+            np.abs(s.window_cadence_hz / float(rec.meta["shake_hz"]) - 1) < 0.15)
+        rho_w = median_of_neighbours(s.window_rotation_fraction, 3)[at_f]
+        assert len(rho_w) and np.all(rho_w > 0.95), (seed, rho_w)
 
 
 @settings(max_examples=15, deadline=None, derandomize=True)
@@ -414,6 +490,22 @@ def test_rotation_fraction_exact_cases():
     assert np.all(window_rotation_fraction(np.zeros((400, 3)), starts, 200, fs, c, 0.5) == 0.0)
     got = window_rotation_fraction(one, starts, 200, fs, np.array([2.0, np.nan, 2.0]), 0.5)
     assert np.isnan(got[1]) and np.all(got[[0, 2]] > 0.99)
+
+
+@pytest.mark.parametrize("centre_hz", [0.6, 0.75, 0.86, 0.94, 1.2, 1.5])
+def test_rotation_fraction_at_slow_cadences(centre_hz):
+    """Below 1.57 Hz the band reaches the bins within one bin (0.25 Hz) of f_c / 2.  One axis at
+    f_c / 2 (a limb's sway): the stride guard keeps those bins out, ρ_ω < 0.2 (it was ≈ 1 up to
+    0.94 Hz, where the 0.5 Hz bin was in the band); one axis at f_c (a wrist shaking the phone):
+    the rotation repeats every step period, the guard is off, ρ_ω ≈ 1."""
+    fs = 50.0
+    t = np.arange(600) / fs
+    starts = np.array([0, 100, 200, 400])
+    c = np.full(4, centre_hz)
+    sway = np.outer(np.sin(np.pi * centre_hz * t + 0.3), [0.0, 1.0, 0.0])
+    wrist = np.outer(np.sin(2 * np.pi * centre_hz * t + 0.3), [0.6, 0.0, 0.8])
+    assert np.all(window_rotation_fraction(sway, starts, 200, fs, c, 0.5) < 0.2)
+    assert np.all(window_rotation_fraction(wrist, starts, 200, fs, c, 0.5) > 0.98)
 
 
 @settings(max_examples=15, deadline=None)
