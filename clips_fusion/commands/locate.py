@@ -11,8 +11,9 @@ floor plan from there (the walls correct its heading and stride, so it stays a g
 others).  sensitivity_dbm (optional, default -95) is the receivers' sensitivity: a beacon a member
 did not hear, in a round where it heard others and the sender was heard by someone, tells that the
 two were far apart or walled off.  An image floor plan takes its scale from pixel_m (metres per
-pixel) or width_m (the image's width in metres).  A member is converged when 90 % of its belief
-lies within 3 m of its estimate (the credible radius), held for 3 events.
+pixel) or width_m (the image's width in metres).  A member is converged when most of its belief
+lies within 3 m of its estimate (the credible radius: 80 % with the joint engine, 90 % with the paper's),
+held for 3 events; the joint engine also asks that no rigid shift of the whole team fits as well.
 
 It dead-reckons each member (displacement events every cell_m walked), then runs a team engine over
 the events in time order.  --engine auto (the default) picks the joint engine for a team of up to 8
