@@ -154,37 +154,16 @@ def shaking_table(gentle_seeds: int = 300) -> None:
         print(_shake_row(f"{hz:g} Hz, 50 + 100 Hz sampling", counts))
 
 
-def swinging_table(seeds: int = 3) -> None:
-    """Steps counted in slow synthetic walks with a swinging hand (truth from the generator), ours
-    with the gyroscope and on the accelerometer alone vs the baseline, per speed."""
+def _walk_count_table(title: str, speeds_mps, placements, seeds: int, worst_of: str, target: str) -> None:
+    """One row per speed: steps counted in synthetic walks (truth from the generator) over the given
+    placements and seeds, ours with the gyroscope and on the accelerometer alone vs the baseline, with
+    the worst walk's accuracy of each."""
     heads = ("truth", "ours", "acc%", "accel only", "acc%", "lp3pk", "acc%")
-    print(f"\n{f'swinging hand, 160 m, {seeds} seeds':34s} " + " ".join(f"{h:>{max(6, len(h))}s}" for h in heads))
-    for v in SWING_SPEEDS_MPS:
-        truth = ours = acc_only = base = 0
-        worst = [1.0, 1.0, 1.0]
-        for seed in range(seeds):
-            w = synthesize_walk(SWING_ROUTE, v, placement="swinging", seed=seed, pause_s=3.0)
-            acc = w.recording.sensors[ACCELEROMETER]
-            counts = (detect_steps_in(w.recording).count, detect_steps(acc.t_s, acc.values).count,
-                      baseline_lowpass_peaks(acc.t_s, acc.values))
-            worst = [min(a, accuracy(c, w.step_count)) for a, c in zip(worst, counts)]
-            truth += w.step_count
-            ours, acc_only, base = ours + counts[0], acc_only + counts[1], base + counts[2]
-        print(f"{f'{v:g} m/s (worst seed %)':34s} {truth:6d} {ours:6d} {_fmt(worst[0])} {acc_only:10d} "
-              f"{_fmt(worst[1])} {base:6d} {_fmt(worst[2])}")
-    print(f"{'':34s} (target: every seed within ±1 %)")
-
-
-def slow_walk_table(seeds: int = 2) -> None:
-    """Steps counted in very slow synthetic walks at every placement (truth from the generator),
-    ours with the gyroscope and on the accelerometer alone vs the baseline, per speed."""
-    heads = ("truth", "ours", "acc%", "accel only", "acc%", "lp3pk", "acc%")
-    title = f"slow walks, 5 placements x {seeds} seeds"
     print(f"\n{title:34s} " + " ".join(f"{h:>{max(6, len(h))}s}" for h in heads))
-    for v in SLOW_SPEEDS_MPS:
+    for v in speeds_mps:
         truth = ours = acc_only = base = 0
         worst = [1.0, 1.0, 1.0]
-        for placement in PLACEMENTS:
+        for placement in placements:
             for seed in range(seeds):
                 w = synthesize_walk(SWING_ROUTE, v, placement=placement, seed=seed, pause_s=3.0)
                 acc = w.recording.sensors[ACCELEROMETER]
@@ -193,9 +172,21 @@ def slow_walk_table(seeds: int = 2) -> None:
                 worst = [min(a, accuracy(c, w.step_count)) for a, c in zip(worst, counts)]
                 truth += w.step_count
                 ours, acc_only, base = ours + counts[0], acc_only + counts[1], base + counts[2]
-        print(f"{f'{v:g} m/s (worst walk %)':34s} {truth:6d} {ours:6d} {_fmt(worst[0])} {acc_only:10d} "
+        print(f"{f'{v:g} m/s (worst {worst_of} %)':34s} {truth:6d} {ours:6d} {_fmt(worst[0])} {acc_only:10d} "
               f"{_fmt(worst[1])} {base:6d} {_fmt(worst[2])}")
-    print(f"{'':34s} (target: every walk within ±1 %)")
+    print(f"{'':34s} (target: {target})")
+
+
+def swinging_table(seeds: int = 3) -> None:
+    """Slow synthetic walks with a swinging hand, per speed (:func:`_walk_count_table`)."""
+    _walk_count_table(f"swinging hand, 160 m, {seeds} seeds", SWING_SPEEDS_MPS, ("swinging",), seeds, "seed",
+                      "every seed within ±1 %")
+
+
+def slow_walk_table(seeds: int = 2) -> None:
+    """Very slow synthetic walks at every placement, per speed (:func:`_walk_count_table`)."""
+    _walk_count_table(f"slow walks, 5 placements x {seeds} seeds", SLOW_SPEEDS_MPS, PLACEMENTS, seeds, "walk",
+                      "every walk within ±1 %")
 
 
 def main(argv=None) -> int:
