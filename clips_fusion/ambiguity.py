@@ -17,7 +17,7 @@ probable track (its positions at the beacon rounds, ``x_a(r)``), move the *whole
 (``ε_w`` the wall likelihood, segments sampled every quarter cell, ``ℓ`` the beacon
 log-likelihood of the engine at the cells holding the moved points, skipped where one is not
 accessible); with a flat prior over shifts, ``P(s) ∝ exp S(s)``.  The team's placement
-is *unambiguous* when the shifts within ``radius_m`` of zero hold at least ``converge_mass`` of
+is *unambiguous* when the shifts within ``radius_m`` of zero hold at least ``shift_mass`` of
 P.  The tracks were chosen to fit the walls where they are, so moved tracks fit worse than the
 best placement of their own would: the check is lenient, and catches near-exact symmetries, which
 are what it is for.  Positions, not cells: scored at 2 m cell centres, a true team's tracks on

@@ -163,7 +163,7 @@ class JointParams:
         member converges when ``converge_mass`` (0.8) of its belief lies within
         ``converge_radius_m`` of the centre for ``converge_hold`` events in a row (and the shift
         check passes); it is released above ``release_radius_m``.  0.8 rather than the paper
-        engine's 0.9 (measured in the seventh session, module notes): fractional BP spreads the
+        engine's 0.9 (seventh session; the README's ILC and synthetic tables): fractional BP spreads the
         belief over the hypotheses next to the truth, and with exact dead reckoning members sat at
         80-85 % within 3 m for tens of metres with an error of about 1 m.
     candidate_mass : the reported candidate cells (``n_candidates``, the FCR) are the fewest cells
