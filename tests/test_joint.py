@@ -504,16 +504,13 @@ def test_with_the_shift_check_a_member_latches_only_after_a_passed_check():
     assert np.array_equal(chk.shifts_m[0], [0.0, 0.0]) and 0.0 <= chk.mass <= 1.0 and np.isfinite(chk.scores[0])
 
 
-def test_the_convergence_mass_changes_when_members_converge_not_their_belief_or_candidates():
+def test_the_convergence_mass_changes_when_members_converge_not_their_belief_or_candidates(team_run):
     """converge_mass is the convergence rule only: with 0.8 and 0.9 the engine holds the same belief
     and reports the same candidate cells (candidate_mass); with 0.8 no member converges later, and
     the rigid-shift check keeps its own bar (shift_mass)."""
-    runs = {}
-    for mass in (0.8, 0.9):
-        params = JointParams(max_pathloss_db=115.0, converge_mass=mass)
-        _, eng, tracks, names = _team_engine((0.0, 20.0, -30.0, 10.0), 60.0, params)
-        runs[mass] = eng
-    lo, hi = runs[0.8], runs[0.9]
+    _, lo, _, names = team_run  # the default, 0.8
+    assert lo.params.converge_mass == 0.8
+    _, hi, _, _ = _team_engine((0.0, 20.0, -30.0, 10.0), 90.0, JointParams(max_pathloss_db=115.0, converge_mass=0.9))
     some = False
     for n in names:
         a, b = lo.state(n), hi.state(n)
