@@ -119,17 +119,19 @@ class FloorPlan:
 def parse_text_grid(text: str, cell_m: float = 2.0, name: str = "", path=None) -> FloorPlan:
     """Parse the paper's text format (Fig. 4): lines of ``1``, ``0`` and ``W``.
 
-    Blank lines and lines starting with ``#`` are ignored; characters may be separated by spaces
-    or commas.  Short lines are padded with ``0`` (a warning).
+    Blank lines and lines starting with ``#`` are ignored; characters may be separated by
+    whitespace (spaces, tabs, no-break spaces) or commas.  Short lines are padded with ``0`` (a
+    warning).
     """
     from pdr.errors import warn
 
-    rows, widths, first_line = [], [], None
+    rows, widths, first_line, n_comments = [], [], None, 0
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line or line.startswith("#"):
+            n_comments += bool(line)
             continue
-        cells = line.replace(",", "").replace(" ", "").replace("\t", "")
+        cells = "".join(line.replace(",", " ").split())
         bad = sorted({ch for ch in cells if ch not in _TEXT_CODES})
         if bad:
             raise FloorplanError(
@@ -141,6 +143,9 @@ def parse_text_grid(text: str, cell_m: float = 2.0, name: str = "", path=None) -
         rows.append([_TEXT_CODES[ch] for ch in cells])
         widths.append(len(cells))
     if not rows:
+        if n_comments:
+            raise FloorplanError(f"no grid line: all {n_comments} lines start with # (a comment); a text floor plan "
+                                 "uses 1 (accessible), 0 (inaccessible) and W (wall)", path)
         raise FloorplanError("empty floor plan: expected lines of 1, 0 and W", path)
     width = max(widths)
     if min(widths) != width:

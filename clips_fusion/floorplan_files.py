@@ -20,6 +20,9 @@ module (row 0 north, x east, y north, origin at the south-west corner of the gri
   ``x = (lon - lon_min) 111319.49 cos(lat_mid)``, ``y = (lat - lat_min) 111319.49`` with the
   outline's bounding box; the grid's origin is one cell south-west of (0, 0) so that the
   boundary walls fit, and waypoints of the ILC files (metres, same frame) fall on the grid.
+  Coordinates that cannot be degrees of one floor (beyond +-180 / +-90, or spanning more than
+  5 km) are read as metres when that gives 2 m to 5 km, x east and y north (a warning); ``floor_info.json`` is optional, and a
+  lone Feature or Polygon is read as the outline.
 """
 
 from __future__ import annotations
@@ -38,6 +41,9 @@ TEXT_SUFFIXES = (".txt", ".grid")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff")
 GEOJSON_SUFFIXES = (".json", ".geojson")
 M_PER_DEG = 111319.49
+MAX_FLOOR_SPAN_M = 5000.0  # a GeoJSON outline wider than this is not a floor: its units are wrong
+MIN_FLOOR_SPAN_M = 2.0  # ... nor one narrower than this, read as metres
+MAX_GRID_CELLS = 25_000_000  # a GeoJSON floor at a cell size that would make a larger grid is refused
 
 
 def load_floorplan(path, cell_m: float = 2.0, **options) -> FloorPlan:
@@ -51,26 +57,45 @@ def load_floorplan(path, cell_m: float = 2.0, **options) -> FloorPlan:
         raise FloorplanError("is a folder; name the floor-plan file (.txt, .png or geojson_map.json)", path)
     suffix = path.suffix.lower()
     if suffix in TEXT_SUFFIXES:
-        return load_text_floorplan(path, cell_m, **options)
-    if suffix in IMAGE_SUFFIXES:
-        return load_image_floorplan(path, cell_m, **options)
-    if suffix in GEOJSON_SUFFIXES:
-        return load_geojson_floorplan(path, cell_m, **options)
-    raise FloorplanError(
-        f"unknown floor-plan type {path.suffix or '(no suffix)'!r}: expected a text grid (.txt, .grid), "
-        "an image (.png, .jpg) or an ILC GeoJSON map (.json)",
-        path,
-    )
+        fp = load_text_floorplan(path, cell_m, **options)
+    elif suffix in IMAGE_SUFFIXES:
+        fp = load_image_floorplan(path, cell_m, **options)
+    elif suffix in GEOJSON_SUFFIXES:
+        fp = load_geojson_floorplan(path, cell_m, **options)
+    else:
+        raise FloorplanError(
+            f"unknown floor-plan type {path.suffix or '(no suffix)'!r}: expected a text grid (.txt, .grid), "
+            "an image (.png, .jpg) or an ILC GeoJSON map (.json)",
+            path,
+        )
+    warn_if_disconnected(fp, path)
+    return fp
+
+
+def warn_if_disconnected(fp: FloorPlan, path=None) -> None:
+    """A warning when the accessible cells fall apart into areas nobody can walk between (4-neighbours)
+    holding at least 5 % of them (a door drawn closed, a wing joined on another floor); stray
+    pockets of a cell or two are not worth one."""
+    from scipy import ndimage
+
+    lab, n = ndimage.label(fp.grid == ACCESSIBLE)
+    if n < 2:
+        return
+    sizes = np.sort(np.bincount(lab.ravel())[1:])[::-1]
+    if fp.n_accessible - sizes[0] >= max(2, 0.05 * fp.n_accessible):
+        shown = ", ".join(f"{s:,}" for s in sizes[:3]) + (", ..." if n > 3 else "")
+        warn(f"the accessible cells form {n} separate areas ({shown} cells) that nobody can walk between; if they "
+             "should connect, a door is drawn closed", path)
 
 
 # --------------------------------------------------------------------------------------------
 def load_text_floorplan(path, cell_m: float = 2.0, origin_x_m: float = 0.0, origin_y_m: float = 0.0) -> FloorPlan:
     """The paper's text format (Fig. 4): lines of 1, 0 and W."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is fine
-    except UnicodeDecodeError:
-        raise FloorplanError("not a text floor plan (not UTF-8 text); expected lines of 1, 0 and W", path) from None
+    # a BOM (Windows editors) is fine, and so are other encodings in # comment lines
+    text = path.read_bytes().decode("utf-8-sig", errors="replace")
+    if any("\ufffd" in ln for ln in text.splitlines() if not ln.strip().startswith("#")):
+        raise FloorplanError("not a text floor plan (not UTF-8 text); expected lines of 1, 0 and W", path)
     fp = parse_text_grid(text, cell_m=cell_m, name=path.stem, path=path)
     if origin_x_m or origin_y_m:
         fp = FloorPlan(fp.grid, cell_m, origin_x_m, origin_y_m, fp.name)
@@ -94,6 +119,21 @@ def close_diagonal_gaps(wall: np.ndarray) -> np.ndarray:
     return w
 
 
+def _cell_counts(mask: np.ndarray, cell_px: float, n_rows: int, n_cols: int) -> np.ndarray:
+    """(n_rows, n_cols) number of True pixels of ``mask`` in each cell of ``cell_px`` pixels, one
+    band of pixel rows at a time (no per-pixel index array: a scan of 10^8 pixels stays small)."""
+    h, w = mask.shape
+    rows = np.minimum((np.arange(h) / cell_px).astype(np.int64), n_rows - 1)
+    cols = np.minimum((np.arange(w) / cell_px).astype(np.int64), n_cols - 1)
+    edges = np.searchsorted(rows, np.arange(n_rows + 1))
+    out = np.zeros((n_rows, n_cols), dtype=np.int64)
+    for r in range(n_rows):
+        if edges[r + 1] > edges[r]:
+            per_col = np.count_nonzero(mask[edges[r] : edges[r + 1]], axis=0)
+            out[r] = np.bincount(cols, weights=per_col, minlength=n_cols).astype(np.int64)
+    return out
+
+
 def rasterize_walls(wall_px: np.ndarray, outside_px: np.ndarray | None, cell_px: float) -> np.ndarray:
     """Grid codes from a per-pixel wall mask (True = wall) and an optional outside mask.
 
@@ -105,18 +145,15 @@ def rasterize_walls(wall_px: np.ndarray, outside_px: np.ndarray | None, cell_px:
 
     h, w = wall_px.shape
     n_rows, n_cols = max(1, int(math.ceil(h / cell_px))), max(1, int(math.ceil(w / cell_px)))
-    rows = np.minimum((np.arange(h) / cell_px).astype(np.int64), n_rows - 1)
-    cols = np.minimum((np.arange(w) / cell_px).astype(np.int64), n_cols - 1)
-    cell_of = rows[:, None] * n_cols + cols[None, :]
-    n_cells = n_rows * n_cols
-    wall_count = np.bincount(cell_of.ravel(), weights=wall_px.ravel().astype(float), minlength=n_cells)
-    wall = (wall_count > 0).reshape(n_rows, n_cols)
+    wall = _cell_counts(wall_px, cell_px, n_rows, n_cols) > 0
     wall = close_diagonal_gaps(wall)
     grid = np.where(wall, WALL, ACCESSIBLE).astype(np.uint8)
     if outside_px is not None:  # transparent surroundings: their edge is the building outline
-        total = np.bincount(cell_of.ravel(), minlength=n_cells)
-        out_count = np.bincount(cell_of.ravel(), weights=outside_px.ravel().astype(float), minlength=n_cells)
-        outside = (out_count > 0.5 * total).reshape(n_rows, n_cols) & ~wall
+        rows = np.minimum((np.arange(h) / cell_px).astype(np.int64), n_rows - 1)
+        cols = np.minimum((np.arange(w) / cell_px).astype(np.int64), n_cols - 1)
+        total = np.outer(np.bincount(rows, minlength=n_rows), np.bincount(cols, minlength=n_cols))
+        out_count = _cell_counts(outside_px, cell_px, n_rows, n_cols)
+        outside = (out_count > 0.5 * total) & ~wall
         edge = ndimage.binary_dilation(outside, structure=np.ones((3, 3), dtype=bool)) & ~outside & ~wall
         grid[edge] = WALL
         grid[outside] = INACCESSIBLE
@@ -126,6 +163,32 @@ def rasterize_walls(wall_px: np.ndarray, outside_px: np.ndarray | None, cell_px:
     outside_label = lab[0, 0]
     grid[(lab[1:-1, 1:-1] == outside_label) & free] = INACCESSIBLE
     return grid
+
+
+def _image_masks(im, dark_threshold: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """Per-pixel masks of a PIL image: dark (luminance below ``dark_threshold``, 0 black .. 1
+    white, transparent pixels composited onto white) and transparent (None when no pixel is).
+
+    16-bit and 32-bit grey images are scaled by their range (PIL's own conversion to 8 bits clips
+    them: a 16-bit dark grey would become white); the other modes go through PIL at one byte per
+    pixel, so a large scan costs a few bytes per pixel."""
+    from PIL import Image
+
+    if im.mode.startswith("I") or im.mode == "F":  # I;16*, I (32-bit), F (float): one grey channel
+        a = np.asarray(im, dtype=np.float32)
+        top = float(np.nanmax(a)) if a.size else 1.0
+        if im.mode.startswith("I;16"):
+            full = 65535.0
+        else:
+            full = next((v for v in (1.0, 255.0, 65535.0) if top <= v), max(top, 1.0))
+        return a < dark_threshold * full, None  # NaN is not dark
+    if "A" not in im.getbands() and "transparency" not in im.info:
+        return np.asarray(im.convert("L")) < dark_threshold * 255.0, None
+    rgba = im.convert("RGBA")
+    outside = np.asarray(rgba.getchannel("A")) < 128
+    white = Image.new("RGBA", rgba.size, (255, 255, 255, 255))
+    dark = np.asarray(Image.alpha_composite(white, rgba).convert("L")) < dark_threshold * 255.0
+    return dark, (outside if outside.any() else None)
 
 
 def load_image_floorplan(
@@ -153,14 +216,17 @@ def load_image_floorplan(
     try:
         with Image.open(path) as im:
             im.load()
-            rgba = np.asarray(im.convert("RGBA"), dtype=np.float64) / 255.0
+            wall_px, outside_px = _image_masks(im, dark_threshold)
     except Image.DecompressionBombError:
         raise FloorplanError(
             f"the image is too large to read safely (more than {2 * (Image.MAX_IMAGE_PIXELS or 0):,} pixels); "
             "downscale it (and give the matching --pixel-m / --width-m)", path) from None
+    except MemoryError:
+        raise FloorplanError("the image is too large for this computer's memory; downscale it (and give the matching "
+                             "--pixel-m / --width-m)", path) from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise FloorplanError(f"cannot read the image ({e}); expected a PNG/JPEG floor plan", path) from None
-    h, w = rgba.shape[:2]
+    h, w = wall_px.shape
     if pixel_m is None and width_m is None:
         cell_px = 10.0
         warn(f"no scale given: assuming a {cell_m:g} m cell is 10 pixels; give the scale with --pixel-m or "
@@ -175,12 +241,18 @@ def load_image_floorplan(
         cell_px = cell_m / pixel_m
     if cell_px < 1:
         raise FloorplanError(f"a {cell_m:g} m cell is {cell_px:.2f} pixels: the image is too coarse for that cell size", path)
-    alpha = rgba[..., 3]
-    lum = 0.299 * rgba[..., 0] + 0.587 * rgba[..., 1] + 0.114 * rgba[..., 2]
-    lum = alpha * lum + (1 - alpha) * 1.0  # composite onto white
-    wall_px = lum < dark_threshold
-    outside_px = alpha < 0.5 if (alpha < 0.5).any() else None
+    if outside_px is not None and np.count_nonzero(~wall_px & ~outside_px) < np.count_nonzero(wall_px):
+        outside_px = None  # dark lines on a transparent canvas: the transparency is the paper, not the outside
     grid = rasterize_walls(wall_px, outside_px, cell_px)
+    if outside_px is None and np.count_nonzero(wall_px) > 0.5 * wall_px.size:
+        # mostly dark: light lines on a dark background (an inverted plan, a blueprint) read the
+        # other way round give more floor; dark surroundings around a light building do not
+        inverted = rasterize_walls(~wall_px, None, cell_px)
+        n_dark, n_light = int((grid == ACCESSIBLE).sum()), int((inverted == ACCESSIBLE).sum())
+        if n_light > n_dark:
+            warn(f"the image is mostly dark: read as light walls on a dark background ({n_light} accessible cells; "
+                 f"dark walls would give {n_dark}); invert the image if its walls are the dark lines", path)
+            grid = inverted
     if not (grid == ACCESSIBLE).any():
         raise FloorplanError(
             "no enclosed free space found: walls must be dark lines on a light background and the building closed "
@@ -193,6 +265,8 @@ def load_image_floorplan(
 # --------------------------------------------------------------------------------------------
 def _rings(geometry) -> list[list[np.ndarray]]:
     """Polygons of a GeoJSON geometry as lists of rings (exterior first), (P, 2) lon/lat arrays."""
+    if not isinstance(geometry, dict):
+        raise ValueError("it has no geometry")
     kind = geometry.get("type")
     coords = geometry.get("coordinates")
     if kind == "Polygon":
@@ -201,11 +275,19 @@ def _rings(geometry) -> list[list[np.ndarray]]:
         polys = coords
     else:
         raise ValueError(f"geometry type {kind!r} is not a Polygon or MultiPolygon")
+    if not isinstance(polys, list) or not all(isinstance(p, list) for p in polys):
+        raise ValueError("its coordinates are not a list of rings")
     out = []
     for poly in polys:
-        rings = [np.asarray(r, dtype=float)[:, :2] for r in poly]
-        if not rings or any(r.ndim != 2 or len(r) < 3 for r in rings):
-            raise ValueError("a polygon ring has fewer than 3 points")
+        try:
+            rings = [np.asarray(r, dtype=float) for r in poly]
+        except (TypeError, ValueError):
+            raise ValueError("a ring's points must be [x, y] pairs of numbers") from None
+        if not rings or any(r.ndim != 2 or r.shape[1] < 2 or len(r) < 3 for r in rings):
+            raise ValueError("a polygon ring has fewer than 3 [x, y] points")
+        rings = [r[:, :2] for r in rings]
+        if not all(np.isfinite(r).all() for r in rings):
+            raise ValueError("a ring has a coordinate that is not a finite number (NaN or infinity)")
         out.append(rings)
     return out
 
@@ -252,65 +334,99 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supers
     if min_walkable_fraction is not None and not (0.0 < min_walkable_fraction <= 1.0):
         raise ValueError(f"min_walkable_fraction = {min_walkable_fraction!r} must be in (0, 1]")
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc = json.loads(path.read_bytes().decode("utf-8-sig"))  # a BOM (Windows editors) is fine
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         line = getattr(e, "lineno", None)
         raise FloorplanError(f"not valid JSON ({getattr(e, 'msg', e)}); expected an ILC geojson_map.json", path, line) from None
+    if isinstance(doc, dict) and doc.get("type") == "Feature":  # one Feature: the outline alone
+        doc = {"features": [doc]}
+    elif isinstance(doc, dict) and doc.get("type") in ("Polygon", "MultiPolygon"):  # a bare geometry
+        doc = {"features": [{"geometry": doc}]}
     feats = doc.get("features") if isinstance(doc, dict) else None
-    if not feats:
+    if not isinstance(feats, list) or not feats:
         raise FloorplanError("no 'features' in the GeoJSON: expected the floor outline then the shops", path)
     try:
-        outline = _rings(feats[0]["geometry"])
-        shops = []
-        for k, f in enumerate(feats[1:], start=1):
-            try:
-                shops.extend(_rings(f["geometry"]))
-            except (ValueError, KeyError, TypeError) as e:
-                warn(f"feature {k} skipped ({e})", path)
-    except (ValueError, KeyError, TypeError) as e:
+        outline = _rings(feats[0].get("geometry") if isinstance(feats[0], dict) else None)
+    except ValueError as e:
         raise FloorplanError(f"feature 0 (the floor outline) is not a polygon: {e}", path) from None
+    shops, skipped = [], []
+    for k, f in enumerate(feats[1:], start=1):
+        try:
+            shops.extend(_rings(f.get("geometry") if isinstance(f, dict) else None))
+        except ValueError as e:
+            skipped.append(f"feature {k}: {e}")
+    if skipped:
+        warn(f"{len(skipped)} feature(s) skipped, not polygons (first: {skipped[0]})", path)
     allpts = np.concatenate([r for rings in outline for r in rings])
     lon_min, lat_min = allpts.min(axis=0)
     lon_max, lat_max = allpts.max(axis=0)
     lat_mid = 0.5 * (lat_min + lat_max)
-    kx = M_PER_DEG * math.cos(math.radians(lat_mid))
+    kx = M_PER_DEG * math.cos(math.radians(min(abs(lat_mid), 89.0)))
+    deg_span_m = ((lon_max - lon_min) * kx, (lat_max - lat_min) * M_PER_DEG)
+    metre_span_m = (lon_max - lon_min, lat_max - lat_min)
+    lonlat = bool((np.abs(allpts[:, 0]) <= 180).all() and (np.abs(allpts[:, 1]) <= 90).all())
+    if lonlat and max(deg_span_m) <= MAX_FLOOR_SPAN_M:
+        def to_m(r):
+            return np.column_stack([(r[:, 0] - lon_min) * kx, (r[:, 1] - lat_min) * M_PER_DEG])
+    elif MIN_FLOOR_SPAN_M <= max(metre_span_m) <= MAX_FLOOR_SPAN_M:  # projected or local coordinates, in metres
+        warn(f"the coordinates are not longitude/latitude degrees of a floor (x {lon_min:.6g} .. {lon_max:.6g}, "
+             f"y {lat_min:.6g} .. {lat_max:.6g}): read as metres, x east and y north", path)
+        kx = None
 
-    def to_m(r):
-        return np.column_stack([(r[:, 0] - lon_min) * kx, (r[:, 1] - lat_min) * M_PER_DEG])
+        def to_m(r):
+            return np.column_stack([r[:, 0] - lon_min, r[:, 1] - lat_min])
+    else:
+        as_deg = f"{deg_span_m[0] / 1000:,.1f} x {deg_span_m[1] / 1000:,.1f} km read as degrees, " if lonlat else ""
+        raise FloorplanError(
+            f"the floor outline spans {as_deg}{metre_span_m[0]:,.6g} x {metre_span_m[1]:,.6g} m read as metres: "
+            f"not the size of a floor ({MIN_FLOOR_SPAN_M:g} m to {MAX_FLOOR_SPAN_M / 1000:g} km); give the "
+            "coordinates as longitude/latitude degrees (WGS 84, as ILC) or in metres", path)
 
     outline_m = [[to_m(r) for r in rings] for rings in outline]
     shops_m = [[to_m(r) for r in rings] for rings in shops]
-    width_m, height_m = (lon_max - lon_min) * kx, (lat_max - lat_min) * M_PER_DEG
+    width_m, height_m = (deg_span_m if kx is not None else metre_span_m)
     info_path = Path(floor_info) if floor_info is not None else path.with_name("floor_info.json")
-    if info_path.exists():
+    if info_path.is_file():
         try:
-            info = json.loads(info_path.read_text(encoding="utf-8"))["map_info"]
+            info = json.loads(info_path.read_bytes().decode("utf-8-sig"))["map_info"]
             w_info, h_info = float(info["width"]), float(info["height"])
-        except (ValueError, KeyError, TypeError) as e:
+        except (ValueError, KeyError, TypeError, OSError) as e:
             raise FloorplanError(f"cannot read map_info width/height ({e})", info_path) from None
-        if abs(w_info - width_m) > 0.01 * w_info or abs(h_info - height_m) > 0.01 * h_info:
-            warn(
-                f"floor_info says {w_info:.1f} x {h_info:.1f} m but the outline spans {width_m:.1f} x {height_m:.1f} m",
-                info_path,
-            )
-        width_m, height_m = max(width_m, w_info), max(height_m, h_info)
+        if not all(math.isfinite(v) and 0 < v <= MAX_FLOOR_SPAN_M for v in (w_info, h_info)):
+            warn(f"map_info width = {w_info:g}, height = {h_info:g} ignored: not a floor's size in metres (0 to "
+                 f"{MAX_FLOOR_SPAN_M:g}); the outline's {width_m:.1f} x {height_m:.1f} m is used", info_path)
+        else:
+            if abs(w_info - width_m) > 0.01 * w_info or abs(h_info - height_m) > 0.01 * h_info:
+                warn(
+                    f"floor_info says {w_info:.1f} x {h_info:.1f} m but the outline spans {width_m:.1f} x {height_m:.1f} m",
+                    info_path,
+                )
+            width_m, height_m = max(width_m, w_info), max(height_m, h_info)
+    elif info_path.exists():
+        raise FloorplanError("is a folder, not the floor_info.json file", info_path)
     elif floor_info is not None:
         raise InputNotFoundError("no such floor_info.json", info_path)
     # one cell of margin on every side for the boundary walls
     n_cols = int(math.ceil(width_m / cell_m)) + 2
     n_rows = int(math.ceil(height_m / cell_m)) + 2
+    if n_rows * n_cols > MAX_GRID_CELLS:
+        raise FloorplanError(f"a {width_m:,.0f} x {height_m:,.0f} m floor at {cell_m:g} m cells is {n_rows:,} x {n_cols:,} "
+                             f"cells, more than {MAX_GRID_CELLS:,}; choose a larger cell_m", path)
     ox, oy = -cell_m, -cell_m
     k = int(supersample)
     sub = (np.arange(k) + 0.5) / k  # sub-point positions inside a cell, cell units
-    rr, cc = np.mgrid[0:n_rows, 0:n_cols]
-    cx = ox + (cc[..., None, None] + sub[None, None, None, :]) * cell_m
-    cy = oy + (n_rows - rr[..., None, None] - sub[None, None, :, None]) * cell_m
-    cx, cy = np.broadcast_arrays(cx, cy)
-    pts = np.column_stack([cx.ravel(), cy.ravel()])
-    inside = _inside(outline_m, pts)
-    if shops_m:
-        inside &= ~_inside(shops_m, pts)
-    frac = inside.reshape(n_rows, n_cols, k * k).mean(axis=2)
+    frac = np.zeros((n_rows, n_cols))
+    band = max(1, 250_000 // (n_cols * k * k))  # rows per pass: memory stays bounded on a large floor
+    for r0 in range(0, n_rows, band):
+        rr, cc = np.mgrid[r0 : min(r0 + band, n_rows), 0:n_cols]
+        cx = ox + (cc[..., None, None] + sub[None, None, None, :]) * cell_m
+        cy = oy + (n_rows - rr[..., None, None] - sub[None, None, :, None]) * cell_m
+        cx, cy = np.broadcast_arrays(cx, cy)
+        pts = np.column_stack([cx.ravel(), cy.ravel()])
+        inside = _inside(outline_m, pts)
+        if shops_m:
+            inside &= ~_inside(shops_m, pts)
+        frac[r0 : r0 + rr.shape[0]] = inside.reshape(rr.shape[0], n_cols, k * k).mean(axis=2)
     walk = frac >= min_walkable_fraction - 1e-12 if min_walkable_fraction is not None else frac > 0
     if not walk.any():
         raise FloorplanError(f"no walkable cell at {cell_m:g} m: the outline minus the shops is empty or too thin", path)
