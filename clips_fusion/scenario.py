@@ -39,14 +39,17 @@ member may hear nobody for a while.  Ground truth is optional.
 
 :func:`load_scenario` reads and checks everything and raises one :class:`pdr.errors.ScenarioError`
 listing *every* problem found (``problems``), each formatted ``file[:line]: what is wrong, what to
-do``.  Recoverable oddities (unknown keys, a truncated last CSV line, truth points just off the
-accessible cells) are :func:`pdr.errors.warn` warnings.  The pure checks
+do``, the problems of ``scenario.toml`` together with those of the files it names.  Recoverable
+oddities (unknown keys, a truncated last CSV line, truth points just off the accessible cells,
+members naming the same recording) are :func:`pdr.errors.warn` warnings; a key that looks like a
+known one misspelt (``alpha_dB``) is a problem, since its value would be ignored.  The pure checks
 (:func:`check_beacon_members`, :func:`check_clock_overlap`, :func:`check_truth_accessible`) work on
 arrays and return problem strings, so they are tested without files.
 """
 
 from __future__ import annotations
 
+import codecs
 import csv
 import io
 import math
@@ -322,12 +325,35 @@ def _num(value, key: str, where: str, problems: _Problems, path, line, lo=None, 
     return v
 
 
+def _unknown_key(key: str, known: Sequence[str], where: str, problems: _Problems, path, line) -> None:
+    """An unknown key: a problem when it looks like a known one misspelt (its value would be lost
+    silently), else a warning."""
+    import difflib
+
+    near = difflib.get_close_matches(key, known, n=1, cutoff=0.8)
+    what = f"{where}{key}: unknown key" if where else f"unknown key {key!r}"
+    if near:
+        problems.add(f"{what}: did you mean {near[0]!r}? (key names are case-sensitive; as written its value is "
+                     "ignored)", path, line)
+    else:
+        warn(f"{what} ignored (known keys: {', '.join(known)})", path, line)
+
+
 def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathLike | None = None) -> ScenarioSpec:
     """Parse and check a ``scenario.toml`` text (types, required keys, ranges, duplicate members).
 
-    File existence is *not* checked here (see :func:`load_scenario`).  Unknown keys are warnings.
-    Raises :class:`ScenarioError` listing every problem.
+    File existence is *not* checked here (see :func:`load_scenario`).  Unknown keys are warnings,
+    or problems when they look like a known key misspelt (``alpha_dB``).  Raises
+    :class:`ScenarioError` listing every problem.
     """
+    spec, problems, _ = _parse_scenario_toml(text, path, root)
+    _raise_if(problems, Path(path))
+    return spec
+
+
+def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Problems, bool]:
+    """(spec, problems, every member parsed) of a ``scenario.toml`` text; the spec's fields are None
+    where their value is a problem.  A TOML syntax error raises :class:`ScenarioError` at once."""
     path = Path(path)
     root = Path(root) if root is not None else path.parent
     try:
@@ -341,7 +367,7 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
     problems = _Problems()
     for key in doc:
         if key not in TOP_KEYS:
-            warn(f"unknown key {key!r} ignored (known keys: {', '.join(TOP_KEYS)})", path, _line_of(text, key))
+            _unknown_key(key, TOP_KEYS, "", problems, path, _line_of(text, key))
 
     def req(key, kind):
         if key not in doc:
@@ -399,9 +425,11 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
             where = f"members[{i}]."
             for key in m:
                 if key not in MEMBER_KEYS:
-                    warn(f"{where}{key}: unknown key ignored (known keys: {', '.join(MEMBER_KEYS)})", path, line)
+                    _unknown_key(key, MEMBER_KEYS, where, problems, path, line)
             mname = m.get("name")
-            if not isinstance(mname, str) or not mname.strip():
+            if isinstance(mname, str):
+                mname = mname.strip()  # as the CSV files' names are read
+            if not isinstance(mname, str) or not mname:
                 problems.add(f"{where}name = {mname!r}: every member needs a non-empty name (a string)", path, line)
                 mname = None
             elif any(ch in mname for ch in ',"\n\r'):
@@ -462,7 +490,15 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
                     start = None
             if mname is not None and rec is not None and offset is not None:
                 members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt, parts, start))
-    _raise_if(problems, path)
+        owners: dict[Path, list[str]] = {}
+        for mem in members:
+            for rpath, _ in mem.segments:
+                owners.setdefault(rpath, []).append(mem.name)
+        for rpath, names in owners.items():
+            if len(set(names)) > 1:
+                warn(f"members {', '.join(repr(n) for n in dict.fromkeys(names))} name the same recording {rpath}: each "
+                     "member's phone logs its own; fix the path unless they really walked together", path)
+    all_members = isinstance(raw_members, list) and len(members) == len(raw_members)
     return ScenarioSpec(
         root=root.resolve(),
         toml_path=path,
@@ -480,17 +516,23 @@ def parse_scenario_toml(text: str, path: str | os.PathLike, root: str | os.PathL
         sensitivity_dbm=-95.0 if sensitivity is None else sensitivity,
         pixel_m=scale.get("pixel_m"),
         width_m=scale.get("width_m"),
-    )
+    ), problems, all_members
 
 
-def read_scenario_spec(path: str | os.PathLike) -> ScenarioSpec:
-    """Read ``scenario.toml`` from a folder (or the file itself) -> :class:`ScenarioSpec`."""
+def _read_scenario_toml(path: str | os.PathLike) -> tuple[ScenarioSpec, _Problems, bool]:
     p = resolve_scenario_path(path)
     try:
         text = p.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is fine
     except UnicodeDecodeError:
         raise ScenarioError("scenario.toml is not UTF-8 text; save it as UTF-8", p, problems=()) from None
-    return parse_scenario_toml(text, p, p.parent)
+    return _parse_scenario_toml(text, p, p.parent)
+
+
+def read_scenario_spec(path: str | os.PathLike) -> ScenarioSpec:
+    """Read ``scenario.toml`` from a folder (or the file itself) -> :class:`ScenarioSpec`."""
+    spec, problems, _ = _read_scenario_toml(path)
+    _raise_if(problems, spec.toml_path)
+    return spec
 
 
 # ----------------------------------------------------------------------------- CSV files
@@ -766,6 +808,55 @@ def group_rounds(beacons: BeaconLog, tx_power_dbm: float, round_s: float = 1.0) 
 # ----------------------------------------------------------------------------- loading
 
 
+def check_rssmap_file(path: Path, n_accessible: int | None = None) -> str | None:
+    """Why ``path`` cannot be the scenario's RSS map (None when it can), read from the file's array
+    headers only: an ``.npz`` of `clips rssmap` or a ray tracer's ``.npy`` / ``.npz`` (N, N) matrix,
+    with ``n_accessible`` cells when given."""
+    import zipfile
+
+    from numpy.lib import format as npf
+
+    if path.is_dir():
+        return "is a folder; name the RSS map file (.npz from `clips rssmap`, or a ray tracer's .npy/.npz)"
+    if path.suffix.lower() not in (".npz", ".npy"):
+        return f"unknown RSS map type {path.suffix or '(no suffix)'!r}: expected an .npz from `clips rssmap` or a .npy/.npz matrix"
+
+    def shape_of(fh) -> tuple:
+        version = npf.read_magic(fh)
+        read = npf.read_array_header_1_0 if version == (1, 0) else npf.read_array_header_2_0
+        return read(fh)[0]
+
+    try:
+        if path.suffix.lower() == ".npy":
+            with open(path, "rb") as fh:
+                shape = shape_of(fh)
+            n = shape[0] if len(shape) == 2 and shape[0] == shape[1] else None
+        else:
+            with zipfile.ZipFile(path) as z:
+                names = [nm[:-4] for nm in z.namelist() if nm.endswith(".npy")]
+                if "sorted_db" in names and "diag_db" in names:  # clips rssmap
+                    with z.open("diag_db.npy") as fh:
+                        n = shape_of(fh)[0]
+                else:
+                    arrays = [nm for nm in names if nm != "cell_rc"]
+                    key = "pathloss_db" if "pathloss_db" in names else (arrays[0] if len(arrays) == 1 else None)
+                    if key is None:
+                        return (f"not an RSS map: expected the .npz of `clips rssmap` or a matrix named 'pathloss_db', "
+                                f"found {sorted(names)}")
+                    with z.open(f"{key}.npy") as fh:
+                        shape = shape_of(fh)
+                    n = shape[0] if len(shape) == 2 and shape[0] == shape[1] else None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
+        return f"cannot read the RSS map ({e}); build one with `clips rssmap FLOORPLAN --out MAP.npz`"
+    if n is None:
+        return "the path-loss matrix is not square (N, N); give one row and column per accessible cell"
+    if n_accessible is not None and n != n_accessible:
+        return (f"the RSS map has {n} cells but the floor plan has {n_accessible} accessible cells; build it from this "
+                "floor plan and cell_m (clips rssmap)")
+    return None
+
+
+
 def _step_problem(recording) -> str | None:
     """Why dead reckoning cannot run on ``recording`` (pdr.quality), or None."""
     try:
@@ -803,13 +894,17 @@ def _default_load_profile(path):
 
 
 def _read_csv_text(p: Path, key: str, problems: _Problems, toml, line) -> str | None:
-    """The text of a scenario CSV (a BOM is dropped; bytes that are not UTF-8 become U+FFFD), or
+    """The text of a scenario CSV (UTF-8, or UTF-16 with its BOM; a BOM is dropped; bytes that are not
+    UTF-8 become U+FFFD), or
     None with a problem when ``p`` is a folder or unreadable."""
     if p.is_dir():
         problems.add(f"{key} = {p} is a folder; name the CSV file (relative to the scenario folder)", toml, line)
         return None
     try:
-        return p.read_bytes().decode("utf-8-sig", errors="replace")
+        data = p.read_bytes()
+        if data[:2] in (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE):  # a spreadsheet's "Unicode text"
+            return data.decode("utf-16", errors="replace")
+        return data.decode("utf-8-sig", errors="replace")
     except OSError as e:
         problems.add(f"cannot read {key} {p}: {e.strerror or e}", toml, line)
         return None
@@ -829,11 +924,11 @@ def load_scenario(
     names are members; the members' clocks overlap each other and their beacons; truth points lie on
     accessible cells.  ``load_*`` replace the project's loaders (tests).
     """
-    spec = read_scenario_spec(path)
+    # the problems of scenario.toml are listed with those of the files it names, all at once
+    spec, problems, all_members = _read_scenario_toml(path)
     load_recording = load_recording or _default_load_recording
     load_floorplan = load_floorplan or _default_load_floorplan
     load_profile = load_profile or _default_load_profile
-    problems = _Problems()
     toml = spec.toml_path
     text = toml.read_bytes().decode("utf-8-sig")
     table_lines = _member_table_lines(text)
@@ -845,7 +940,8 @@ def load_scenario(
         return False
 
     floorplan = None
-    if not missing(spec.floorplan, "floorplan", _line_of(text, "floorplan")):
+    if spec.floorplan is not None and spec.cell_m is not None and not missing(spec.floorplan, "floorplan",
+                                                                              _line_of(text, "floorplan")):
         try:
             scale = spec.floorplan_options
             if scale and spec.floorplan.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff"):
@@ -859,8 +955,10 @@ def load_scenario(
             problems.add(str(e))
         except (OSError, ValueError) as e:
             problems.add(f"cannot read the floor plan: {e}", spec.floorplan)
-    if spec.rssmap is not None:
-        missing(spec.rssmap, "rssmap", _line_of(text, "rssmap"))
+    if spec.rssmap is not None and not missing(spec.rssmap, "rssmap", _line_of(text, "rssmap")):
+        why = check_rssmap_file(spec.rssmap, floorplan.n_accessible if floorplan is not None else None)
+        if why:
+            problems.add(why, spec.rssmap)
 
     recordings, profiles, parts = {}, {}, {}
     for i, m in enumerate(spec.members):
@@ -904,17 +1002,17 @@ def load_scenario(
                 problems.add(f"member {m.name!r}: {e}")
 
     beacons = None
-    if not missing(spec.beacons, "beacons", _line_of(text, "beacons")):
+    if spec.beacons is not None and not missing(spec.beacons, "beacons", _line_of(text, "beacons")):
         beacons, items = parse_beacons_csv(_read_csv_text(spec.beacons, "beacons", problems, toml, _line_of(text, "beacons")),
                                            spec.beacons)
         problems.extend(items)
-        if beacons is not None:
+        if beacons is not None and all_members:  # (a member table with a problem would make its rows look foreign)
             problems.extend(check_beacon_members(beacons, spec.member_names, spec.beacons))
     truth = None
     if spec.truth is not None and not missing(spec.truth, "truth", _line_of(text, "truth")):
         truth, items = parse_truth_csv(_read_csv_text(spec.truth, "truth", problems, toml, _line_of(text, "truth")), spec.truth)
         problems.extend(items)
-        if truth is not None:
+        if truth is not None and all_members:
             for n in truth.names:
                 if n not in spec.member_names:
                     problems.add(f"member {n!r} is not a member of the scenario; fix its name or remove its rows", spec.truth)
@@ -927,7 +1025,7 @@ def load_scenario(
                              "accessible cell of the floor plan; fix the entry point (x east, y north, metres)",
                              toml, table_lines[i] if i < len(table_lines) else None)
 
-    if len(recordings) == len(spec.members):
+    if all_members and len(recordings) == len(spec.members):
         spans = {}
         for m in spec.members:
             recs = parts.get(m.name) or (recordings[m.name],)

@@ -135,7 +135,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sweep", default="table", metavar="LIST", help="table, alpha, team, anchors (comma separated) or all")
     parser.add_argument("--teams", default=None, metavar="LIST", help="team sizes of the alpha/team sweeps, e.g. 1,2,5,10,20,30")
     parser.add_argument("--alphas", default=None, metavar="LIST", help="α values of the alpha sweep, e.g. 2,4,6,8,10")
-    parser.add_argument("--anchor-counts", default=None, metavar="LIST", help="anchor counts of the anchors sweep (default 0,1,2,3)")
+    parser.add_argument("--anchor-counts", default=None, metavar="LIST",
+                        help="anchor counts of the anchors sweep (default 0,1,2,3, those below --team)")
     parser.add_argument("--jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores; 1 = in this process)")
     parser.add_argument("--out", default=None, metavar="DIR", help="write CSVs, PNG plots and run.json here")
     parser.add_argument("--no-plots", action="store_true", help="CSVs only")
@@ -249,6 +250,8 @@ def _in_flag_terms(message: str) -> str:
         if message.startswith(f"{field_name} = "):
             value = message[len(field_name) + 3 :].split(" ", 1)[0]
             return f"{flag} {value}: {message}"
+    if message.startswith("anchor counts "):
+        return f"--anchor-counts: {message}; give counts below --team"
     return message
 
 
@@ -261,6 +264,8 @@ def run(args) -> int:
         teams = _ints(args.teams, "--teams") if args.teams else None
         alphas = _floats(args.alphas, "--alphas") if args.alphas else None
         anchor_counts = _ints(args.anchor_counts, "--anchor-counts") if args.anchor_counts else None
+        if anchor_counts is None and "anchors" in kinds:  # the default 0,1,2,3, as far as the team allows
+            anchor_counts = tuple(a for a in (0, 1, 2, 3) if a < args.team) or None
     except argparse.ArgumentTypeError as e:
         raise ClipsError(str(e)) from None
     if args.runs < 1:
@@ -273,6 +278,13 @@ def run(args) -> int:
     if args.rssmap is not None and not Path(args.rssmap).exists():
         raise InputNotFoundError("no such RSS map; build one with `clips rssmap FLOORPLAN --out MAP.npz`", args.rssmap)
     fp = _load_floorplan(args.floorplan, args.cell, getattr(args, "pixel_m", None), getattr(args, "width_m", None))
+    from ..mobility import find_rooms, walkable_cells
+
+    if walkable_cells(fp, find_rooms(fp)).size == 0:
+        raise FloorplanError(
+            f"nobody can walk on this floor plan at --cell {args.cell:g}: none of its {fp.n_accessible} accessible "
+            "cells is connected to a room of two or more cells; give a floor plan with rooms or corridors to walk",
+            args.floorplan)
     if args.rssmap is not None:
         from ..rssmap import RssMap
 
