@@ -18,6 +18,7 @@ Examples:
   clips calibrate ../shared/data/ilc20/data/site2/F4/path_data_files/5dd3a3*.txt --out ilc.json
   clips calibrate slow.csv normal.csv fast.csv --distance-m 100 --name ana --height-m 1.68 --sex f --out ana.json
   clips calibrate walk.zip --distance-m 250 --out me.json --force
+  clips calibrate log.csv --columns time=ts,x=ax,y=ay,z=az --units time=ms --distance-m 100 --out me.json
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from types import SimpleNamespace
 
 from pdr.calibration import calibrate_profile
 from pdr.errors import ProfileError
-from pdr.formats import FORMAT_NAMES
+from pdr.formats import FORMAT_NAMES, longest_part
 from pdr.stride import save_profile
 
 from . import check_number, check_output_file
@@ -47,6 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--height-m", type=float, default=None, help="walker's height (m), kept in the profile")
     parser.add_argument("--sex", choices=("m", "f"), default=None, help="walker's sex, kept in the profile")
     parser.add_argument("--format", metavar="NAME", default=None, help=f"force the format: {', '.join(FORMAT_NAMES)}")
+    parser.add_argument("--columns", metavar="MAP", default=None,
+                        help="generic CSV column names, as for `clips pdr` (e.g. time=ts,x=ax,y=ay,z=az)")
+    parser.add_argument("--units", metavar="MAP", default=None,
+                        help="generic CSV units, as for `clips pdr` (e.g. time=ms,accelerometer=g)")
     parser.add_argument("--min-segment-m", type=float, default=3.0, help="shortest waypoint segment used (default 3 m)")
     parser.add_argument("--rows", type=int, default=3, help="at most this many profile rows (default 3)")
     parser.add_argument("--force", action="store_true", help="replace an existing --out file")
@@ -65,7 +70,8 @@ def run(args) -> int:
         raise ProfileError(f"--rows {args.rows} must be within 1..20")
     check_number(args.min_segment_m, "--min-segment-m", 0.0, 10_000.0, lo_open=True, unit="m")
     check_number(args.height_m, "--height-m", 0.5, 2.5, unit="m (the walker's height in metres)")
-    recs = [load_from_args(SimpleNamespace(recording=p, format=args.format, columns=None, units=None))
+    recs = [longest_part(load_from_args(SimpleNamespace(recording=p, format=args.format, columns=args.columns,
+                                                        units=args.units)))
             for p in args.recordings]
     profile, report = calibrate_profile(recs, distance_m=args.distance_m, name=args.name, height_m=args.height_m,
                                         sex=args.sex, min_segment_m=args.min_segment_m, max_rows=args.rows)

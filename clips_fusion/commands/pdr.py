@@ -19,6 +19,10 @@ images are rasterised at --map-cell-m (default 0.5 m; cell centres tested); a te
 own cells (--map-cell-m is then its cell size, default 2 m).  Give an image's scale with --pixel-m
 or --width-m (as for `clips rssmap`).
 
+A recording where no sensor logs anything for an hour or more (a timestamp far off, two recordings
+in one file) is dead-reckoned over its part with the most samples, with a warning; `clips calibrate`
+does the same.
+
 Outputs (with --out DIR, written atomically: nothing in DIR changes unless the run succeeds):
   DIR/steps.csv        t, stride_m, speed_mps            one row per step
   DIR/trajectory.csv   t, x_m, y_m, heading_deg          the start row, then one per step
@@ -47,6 +51,7 @@ import numpy as np
 
 from pdr.atomic import atomic_output_dir
 from pdr.errors import DataError, warn
+from pdr.formats import longest_part
 from pdr.heading import SOURCES
 from pdr.map_matching import WalkableMask
 from pdr.pipeline import PdrResult, run_pdr
@@ -198,7 +203,7 @@ def check_options(args) -> None:
 
 def run(args) -> int:
     check_options(args)
-    rec = load_from_args(args)
+    rec = longest_part(load_from_args(args))  # one timestamp far off or two recordings: not one walk
     profile = load_profile(args.profile) if args.profile else None
     if profile is not None and not profile.rows:
         warn("the stride profile has no laps yet: using the static stride of its height and sex; add laps with "

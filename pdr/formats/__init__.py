@@ -28,10 +28,14 @@ documented in :mod:`pdr.formats._common`; the generic CSV's ``columns`` and ``un
 from __future__ import annotations
 
 import os
+from dataclasses import replace
+from pathlib import Path
 from typing import Callable, Mapping
 
-from ..errors import DataError, FormatError, warn
-from ..recording import Recording
+import numpy as np
+
+from ..errors import ClipsError, DataError, FormatError, warn
+from ..recording import ACCELEROMETER, LINEAR_ACCELERATION, Recording, SensorSeries
 from . import _common as C
 from . import androsensor, generic_csv, getsensordata, ilc, oxford, phyphox, physics_toolbox, sensor_logger
 
@@ -51,7 +55,7 @@ FORMAT_NAMES: tuple[str, ...] = tuple(_LOADERS)
 
 find_gaps = C.find_gaps
 
-__all__ = ["FORMAT_NAMES", "detect_format", "load_recording", "find_gaps"]
+__all__ = ["FORMAT_NAMES", "detect_format", "load_recording", "longest_part", "find_gaps"]
 
 
 def _known() -> str:
@@ -66,6 +70,26 @@ def _detect_bundle(b: C.Bundle) -> str | None:
     if phyphox.sniff_bundle(b):
         return phyphox.NAME
     return None
+
+
+def _lone_file(folder, forced: bool = False) -> Path | None:
+    """The one file of a folder holding nothing else (hidden files aside) when its content is a
+    recording format (any content when the format is ``forced``), else ``None``."""
+    try:
+        entries = [q for q in Path(folder).iterdir() if not q.name.startswith(".")]
+    except OSError:
+        return None
+    if len(entries) != 1 or not entries[0].is_file() or C.looks_like_zip(entries[0]):
+        return None
+    if forced:
+        return entries[0]
+    try:
+        return entries[0] if _detect_text(C.head_text(entries[0])) is not None else None
+    except ClipsError:
+        return None
+
+
+_BUNDLE_FORMATS = (oxford.NAME, sensor_logger.NAME, phyphox.NAME)
 
 
 def _detect_text(head: str) -> str | None:
@@ -88,6 +112,9 @@ def detect_format(path: str | os.PathLike) -> str:
     p = C.check_exists(path)
     if p.is_dir():
         name = _detect_bundle(C.Bundle(p))
+        lone = _lone_file(p) if name is None else None
+        if lone is not None:
+            return detect_format(lone)
         if name is None:
             raise FormatError(
                 "cannot tell which logger app wrote this folder (no Sensor Logger, phyphox or Oxford CSVs in it); "
@@ -96,8 +123,16 @@ def detect_format(path: str | os.PathLike) -> str:
             )
         return name
     if C.looks_like_zip(p):
-        name = _detect_bundle(C.Bundle(p))
+        b = C.Bundle(p)
+        name = _detect_bundle(b)
         if name is None:
+            files = [m for m in b.members if not m.rsplit("/", 1)[-1].startswith(".")]
+            if len(files) == 1:  # a file zipped for mailing or a cloud download: the loaders read files
+                raise FormatError(
+                    f"this zip archive holds one file, {files[0]}, not a Sensor Logger or phyphox export; "
+                    f"unzip it and point at {files[0].rsplit('/', 1)[-1]}",
+                    p,
+                )
             raise FormatError(
                 f"cannot tell which logger app wrote this zip archive; pass --format NAME, one of: {_known()}", p
             )
@@ -113,6 +148,56 @@ def detect_format(path: str | os.PathLike) -> str:
     return name
 
 
+def longest_part(rec: Recording, label=None, gap_s: float = C.SESSION_GAP_S) -> Recording:
+    """``rec`` cut to its part with the most step-sensor samples when no sensor logs for more than
+    ``gap_s`` somewhere (:func:`._common.session_spans`); ``rec`` itself when there is no such gap.
+
+    What dead reckoning reads (``clips pdr``, ``clips calibrate``): a walk cannot be followed across
+    such a gap, and one timestamp decades off would stretch the step detector's uniform grid beyond
+    any memory.  :func:`load_recording` keeps the whole file (``clips info`` shows every part).
+
+    Every sensor is cut to that part's time span (sensors left without samples are dropped); ground
+    truth is kept from the middle of the gap before the part to the middle of the gap after it.
+    One warning names the gap and the part read.
+    """
+    spans = C.session_spans([s.t_s for s in rec.sensors.values() if len(s)], gap_s)
+    if len(spans) < 2:
+        return rec
+    counted = [n for n in (ACCELEROMETER, LINEAR_ACCELERATION) if rec.has(n)][:1] or list(rec.sensors)
+
+    def samples(a: float, b: float) -> int:
+        return sum(int(np.count_nonzero((rec.sensors[n].t_s >= a) & (rec.sensors[n].t_s <= b))) for n in counted)
+
+    k = max(range(len(spans)), key=lambda i: (samples(*spans[i]), spans[i][1] - spans[i][0]))
+    a, b = spans[k]
+    sensors = {}
+    for name, s in rec.sensors.items():
+        keep = (s.t_s >= a) & (s.t_s <= b)
+        if keep.any():
+            sensors[name] = SensorSeries(s.t_s[keep], s.values[keep])
+    lo = -np.inf if k == 0 else (spans[k - 1][1] + a) / 2
+    hi = np.inf if k == len(spans) - 1 else (b + spans[k + 1][0]) / 2
+    tr = rec.truth
+    if tr.waypoints_t_s is not None:
+        w = (tr.waypoints_t_s >= lo) & (tr.waypoints_t_s <= hi)
+        tr = replace(tr, waypoints_t_s=tr.waypoints_t_s[w], waypoints_xy_m=tr.waypoints_xy_m[w])
+    if tr.step_times_s is not None:
+        st = tr.step_times_s[(tr.step_times_s >= lo) & (tr.step_times_s <= hi)]
+        tr = replace(tr, step_times_s=st,
+                     step_count=tr.step_count if len(st) == len(tr.step_times_s) else int(len(st)))
+    gaps = [(spans[i][1], spans[i + 1][0]) for i in range(len(spans) - 1)]
+    g0, g1 = max(gaps, key=lambda g: g[1] - g[0])
+    dropped = {n for n in rec.sensors if n not in sensors}
+    warn(
+        f"no sensor logs anything for {C.duration_text(g1 - g0)} from t={g0:.3f} s to t={g1:.3f} s: the recording "
+        f"has {len(spans)} parts; reading the one with the most samples, t={a:.3f} .. {b:.3f} s "
+        f"({C.duration_text(b - a)})" + (f", without {', '.join(sorted(dropped))}" if dropped else "")
+        + "; a timestamp far off is a glitch, long parts are separate recordings: split the file to read another",
+        label if label is not None else rec.source,
+    )
+    return Recording(sensors, format=rec.format, source=rec.source, truth=tr, meta=rec.meta)
+
+
 def load_recording(
     path: str | os.PathLike,
     format: str | None = None,
@@ -124,7 +209,8 @@ def load_recording(
     Parameters
     ----------
     path : str or PathLike
-        A file, a folder or a zip archive.
+        A file, a folder or a zip archive; a folder holding one file and nothing else stands for
+        that file.
     format : str, optional
         One of :data:`FORMAT_NAMES`; default: detected from the content.
     columns, units : mapping, optional
@@ -136,8 +222,14 @@ def load_recording(
     InputNotFoundError, FormatError, DataError
         With the path and, where known, the line.  Recoverable problems (a few bad lines,
         duplicate or out-of-order timestamps, gaps) are :class:`~pdr.errors.ClipsWarning` warnings.
+        An hour or more without any sample stays in the recording (see :func:`longest_part`).
     """
     p = C.check_exists(path)
+    if p.is_dir() and format not in _BUNDLE_FORMATS:
+        # a folder holding one recording file (a cloud download, an unzipped mail attachment) stands for it
+        lone = _lone_file(p, forced=format is not None)
+        if lone is not None and (format is not None or _detect_bundle(C.Bundle(p)) is None):
+            p = lone
     if format is None:
         format = generic_csv.NAME if (columns or units) and p.is_file() and not C.looks_like_zip(p) else detect_format(p)
     if format not in _LOADERS:

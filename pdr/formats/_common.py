@@ -24,6 +24,7 @@ from __future__ import annotations
 import io
 import re
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -146,8 +147,11 @@ def looks_like_zip(path) -> bool:
         return False
     if p.suffix.lower() == ".zip" or zipfile.is_zipfile(p):
         return True
-    with open(p, "rb") as fh:
-        return fh.read(4) == b"PK\x03\x04"
+    try:
+        with open(p, "rb") as fh:
+            return fh.read(4) == b"PK\x03\x04"
+    except OSError:  # unreadable: read_bytes reports it with the path
+        return False
 
 
 def _one_recording(names: list[str], path) -> list[str]:
@@ -198,19 +202,26 @@ class Bundle:
                 self._zip = zipfile.ZipFile(self.path)
             except zipfile.BadZipFile:
                 raise FormatError("not a valid zip archive (truncated download?); unzip it or export again", self.path)
+            except OSError as e:
+                msg = f"cannot read the file ({e.strerror or e}); check its permissions"
+                raise FormatError(msg, self.path) from None
             names = _one_recording(
                 [n for n in self._zip.namelist() if not n.endswith("/") and "__MACOSX" not in n], self.path
             )
         else:
             # an export folder: its own files and meta/ (not the recordings of sub-folders);
             # a folder holding just one sub-folder (an unzipped archive) stands for that sub-folder
-            entries = [q for q in self.path.iterdir() if not q.name.startswith(".")]
-            if len(entries) == 1 and entries[0].is_dir() and entries[0].name != "meta":
-                self.path = entries[0]
-            names = [q.name for q in self.path.iterdir() if q.is_file()]
-            meta = self.path / "meta"
-            if meta.is_dir():
-                names += [f"meta/{q.name}" for q in meta.iterdir() if q.is_file()]
+            try:
+                entries = [q for q in self.path.iterdir() if not q.name.startswith(".")]
+                if len(entries) == 1 and entries[0].is_dir() and entries[0].name != "meta":
+                    self.path = entries[0]
+                names = [q.name for q in self.path.iterdir() if q.is_file()]
+                meta = self.path / "meta"
+                if meta.is_dir():
+                    names += [f"meta/{q.name}" for q in meta.iterdir() if q.is_file()]
+            except OSError as e:
+                where = Path(e.filename) if e.filename else self.path
+                raise FormatError(f"cannot list the folder ({e.strerror or e}); check its permissions", where) from None
         # prefer the shallowest copy of a name
         self.members = sorted(names, key=lambda n: (n.count("/"), n))
 
@@ -239,7 +250,15 @@ class Bundle:
         if self.is_zip:
             try:
                 return self._zip.read(member)
-            except (zipfile.BadZipFile, OSError, EOFError) as e:
+            except RuntimeError as e:  # zipfile: "File ... is encrypted, password required for extraction"
+                if "encrypt" not in str(e).lower() and "password" not in str(e).lower():
+                    raise
+                raise FormatError("the zip archive is password-protected; unzip it with its password and point at "
+                                  "the folder, or export again without a password", self.label(member)) from None
+            except NotImplementedError as e:  # a compression method zipfile lacks (Deflate64, ...)
+                raise FormatError(f"the zip archive uses a compression method this reader lacks ({e}); unzip it "
+                                  "and point at the folder", self.label(member)) from None
+            except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as e:
                 raise FormatError(f"cannot read this member of the zip archive ({e}); export again", self.label(member))
         return read_bytes(self.path / member)
 
@@ -267,6 +286,8 @@ class Bundle:
 # --------------------------------------------------------------------------- CSV parsing
 
 _NUM_COMMA = re.compile(r"\d,\d")
+_FIELD_COMMA = re.compile(r"^[-+]?\d*,\d+(?:[eE][-+]?\d+)?$")  # one number written 1,5 / -0,25E-3
+_FIELD_DOT = re.compile(r"^[-+]?\d*\.\d+(?:[eE][-+]?\d+)?$")
 
 
 def record_frame(text: str, sep: str, width: int) -> pd.DataFrame:
@@ -301,7 +322,8 @@ def sniff_delimiter(header: str, sample_lines: list[str]) -> tuple[str, str]:
 
     The delimiter is the one of ``, ; TAB |`` that splits the header and the data lines into the
     same, largest number of fields; the decimal mark is ``,`` when the delimiter is not a comma
-    and numbers are written ``1,5``.
+    and more fields are numbers written ``1,5`` than ``1.5`` (field by field, so the dots of a
+    date such as ``14.11.2023 10:00:00,125`` do not count).
     """
     best, best_n = ",", 1
     for d in (",", ";", "\t", "|"):
@@ -316,8 +338,12 @@ def sniff_delimiter(header: str, sample_lines: list[str]) -> tuple[str, str]:
     decimal = "."
     if best != ",":
         data = "\n".join(sample_lines)
-        if _NUM_COMMA.search(data) and not re.search(r"\d\.\d", data):
-            decimal = ","
+        if _NUM_COMMA.search(data):
+            fields = [f.strip().strip('"') for ln in sample_lines for f in ln.split(best)]
+            n_comma = sum(1 for f in fields if _FIELD_COMMA.match(f))
+            n_dot = sum(1 for f in fields if _FIELD_DOT.match(f))
+            if n_comma > n_dot:  # fields, not the whole line: a date 14.11.2023 is not a decimal point
+                decimal = ","
     return best, decimal
 
 
@@ -621,6 +647,38 @@ def clock_restarts(t_s: np.ndarray) -> list[tuple[int, int]]:
     return [(bounds[i], bounds[i + 1]) for i in range(len(bounds) - 1)]
 
 
+#: No sensor logging for longer than this (s) splits a recording into parts (see :func:`session_spans`).
+SESSION_GAP_S = 3600.0
+
+
+def session_spans(times, gap_s: float = SESSION_GAP_S) -> list[tuple[float, float]]:
+    """Time spans ``[(start_s, end_s), ...]`` of a recording's parts: the union of every sensor's
+    sample times ``times`` (a list of arrays) split wherever no sensor logs for more than ``gap_s``.
+
+    One span when there is no such gap.  A phone logs continuously, so an hour without any sample
+    is either a timestamp far off (a glitch: a part of a sample or two) or two recordings in one
+    file (relative and unix clocks mixed, an export appended days later); dead reckoning across it
+    is meaningless, and a step detector's uniform grid over a span of years would not fit in memory.
+    """
+    arrays = [np.asarray(t, dtype=np.float64).reshape(-1) for t in times]
+    t = np.sort(np.concatenate(arrays)) if arrays else np.zeros(0)
+    if len(t) == 0:
+        return []
+    cut = np.flatnonzero(np.diff(t) > gap_s)
+    starts = np.concatenate([[t[0]], t[cut + 1]])
+    ends = np.concatenate([t[cut], [t[-1]]])
+    return [(float(a), float(b)) for a, b in zip(starts, ends)]
+
+
+def duration_text(seconds: float) -> str:
+    """``"3.2 days"``, ``"5.0 h"``, ``"40 s"``: a long duration people can read."""
+    if seconds >= 2 * 86400:
+        return f"{seconds / 86400:.1f} days"
+    if seconds >= 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds:.0f} s"
+
+
 def gap_threshold_s(series: SensorSeries) -> float:
     """0.5 s, or 2.5 median sample intervals for a sensor slower than 4 Hz (barometer, 2 Hz logs)."""
     if len(series) < 3:
@@ -669,6 +727,27 @@ def sensor_from_table(
     if sensor == ROTATION_VECTOR:
         vals = normalise_quat(vals)
     return make_series(sensor, t, vals, table.label)
+
+
+def unsampled_rows(table: Table, cols: list[str]) -> np.ndarray:
+    """Rows (n,) where every cell of ``cols`` is empty although the line reaches them.
+
+    A CSV holding several sensors at different rates (one row per event of any sensor) leaves the
+    other sensors' cells empty: those rows are no sample of that sensor, not bad rows.  A line cut
+    short before the columns (a truncated line) or a cell holding ``NaN`` text is not empty here,
+    so the bad-row policy still reports it.  Only rows where every value of ``cols`` parsed as NaN
+    are looked at (the raw line split at the delimiter).
+    """
+    vals = np.column_stack([table.numeric(c) for c in cols]) if cols else np.zeros((len(table), 0))
+    out = np.zeros(len(table), dtype=bool)
+    idx = [table.df.columns.get_loc(c) for c in cols]
+    for r in np.flatnonzero(np.all(np.isnan(vals), axis=1)):
+        ln = int(table.line_no[r])
+        if not 0 < ln <= len(table.lines):
+            continue
+        fields = table.lines[ln - 1].split(table.sep)
+        out[r] = len(fields) > max(idx) and all(not fields[k].strip().strip('"').strip() for k in idx)
+    return out
 
 
 def first_bad_time_line(table: Table, t: np.ndarray) -> None:

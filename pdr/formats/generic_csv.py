@@ -1,17 +1,22 @@
 """A generic CSV: one time column plus x, y, z columns named in the header.
 
 Delimiter (``,`` ``;`` TAB ``|``) and decimal comma are sniffed; leading ``#``/``%`` comment lines
-are skipped.  Without overrides the columns are found by name (case-insensitive; a unit in
-``(...)``/``[...]`` is ignored for matching but read as a unit hint):
+are skipped.  A sensor whose cells are all empty in a row has no sample there (a CSV of sensors
+logged at different rates, one row per event); a cell holding ``NaN`` or a line cut short is a bad row.
 
-* time: ``t``, ``time``, ``timestamp``, ``ts``, ``seconds`` ... (any name starting ``time``), numbers
-  or ISO date-times (read as unix seconds);
+Without overrides the columns are found by name (case-insensitive; a unit in ``(...)``/``[...]`` is
+ignored for matching but read as a unit hint):
+
+* time: ``t``, ``time``, ``timestamp``, ``ts``, ``seconds``, ``seconds_elapsed``, ``epoch`` ... (any
+  name starting ``time``, ``elapsed``, ``epoch`` or ``unix_time``), numbers or ISO date-times (read as
+  unix seconds; ``14.11.2023 10:00:00,125`` day first);
 * a sensor axis is ``<prefix><sep?><x|y|z>`` where the prefix names the sensor:
   ``""``/``a``/``acc``/``accel``/``acceleration``/``accelerometer`` -> accelerometer (with gravity);
   ``lin``/``linacc``/``linear_acc``/``linear_acceleration``/``user_acc`` -> linear_acceleration;
   ``grav``/``gravity`` -> gravity; ``g``/``w``/``gyr``/``gyro``/``gyroscope``/``omega`` -> gyroscope;
   ``m``/``b``/``mag``/``magn``/``magnetometer``/``magnetic_field`` -> magnetometer;
-  ``q`` (x, y, z, w) -> rotation_vector; a column ``p``/``pressure``/``baro`` -> pressure.
+  ``q`` (x, y, z, w) -> rotation_vector; a column ``p``/``pressure``/``baro`` -> pressure.  The
+  sensor may follow the axis instead (``x_acc``, ``y_gyro``, ``z_mag``: an alias of 3 letters or more).
 
 ``columns`` (``--columns``) overrides the mapping.  Forms (may be mixed):
 
@@ -73,7 +78,10 @@ _AXES = {
 }
 # what a date-time text starts with: 2024-01-01..., 01/02/2024..., 10:00:00...
 _DATETIME_TEXT = r"^\s*(?:\d{4}-\d{1,2}-\d{1,2}|\d{1,2}[/.]\d{1,2}[/.]\d{2,4}|\d{1,2}:\d{2})"
-_TIME_NAMES = ("t", "time", "timestamp", "ts", "seconds", "sec", "t_s", "elapsed", "time_s", "datetime")
+_TIME_NAMES = ("t", "time", "timestamp", "ts", "seconds", "sec", "t_s", "elapsed", "time_s", "datetime",
+               "seconds_elapsed", "elapsed_time", "epoch", "unix_time", "unixtime", "date_time")
+# prefixes of a time column's name (``elapsed_s``, ``epoch_ms``, ``unix_timestamp_ns``, ``time_since_start``)
+_TIME_PREFIXES = ("time", "timestamp", "elapsed", "epoch", "unix_time", "unixtime", "unix_ts", "seconds_elapsed")
 TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9}
 SENSOR_UNITS_SCALE = {
     ACCELEROMETER: {"m/s2": 1.0, "m/s^2": 1.0, "m/s²": 1.0, "mps2": 1.0, "g": C.G_MPS2},
@@ -207,7 +215,7 @@ def auto_columns(names: list[str]) -> tuple[str | None, dict[str, dict[str, str]
             break
     if time_col is None:
         for n in names:
-            if norm[n].startswith(("time", "timestamp")) or norm[n] in ("t_ms", "t_ns", "t_us", "ts_ns", "ts_ms"):
+            if norm[n].startswith(_TIME_PREFIXES) or norm[n] in ("t_ms", "t_ns", "t_us", "ts_ns", "ts_ms"):
                 time_col = n
                 break
     found: dict[str, dict[str, str]] = {}
@@ -218,10 +226,12 @@ def auto_columns(names: list[str]) -> tuple[str | None, dict[str, dict[str, str]
         if v in ("p", "pressure", "baro", "pres", "barometer", "pressure_hpa"):
             found.setdefault(PRESSURE, {}).setdefault("p", n)
             continue
-        m = re.fullmatch(r"([a-z_]*?)_?([xyzw])(?:_[a-z0-9]+)?", v)
+        m = re.fullmatch(r"([a-z_]*?)_?([xyzw])(?:_([a-z0-9]+))?", v)
         if not m:
             continue
         prefix, axis = m.group(1).strip("_"), m.group(2)
+        if prefix == "" and len(m.group(3) or "") >= 3 and m.group(3) in SENSOR_ALIASES:  # x_acc, y_gyro
+            prefix = m.group(3)
         if prefix in ("q", "quat", "quaternion", "rotation_vector", "rot"):
             found.setdefault(ROTATION_VECTOR, {}).setdefault("q" + axis, n)
             continue
@@ -310,7 +320,8 @@ def load(path, columns=None, units=None, **_opts) -> Recording:
 
         texts = table.df[time_col].astype(str)
         looks = texts.str.match(_DATETIME_TEXT).to_numpy(dtype=bool)
-        dt = pd.to_datetime(texts.where(looks), errors="coerce", format="mixed")
+        dayfirst = bool(texts.str.match(r"^\s*\d{1,2}\.\d{1,2}\.\d{2,4}").mean() > 0.5)  # 14.11.2023: European
+        dt = pd.to_datetime(texts.where(looks), errors="coerce", format="mixed", dayfirst=dayfirst)
         if looks.mean() > 0.99 and dt.notna().mean() > 0.99:
             if getattr(dt.dt, "tz", None) is not None:
                 dt = dt.dt.tz_convert("UTC").dt.tz_localize(None)
@@ -350,15 +361,20 @@ def load(path, columns=None, units=None, **_opts) -> Recording:
                 )
         scale = 1.0 if scale is None else scale
         if sensor == ROTATION_VECTOR:
-            q = np.column_stack([table.numeric(c) for c in cols])
+            sampled = ~C.unsampled_rows(table, cols)
+            q = np.column_stack([table.numeric(c) for c in cols])[sampled]
             if q.shape[1] == 3:
                 bad = ~np.all(np.isfinite(q), axis=1)
                 q = C.implicit_w(np.nan_to_num(q))
                 q[bad] = np.nan
-            good = C.select_good_rows(t_s, q, table.line_no, label, sensor, table.lines, table.sep, len(cols) + 1)
-            s = C.make_series(sensor, t_s[good], C.normalise_quat(q[good]), label)
+            tq = t_s[sampled]
+            good = C.select_good_rows(tq, q, table.line_no[sampled], label, sensor, table.lines, table.sep,
+                                      len(cols) + 1)
+            s = C.make_series(sensor, tq[good], C.normalise_quat(q[good]), label) if len(tq) else None
         else:
-            s = C.sensor_from_table(table, sensor, t_s, cols, scale=scale)
+            # a CSV of sensors at different rates leaves a sensor's cells empty where it has no sample
+            sampled = ~C.unsampled_rows(table, cols)
+            s = C.sensor_from_table(table, sensor, t_s, cols, scale=scale, row_mask=sampled)
         if s is not None:
             out[sensor] = s
     return Recording(out, format=NAME, source=label, meta={"time_unit": tu})

@@ -16,7 +16,7 @@ Clock: phyphox's "experiment time" stops while an experiment is paused.  ``meta/
 the START/PAUSE events with experiment and system (unix) times; each sample is mapped to unix
 seconds through the START segment it belongs to, ``t = system_start + (t_exp - exp_start)``, so
 every pause becomes a gap on the one clock (warned, and listed in ``meta["pauses_s"]``).  Without
-``meta/time.csv`` the clock is the experiment time.
+``meta/time.csv`` (or when it cannot be read: a warning) the clock is the experiment time.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError, warn
+from ..errors import ClipsError, FormatError, warn
 from ..recording import ACCELEROMETER, GYROSCOPE, LINEAR_ACCELERATION, MAGNETOMETER, PRESSURE, Recording
 from . import _common as C
 
@@ -115,11 +115,28 @@ def _groups(names: list[str], file_sensor: str | None):
     return out
 
 
+_TIME_WHAT = "meta/time.csv (using experiment time)"
+
+
+def _read_meta(read, label, what: str) -> str | None:
+    """Text of an optional ``meta/`` file, or ``None`` with a warning when it cannot be read (empty,
+    binary, unreadable): the sensors do not need it."""
+    try:
+        return read()
+    except ClipsError as e:
+        warn(f"{what} skipped: {e.message}", label)
+        return None
+
+
 def _time_map(text: str | None, label):
     """START segments [(exp_start, sys_start)] and pauses [(sys_pause, sys_resume)] from meta/time.csv."""
     if not text:
         return None, []
-    table = C.parse_table(text, label, 0)
+    try:
+        table = C.parse_table(text, label, 0)
+    except ClipsError as e:
+        warn(f"meta/time.csv skipped, using experiment time: {e.message}", label)
+        return None, []
     names = list(table.df.columns)
     ev = C.find_column(names, "event")
     ex = C.find_column(names, "experiment time")
@@ -182,7 +199,8 @@ def load(path, **_opts) -> Recording:
     meta: dict = {}
     if p.is_file() and not C.looks_like_zip(p):
         tm = p.parent / "meta" / "time.csv"
-        starts, pauses = _time_map(C.read_text(tm) if tm.is_file() else None, tm)
+        text_tm = _read_meta(lambda: C.read_text(tm), tm, _TIME_WHAT) if tm.is_file() else None
+        starts, pauses = _time_map(text_tm, tm)
         text = C.read_text(p)
         if not _load_csv(text, p, _sensor_of(p.name), starts, sensors):
             raise FormatError(
@@ -192,7 +210,8 @@ def load(path, **_opts) -> Recording:
     else:
         b = C.Bundle(p)
         tm = b.find("time.csv", under="meta")
-        starts, pauses = _time_map(b.read_text(tm) if tm else None, b.label(tm) if tm else None)
+        text_tm = _read_meta(lambda: b.read_text(tm), b.label(tm), _TIME_WHAT) if tm else None
+        starts, pauses = _time_map(text_tm, b.label(tm) if tm else None)
         members = b.csv_members()
         raw = [m for m in members if m.split("/")[-1].lower() == "raw data.csv"]
         for m in raw + [m for m in members if m not in raw]:
@@ -203,8 +222,9 @@ def load(path, **_opts) -> Recording:
                 continue
             _load_csv(b.read_text(m), b.label(m), _sensor_of(Path(m).name), starts, sensors)
         dev = b.find("device.csv", under="meta")
-        if dev:
-            for ln in b.read_text(dev).split("\n")[1:]:
+        dev_text = _read_meta(lambda: b.read_text(dev), b.label(dev), "meta/device.csv") if dev else None
+        if dev_text:
+            for ln in dev_text.split("\n")[1:]:
                 f = [x.strip().strip('"') for x in re.split(r"[,;\t]", ln, maxsplit=1)]
                 if len(f) == 2 and f[0] in ("version", "deviceModel", "deviceBrand", "deviceRelease", "model"):
                     meta[f[0]] = f[1]

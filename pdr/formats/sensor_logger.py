@@ -15,7 +15,8 @@ file                      sensor                   columns
 ``Barometer.csv``         ``pressure``             pressure hPa (``relativeAltitude`` is ignored)
 ========================  =======================  ==========================================
 
-``Metadata.csv`` fills ``meta`` (device, platform, app version).  Uncalibrated sensors,
+``Metadata.csv`` fills ``meta`` (device, platform, app version); one that cannot be read is
+skipped with a warning.  Uncalibrated sensors,
 ``Annotation.csv`` and unknown files are skipped.  The clock is unix seconds (``time`` / 1e9).
 
 GPS as (noisy) ground truth.  ``Location.csv`` (``time``, ``latitude``, ``longitude``,
@@ -218,16 +219,18 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         )
     m = b.find("metadata.csv")
     if m is not None and b.size(m):
-        meta.update(_metadata(b.read_text(m)))
+        try:  # device facts only: a damaged Metadata.csv costs them, not the recording
+            meta.update(_metadata(b.read_text(m)))
+        except ClipsError as e:
+            warn(f"Metadata.csv skipped, no device facts: {e.message}", b.label(m))
     if not (isinstance(gps_max_accuracy_m, (int, float)) and gps_max_accuracy_m > 0):
         raise ValueError(f"gps_max_accuracy_m must be > 0 metres, got {gps_max_accuracy_m!r}")
     truth = GroundTruth()
     m = b.find("location.csv")
     if m is not None and b.size(m):
-        text = b.read_text(m)
-        n = sum(1 for ln in text.split("\n")[1:] if ln.strip())
-        meta["location_samples"] = str(n)
         try:
+            text = b.read_text(m)
+            meta["location_samples"] = str(sum(1 for ln in text.split("\n")[1:] if ln.strip()))
             gps, _ = _location_truth(text, b.label(m), float(gps_max_accuracy_m))
         except ClipsError as e:
             warn(f"Location.csv skipped, no GPS truth: {e.message}", b.label(m), getattr(e, "line", None))
