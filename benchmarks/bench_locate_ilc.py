@@ -78,6 +78,7 @@ ENTRY_EXACT = "+ entry, exact DR"  # the same with displacements cut from the tr
 JOINT = "joint"  # clips locate --engine joint: joint track hypotheses of the whole team
 JOINT_EXACT = "joint, exact DR"  # the same fed displacements cut from the truth
 JOINT_ENTRY = "joint + entry, map-m."  # the same with the leader's entry point, map-matched from it
+JOINT_PROFILE = "joint, team-out prof."  # the joint engine, each member with a stride profile fitted on the walks outside its team
 
 
 def run_oracle(sc, settings, displacements, rssmap):
@@ -230,7 +231,7 @@ def mission_name(k: int, mission) -> str:
 
 
 def build_team_scenario(folder: Path, team, sigma_db: float, seed: int, fp, rssmap, alpha_db: float = 10.0,
-                        gap_s: float = 5.0, hold_end_s: float | None = None) -> Path:
+                        gap_s: float = 5.0, hold_end_s: float | None = None, profile=None) -> Path:
     """Write scenario.toml, truth.csv and beacons.csv for one team (recordings referenced in place).
 
     ``team`` is a list of missions (tuples of consecutive walks).  A mission's first waypoint is at
@@ -238,6 +239,8 @@ def build_team_scenario(folder: Path, team, sigma_db: float, seed: int, fp, rssm
     previous one ends (its own ``offset_s``): the member stands still in between.  The truth is the
     waypoints on the scenario clock.  ``hold_end_s``: members whose mission ends earlier stand at
     their last waypoint (still beaconing) until this time; None = they leave when it ends.
+    ``profile``: a :class:`pdr.stride.StrideProfile` written to ``profiles/team.json`` and given
+    to every member (``profile = ...``); None = the static stride.
     """
     folder.mkdir(parents=True, exist_ok=True)
     members, tracks, tt, mm, xx = [], {}, [], [], []
@@ -258,10 +261,15 @@ def build_team_scenario(folder: Path, team, sigma_db: float, seed: int, fp, rssm
             t_all, xy_all = np.r_[t_all, hold_end_s], np.vstack([xy_all, xy_all[-1:]])
         members.append({"name": name, "recording": recs if len(recs) > 1 else recs[0],
                         "offset_s": offs if len(offs) > 1 else offs[0],
+                        "profile": None if profile is None else "profiles/team.json",
                         # the team leader's known entry point (used only by the ENTRY variant)
                         "start_xy_m": [round(float(v), 3) for v in mission[0].xy_m[0]] if k == 0 else None})
         tracks[name] = (t_all, xy_all)
         tt.append(t_all), mm.extend([name] * len(t_all)), xx.append(xy_all)
+    if profile is not None:
+        from pdr.stride import save_profile
+
+        save_profile(profile, folder / "profiles" / "team.json")
     rng = np.random.default_rng(seed)
     beacons = simulate_beacons(tracks, fp, rssmap, rng, tx_power_dbm=20.0, sigma_db=sigma_db, period_s=2.0)
     truth = TruthLog(np.concatenate(tt), np.array(mm, dtype=object), np.concatenate(xx))
@@ -335,7 +343,20 @@ def make_variants(mode: str, extra: bool) -> dict:
     v[JOINT] = LocateSettings(**{**base, "engine": "joint"})
     v[JOINT_EXACT] = LocateSettings(**{**base, "engine": "joint"})
     v[JOINT_ENTRY] = LocateSettings(**{**base, "use_entry_points": True, "engine": "joint"})
+    v[JOINT_PROFILE] = LocateSettings(**{**base, "engine": "joint"})
     return v
+
+
+def team_out_profile(team, walks):
+    """A stride profile fitted (:func:`pdr.calibration.calibrate_profile`, every waypoint segment) on
+    the walks of the floor that are not in ``team``: what the team's members would have calibrated
+    beforehand on other walks of the same phones and walkers, without the walks they are judged on."""
+    from pdr.calibration import calibrate_profile
+    from pdr.formats import load_recording
+
+    used = {w.path for mission in team for w in mission}
+    profile, _ = calibrate_profile([load_recording(w.path) for w in walks if w.path not in used], name="team-out")
+    return profile
 
 
 def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0: int):
@@ -346,6 +367,11 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
                                      hold_end_s=args.hold_end_s)
         sc = load_scenario(folder)
         disp = member_displacements(sc)
+        disp_prof = None
+        if JOINT_PROFILE in variants:  # the same beacons (same seed), the members given a stride profile
+            folder_p = build_team_scenario(tmp / f"{label}{k}p", team, args.sigma_db, seed0 + k, fp, rssmap, args.alpha_db,
+                                           hold_end_s=args.hold_end_s, profile=team_out_profile(team, args.walks))
+            disp_prof = member_displacements(load_scenario(folder_p))
         disp_map = member_displacements(sc, map_entry=True) if {ENTRY_MAP, JOINT_ENTRY} & set(variants) else None
         exact = {m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names}
         for vlabel, settings in variants.items():
@@ -354,7 +380,7 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
                 res = run_oracle(sc, settings, exact if vlabel == ORACLE_EXACT else disp, rssmap)
             else:
                 use = (exact if vlabel in (REFERENCE, ENTRY_EXACT, JOINT_EXACT)
-                       else disp_map if vlabel in (ENTRY_MAP, JOINT_ENTRY) else disp)
+                       else disp_map if vlabel in (ENTRY_MAP, JOINT_ENTRY) else disp_prof if vlabel == JOINT_PROFILE else disp)
                 res = run_locate(sc, settings, displacements=use, rssmap=rssmap)
             dt = time.perf_counter() - t0
             for mission, m in zip(team, sc.spec.member_names):
@@ -462,6 +488,7 @@ def main(argv=None) -> int:
         keep = [v.strip() for v in args.variants.split(";")]
         variants = {k: v for k, v in variants.items() if k in keep}
     args.extra_engine_options = extra
+    args.walks = walks
     with tempfile.TemporaryDirectory(prefix="clips-bench-ilc-") as tmp:
         for k, (label, title, teams) in enumerate(sets):
             if args.diagnose:

@@ -76,3 +76,46 @@ def test_dead_reckoning_only_run_of_the_mission(mission_scenario):
     s = res.summaries["m1"]
     assert s.distance_walked_m > 80.0
     assert res.timelines["m1"].n_candidates[-1] < sc.floorplan.n_accessible / 4  # the walk and the map prune
+
+
+def test_bench_team_scenario_gives_every_member_a_profile_fitted_outside_the_team(tmp_path, monkeypatch):
+    """benchmarks/bench_locate_ilc.py's "team-out" variant: one stride profile fitted on the walks that
+    are not in the team, written into the scenario folder and loaded for every member."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    import pdr.formats
+
+    if not shared_path(*F4, "geojson_map.json").exists():
+        pytest.skip("real data not available: ILC site2/F4 is absent")
+    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_locate_ilc.py"
+    spec = importlib.util.spec_from_file_location("_bench_locate_ilc_profile", bench)
+    B = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = B
+    spec.loader.exec_module(B)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        walks = B.load_walks()
+        team = [(w,) for w in B.select_walks(40.0, walks)[:2]]
+        read = []
+        real_load = pdr.formats.load_recording
+        monkeypatch.setattr(pdr.formats, "load_recording", lambda p, *a, **k: read.append(Path(p)) or real_load(p, *a, **k))
+        profile = B.team_out_profile(team, walks)
+        monkeypatch.undo()
+        assert read and not {w.path for (w,) in team} & set(read)  # calibrated without the team's own walks
+        assert len(read) == len(walks) - len(team)
+        from clips_fusion.floorplan import load_floorplan
+        from clips_fusion.rssmap import cached_rssmap
+
+        fp = load_floorplan(shared_path(*F4, "geojson_map.json"), cell_m=2.0)
+        folder = B.build_team_scenario(tmp_path / "t", team, 5.0, 1, fp, cached_rssmap(fp), profile=profile)
+        sc = load_scenario(folder)
+        static = load_scenario(B.build_team_scenario(tmp_path / "s", team, 5.0, 1, fp, cached_rssmap(fp)))
+        assert (folder / "beacons.csv").read_text() == (tmp_path / "s" / "beacons.csv").read_text()
+        for name in sc.spec.member_names:
+            assert sc.profiles[name].rows == profile.rows
+        d_prof, d_static = member_displacements(sc), member_displacements(static)
+    for name in sc.spec.member_names:
+        walked = [sum(d.length_m for d in ds[name]) for ds in (d_prof, d_static)]
+        assert walked[0] != pytest.approx(walked[1], rel=1e-3)  # the profile's strides, not the static ones
