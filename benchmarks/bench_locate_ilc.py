@@ -397,8 +397,9 @@ def print_tables(title: str, teams, variants, rows) -> None:
     for k, team in enumerate(teams):
         print(f"team {k}: " + ", ".join(f"{mission_name(i, m)} {mission_length_m(m):.0f} m" for i, m in enumerate(team)))
     print()
-    print("per member and variant: distance walked when it converged for good (m) / median error after (m) / final error (m)")
-    print(f"{'team':>4} {'member':<16} {'walk m':>6} | " + " | ".join(f"{v[:17]:^17}" for v in variants))
+    print("per member and variant: distance walked when it converged for good (m) / median error after (m) / final error (m)"
+          " / median error of the smoothed track over the whole walk (m; joint engine)")
+    print(f"{'team':>4} {'member':<16} {'walk m':>6} | " + " | ".join(f"{v[:23]:^23}" for v in variants))
     by = {(r[0], r[1], r[2]): r[4] for r in rows}
     for k, team in enumerate(teams):
         for i, mission in enumerate(team):
@@ -407,11 +408,11 @@ def print_tables(title: str, teams, variants, rows) -> None:
             for lab in variants:
                 s = by[(k, lab, m)]
                 cells.append(f"{fmt(s.distance_to_converge_m, 0):>5}/{fmt(s.median_error_after_convergence_m):>5}/"
-                             f"{fmt(s.final_error_m):>5}")
+                             f"{fmt(s.final_error_m):>5}/{fmt(s.median_smoothed_error_m):>5}")
             print(f"{k:>4} {m:<16} {mission_length_m(mission):>6.0f} | " + " | ".join(cells))
     print()
     print(f"{'variant':<23} {'members':>7} {'converged':>9} {'conv<=50m':>9} {'med err<=3m':>11} {'both':>5} {'median conv. m':>14} "
-          f"{'median err m':>12} {'end cells':>9} {'truth kept':>10} {'team pass s':>11}")
+          f"{'median err m':>12} {'end cells':>9} {'truth kept':>10} {'team pass s':>11} {'smoothed<=3m':>12} {'smoothed m':>10}")
     for lab in variants:
         ss = [r[4] for r in rows if r[1] == lab]
         conv = [s for s in ss if s.converged]
@@ -423,10 +424,14 @@ def print_tables(title: str, teams, variants, rows) -> None:
         secs = sum({r[0]: r[5] for r in rows if r[1] == lab}.values())
         cells = np.median([s.final_n_candidates for s in ss])
         kept = [r[6] for r in rows if r[1] == lab and r[6] is not None]
+        sm = [s.median_smoothed_error_m for s in ss if s.median_smoothed_error_m is not None]
+        sm_good = f"{sum(e <= GOAL_ERROR_M for e in sm)}/{len(sm)}" if sm else "-"
         print(f"{lab:<23} {len(ss):>7} {len(conv):>9} {len(fast):>9} {len(good):>11} {len(both):>5} {fmt(dconv):>14} "
-              f"{fmt(derr):>12} {cells:>9.0f} {f'{sum(kept)}/{len(kept)}':>10} {secs:>11.1f}")
+              f"{fmt(derr):>12} {cells:>9.0f} {f'{sum(kept)}/{len(kept)}':>10} {secs:>11.1f} {sm_good:>12} "
+              f"{fmt(np.median(sm) if sm else None):>10}")
     print("end cells: median candidate cells left at the end of the walks; truth kept: members whose final candidate set "
-          "holds a cell within 2 m of the truth")
+          "holds a cell within 2 m of the truth; smoothed: members whose smoothed track (clips locate's smoothed.csv, "
+          "the whole mission's evidence) has a median error <= 3 m over the whole walk, and the median of those errors")
 
 
 def main(argv=None) -> int:

@@ -92,7 +92,8 @@ from .team import MemberState
 
 LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 
-__all__ = ["JointParams", "JointTeamLocalizer", "diverse_top", "team_bp", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells"]
+__all__ = ["JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
+           "team_bp", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells"]
 
 
 @dataclass(frozen=True)
@@ -390,6 +391,67 @@ def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], n
             break
     incoming = {a: rho * np.asarray(sum((msgs[e] for e in into[a]), np.zeros(len(unary[a]))), float) for a in unary}
     return msgs, incoming
+
+
+@dataclass(frozen=True)
+class SmoothedTrack:
+    """Where a member was at every beacon round, given the whole mission (see :func:`ancestral_mean`).
+
+    ``t_s`` (R,) the rounds' times; ``xy_m`` (R, 2) the estimate, NaN where no hypothesis has a
+    position; ``spread_m`` (R,) the weighted RMS distance of the hypotheses' positions from it."""
+
+    member: str
+    t_s: np.ndarray
+    xy_m: np.ndarray
+    spread_m: np.ndarray
+
+
+def ancestral_mean(hist_xy: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The smoothed position of a member at every past round, and the spread about it.
+
+    Each hypothesis carries the positions its lineage had at every round (``hist_xy`` (H, R, 2),
+    NaN before it existed; a child re-anchored at a branching inherits its parent's past), so the
+    final belief ``w_h`` over hypotheses is also a belief over whole tracks, and
+
+        x̂(t_r) = Σ_h w_h x_h(t_r) / Σ_h w_h,     s(t_r)² = Σ_h w_h ‖x_h(t_r) − x̂(t_r)‖² / Σ_h w_h
+
+    (over the hypotheses with a position at round r) is the smoothed estimate of round r: every
+    later wall and beacon has shaped it, as the ancestry of a particle filter is its fixed-interval
+    smoother (cf. :mod:`pdr.map_matching`).  Returns ``(xy (R, 2), spread (R,))``, NaN where no
+    hypothesis has a position."""
+    H = np.asarray(hist_xy, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    if H.ndim != 3 or H.shape[2] != 2 or H.shape[0] != w.shape[0]:
+        raise ValueError(f"hist_xy {H.shape} must be (H, R, 2) with H = len(weights) = {w.shape[0]}")
+    ok = np.isfinite(H).all(axis=2)  # (H, R)
+    ww = np.where(ok, w[:, None], 0.0)
+    tot = ww.sum(axis=0)
+    X = np.where(ok[..., None], H, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xy = (ww[..., None] * X).sum(axis=0) / tot[:, None]
+        d2 = np.where(ok, ((X - xy[None]) ** 2).sum(axis=2), 0.0)
+        spread = np.sqrt((ww * d2).sum(axis=0) / tot)
+    none = ~(tot > 0)
+    xy[none], spread[none] = np.nan, np.nan
+    return xy, spread
+
+
+def ancestral_mean_reference(hist_xy, weights) -> tuple[np.ndarray, np.ndarray]:
+    """Plain reference of :func:`ancestral_mean`: one round and one hypothesis at a time."""
+    H = np.asarray(hist_xy, dtype=float)
+    w = np.asarray(weights, dtype=float)
+    R = H.shape[1]
+    xy, spread = np.full((R, 2), np.nan), np.full(R, np.nan)
+    for r in range(R):
+        sw, sx, sy = 0.0, 0.0, 0.0
+        for h in range(H.shape[0]):
+            if np.isfinite(H[h, r]).all():
+                sw, sx, sy = sw + w[h], sx + w[h] * H[h, r, 0], sy + w[h] * H[h, r, 1]
+        if sw > 0:
+            xy[r] = sx / sw, sy / sw
+            spread[r] = math.sqrt(sum(w[h] * ((H[h, r, 0] - xy[r, 0]) ** 2 + (H[h, r, 1] - xy[r, 1]) ** 2)
+                                      for h in range(H.shape[0]) if np.isfinite(H[h, r]).all()) / sw)
+    return xy, spread
 
 
 # ----------------------------------------------------------------------------- state
@@ -939,3 +1001,12 @@ class JointTeamLocalizer:
 
     def snapshot(self) -> dict[str, MemberState]:
         return {n: self.state(n) for n in self.members}
+
+    def smoothed_track(self, member: str) -> SmoothedTrack:
+        """Where ``member`` was at every beacon round so far, given everything up to now
+        (:func:`ancestral_mean` of its hypotheses' pasts under its current belief): offline, the
+        whole mission's evidence places the start of a walk too, long before the member converged."""
+        m = self._get(member)
+        xy, spread = ancestral_mean(m.hyps.hist_xy, self._weights(m))
+        t = np.array([r[0] for r in self.rounds], dtype=float)
+        return SmoothedTrack(member, t, xy, spread)

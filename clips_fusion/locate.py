@@ -238,7 +238,9 @@ class MemberSummary:
     to the end); ``distance_to_first_convergence_m`` where it first converged at all.
     ``final_error_m`` is the error at the last estimate the truth covers, if that is at most
     :data:`FINAL_TRUTH_GAP_S` before the member's last estimate (truth logs often end a moment
-    before the recording does); else None.
+    before the recording does); else None.  ``median_smoothed_error_m``: the median error of the
+    smoothed track (:attr:`LocateResult.smoothed`) over the rounds the truth covers, the whole walk
+    (the joint engine only).
     """
 
     name: str
@@ -251,6 +253,7 @@ class MemberSummary:
     final_error_m: float | None = None
     median_error_after_convergence_m: float | None = None
     distance_to_first_convergence_m: float | None = None
+    median_smoothed_error_m: float | None = None
 
     def to_json(self) -> dict:
         def r(v, nd=2):
@@ -268,6 +271,7 @@ class MemberSummary:
             "final_n_candidates": int(self.final_n_candidates),
             "final_error_m": r(self.final_error_m),
             "median_error_after_convergence_m": r(self.median_error_after_convergence_m),
+            "median_smoothed_error_m": r(self.median_smoothed_error_m),
         }
 
 
@@ -284,6 +288,7 @@ class LocateResult:
     n_displacements: int = 0
     timings_s: Mapping[str, float] = field(default_factory=dict)
     engine: str = ""
+    smoothed: Mapping[str, object] = field(default_factory=dict)  # member -> clips_fusion.joint.SmoothedTrack
 
 
 # ----------------------------------------------------------------------------- engine edge
@@ -541,7 +546,13 @@ def locate_team(
             candidate_error_m=np.asarray(r["cerr"], dtype=float),
             truth_to_set_m=np.asarray(r["hit"], dtype=float),
         )
-    summaries = {m: summarize_member(timelines[m], truth, walked[m]) for m in members}
+    smoothed = {}
+    if hasattr(engine, "smoothed_track"):  # the joint engine: every track given the whole mission
+        for m in members:
+            tl = timelines[m]
+            if len(tl):
+                smoothed[m] = clip_track(engine.smoothed_track(m), float(tl.t_s[0]), float(tl.t_s[-1]))
+    summaries = {m: summarize_member(timelines[m], truth, walked[m], smoothed.get(m)) for m in members}
     return LocateResult(
         members=members,
         n_cells=n_cells,
@@ -550,7 +561,23 @@ def locate_team(
         summaries=MappingProxyType(summaries),
         n_rounds=len(rounds),
         n_displacements=sum(len(v) for v in displacements.values()),
+        smoothed=MappingProxyType(smoothed),
     )
+
+
+def clip_track(track, t0_s: float, t1_s: float):
+    """The rows of a :class:`clips_fusion.joint.SmoothedTrack` between ``t0_s`` and ``t1_s`` (the
+    member's own span: before its first event and after its last it was not in the mission)."""
+    keep = (track.t_s >= t0_s) & (track.t_s <= t1_s)
+    return replace(track, t_s=track.t_s[keep], xy_m=track.xy_m[keep], spread_m=track.spread_m[keep])
+
+
+def smoothed_errors_m(track, truth: TruthLog | None) -> np.ndarray:
+    """Distance from each row of a smoothed track to the interpolated truth; NaN without either."""
+    if truth is None or track is None or track.t_s.size == 0:
+        return np.zeros(0) if track is None else np.full(track.t_s.size, np.nan)
+    txy = truth.at(track.member, track.t_s)
+    return np.hypot(track.xy_m[:, 0] - txy[:, 0], track.xy_m[:, 1] - txy[:, 1])
 
 
 def convergence_index(converged: np.ndarray) -> int | None:
@@ -570,8 +597,10 @@ def position_errors_m(timeline: MemberTimeline, truth: TruthLog | None) -> np.nd
     return np.hypot(timeline.xy_m[:, 0] - txy[:, 0], timeline.xy_m[:, 1] - txy[:, 1])
 
 
-def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m: float | None = None) -> MemberSummary:
-    """Distance to converge (see the module glossary), final estimate, errors when there is truth."""
+def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m: float | None = None,
+                     smoothed=None) -> MemberSummary:
+    """Distance to converge (see the module glossary), final estimate, errors when there is truth
+    (also of the ``smoothed`` track, a :class:`clips_fusion.joint.SmoothedTrack`, when given)."""
     n = len(timeline)
     k = convergence_index(timeline.converged)
     final_xy = None
@@ -587,6 +616,8 @@ def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m:
         after = after[np.isfinite(after)]
         if after.size:
             med_after = float(np.median(after))
+    e_smooth = smoothed_errors_m(smoothed, truth)
+    e_smooth = e_smooth[np.isfinite(e_smooth)]
     return MemberSummary(
         name=timeline.name,
         distance_walked_m=float(walked_m if walked_m is not None else (timeline.distance_m[-1] if n else 0.0)),
@@ -600,6 +631,7 @@ def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m:
         distance_to_first_convergence_m=(
             float(timeline.distance_m[int(np.argmax(timeline.converged))]) if timeline.converged.any() else None
         ),
+        median_smoothed_error_m=float(np.median(e_smooth)) if e_smooth.size else None,
     )
 
 
@@ -799,6 +831,23 @@ def positions_csv(result: LocateResult) -> str:
     return buf.getvalue()
 
 
+def smoothed_csv(result: LocateResult) -> str:
+    """``t_s, member, x_m, y_m, spread_m``: every member's smoothed track (one row per beacon round
+    in its span, time order; x, y empty where no hypothesis has a position)."""
+    rows = []
+    for k, m in enumerate(result.members):
+        tr = result.smoothed.get(m)
+        if tr is not None:
+            rows += [(tr.t_s[i], k, m, tr.xy_m[i, 0], tr.xy_m[i, 1], tr.spread_m[i]) for i in range(tr.t_s.size)]
+    rows.sort(key=lambda r: (r[0], r[1]))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["t_s", "member", "x_m", "y_m", "spread_m"])
+    for t, _, m, x, y, sp in rows:
+        w.writerow([f"{t:.3f}", m, _fmt(x), _fmt(y), _fmt(sp, 2)])
+    return buf.getvalue()
+
+
 def errors_csv(result: LocateResult, truth: TruthLog) -> str:
     """``t_s, member, distance_m, error_m, candidate_error_m, truth_to_set_m, fcr``: error of the
     estimate, the paper's mean candidate error, the distance from the truth to the nearest candidate."""
@@ -832,12 +881,14 @@ def summary_json(result: LocateResult, scenario_name: str = "") -> dict:
 
 def write_outputs(out_dir: Path, result: LocateResult, scenario: Scenario, run_info: Mapping, *, figures: bool = True) -> list[Path]:
     """Write the job's files into ``out_dir`` (a fresh temporary folder from
-    :func:`pdr.atomic.atomic_output_dir`): positions.csv, errors.csv (with truth), summary.json,
+    :func:`pdr.atomic.atomic_output_dir`): positions.csv, smoothed.csv (joint engine), errors.csv (with truth), summary.json,
     run.json and the figures.  Returns the paths written."""
     from pdr.atomic import atomic_write_text
 
     out_dir = Path(out_dir)
     written = [atomic_write_text(out_dir / "positions.csv", positions_csv(result))]
+    if result.smoothed:
+        written.append(atomic_write_text(out_dir / "smoothed.csv", smoothed_csv(result)))
     if scenario.truth is not None:
         written.append(atomic_write_text(out_dir / "errors.csv", errors_csv(result, scenario.truth)))
     written.append(atomic_write_text(out_dir / "summary.json", json.dumps(summary_json(result, scenario.spec.name), indent=2) + "\n"))

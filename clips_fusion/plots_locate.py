@@ -131,6 +131,35 @@ def tracks_figure(result, floorplan, truth, path: Path) -> Path:
     return _save(fig, path)
 
 
+def smoothed_figure(result, floorplan, truth, path: Path) -> Path:
+    """Every member's smoothed track (the whole mission's evidence, :attr:`LocateResult.smoothed`)
+    over the floor plan, with a band of ± its spread; truth dashed."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 7.0))
+    draw_floor(ax, floorplan)
+    for m, col in zip(result.members, _colours(len(result.members))):
+        if truth is not None:
+            tt, txy = truth.track(m)
+            if tt.size:
+                ax.plot(txy[:, 0], txy[:, 1], color=col, lw=1.0, ls="--", alpha=0.55)
+        tr = result.smoothed.get(m)
+        if tr is None or not np.isfinite(tr.xy_m[:, 0]).any():
+            continue
+        xy = tr.xy_m
+        ax.scatter(xy[:, 0], xy[:, 1], s=np.clip(tr.spread_m, 0.0, 10.0) ** 2 * 6.0, color=col, alpha=0.08, lw=0)
+        s = result.summaries[m]
+        err = "" if s.median_smoothed_error_m is None else f", median error {s.median_smoothed_error_m:.1f} m"
+        ax.plot(xy[:, 0], xy[:, 1], color=col, lw=1.6, label=f"{m}{err}")
+        fin = np.flatnonzero(np.isfinite(xy[:, 0]))
+        ax.plot(xy[fin[0], 0], xy[fin[0], 1], marker="^", color=col, markeredgecolor="k")
+        ax.plot(xy[fin[-1], 0], xy[fin[-1], 1], marker="s", color=col, markeredgecolor="k")
+    ax.set_title("smoothed tracks, given the whole mission (▲ start, ■ end, shading: spread"
+                 + ("; dashed: truth)" if truth is not None else ")"), fontsize=10)
+    ax.legend(loc="best", fontsize=8, framealpha=0.85)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def fcr_figure(result, path: Path) -> Path:
     """FCR = |candidates| / N against distance walked, one line per member (log scale)."""
     plt = _plt()
@@ -186,6 +215,8 @@ def write_figures(out_dir: Path, result, floorplan, truth=None) -> list[Path]:
     out_dir = Path(out_dir)
     paths = [candidates_figure(result.snapshots, m, floorplan, out_dir / candidates_file(m)) for m in result.members]
     paths.append(tracks_figure(result, floorplan, truth, out_dir / "tracks.png"))
+    if getattr(result, "smoothed", None):
+        paths.append(smoothed_figure(result, floorplan, truth, out_dir / "smoothed.png"))
     paths.append(fcr_figure(result, out_dir / "fcr.png"))
     if truth is not None:
         paths.append(errors_figure(result, truth, out_dir / "errors.png"))

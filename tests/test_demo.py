@@ -82,17 +82,33 @@ def test_clips_locate_end_to_end(small_scenario, tmp_path, run_clips):
     assert [m["member"] for m in summary["members"]] == ["ana", "ben", "chloe"]
     for m in summary["members"]:
         assert m["distance_walked_m"] > 25.0
-        assert set(m) >= {"distance_to_converge_m", "final_error_m", "median_error_after_convergence_m"}
+        assert set(m) >= {"distance_to_converge_m", "final_error_m", "median_error_after_convergence_m",
+                          "median_smoothed_error_m"}
+        assert m["median_smoothed_error_m"] is not None  # three members: the joint engine, which smooths
     names = sorted(p.name for p in out.iterdir())
     assert names == sorted(
-        ["positions.csv", "errors.csv", "summary.json", "run.json", "tracks.png", "fcr.png", "errors.png"]
+        ["positions.csv", "smoothed.csv", "errors.csv", "summary.json", "run.json", "tracks.png", "smoothed.png", "fcr.png",
+         "errors.png"]
         + [f"candidates_{m}.png" for m in ("ana", "ben", "chloe")]
     )
     head = (out / "positions.csv").read_text().splitlines()
     assert head[0] == "t_s,member,x_m,y_m,n_candidates,converged" and len(head) > 30
+    smooth = (out / "smoothed.csv").read_text().splitlines()
+    assert smooth[0] == "t_s,member,x_m,y_m,spread_m" and len(smooth) > 30
+    t = [float(r.split(",")[0]) for r in smooth[1:]]
+    assert t == sorted(t) and {r.split(",")[1] for r in smooth[1:]} == {"ana", "ben", "chloe"}
     run = json.loads((out / "run.json").read_text())
     assert run["version"] and run["arguments"]["json"] is True and run["command"] == "locate"
     assert "team localization 100 %" in stderr
+
+
+def test_the_papers_engine_writes_no_smoothed_track(small_scenario, tmp_path, run_clips):
+    """Only the joint engine keeps the hypotheses' pasts a smoothed track is made of."""
+    out = tmp_path / "out"
+    code, stdout, stderr = run_clips("locate", small_scenario, "--out", out, "--json", "--engine", "clips", "--no-figures")
+    assert code == 0, stderr
+    assert not (out / "smoothed.csv").exists()
+    assert all(m["median_smoothed_error_m"] is None for m in json.loads(stdout)["members"])
 
 
 def test_clips_locate_bad_out(small_scenario, tmp_path, run_clips):

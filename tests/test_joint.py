@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from clips_fusion.demo_scenario import FLOORPLANS, simulate_beacons, team_routes
 from clips_fusion.floorplan import load_floorplan, parse_text_grid
-from clips_fusion.joint import (JointParams, JointTeamLocalizer, diverse_top, segment_hits_wall, segment_hits_wall_reference,
-                                start_cells, team_bp)
+from clips_fusion.joint import (JointParams, JointTeamLocalizer, ancestral_mean, ancestral_mean_reference, diverse_top,
+                                segment_hits_wall, segment_hits_wall_reference, start_cells, team_bp)
 from clips_fusion.locate import EVENT_DISPLACEMENT, merge_events
 from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
 from clips_fusion.scenario import group_rounds
@@ -364,7 +364,9 @@ def test_joint_options_refused_when_auto_picks_the_paper_engine(tmp_path, capsys
     assert main(["locate", str(folder), "--out", str(tmp_path / "o"), "--quiet",
                  "--joint-option", "coarse_pairs=true"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error:") and "9 members" in err and "--engine joint" in err
+    # (a warning first: the copies share the demo's recordings)
+    line = next(ln for ln in err.splitlines() if ln.startswith("error:"))
+    assert "9 members" in line and "--engine joint" in line
     assert not (tmp_path / "o").exists()
 
 
@@ -526,3 +528,40 @@ def test_joint_params_validate_the_masses():
     for name in ("converge_mass", "shift_mass", "candidate_mass"):
         with pytest.raises(ValueError, match=name):
             JointParams(**{name: 0.3})
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 5), st.integers(0, 2**32 - 1))
+def test_ancestral_mean_agrees_with_the_reference(n_hyps, n_rounds, seed):
+    rng = np.random.default_rng(seed)
+    H = rng.normal(0.0, 20.0, (n_hyps, n_rounds, 2))
+    H[rng.random((n_hyps, n_rounds)) < 0.3] = np.nan  # rounds before a hypothesis existed
+    w = rng.random(n_hyps) * (rng.random(n_hyps) < 0.8)  # some weights exactly 0
+    got, want = ancestral_mean(H, w), ancestral_mean_reference(H, w)
+    for g, r in zip(got, want):
+        assert np.allclose(g, r, equal_nan=True, atol=1e-9)
+
+
+def test_ancestral_mean_validates_its_shapes():
+    with pytest.raises(ValueError, match="hist_xy"):
+        ancestral_mean(np.zeros((3, 4, 2)), np.ones(2))
+
+
+def test_smoothed_tracks_place_the_whole_walk_before_the_members_converged(team_run):
+    """The whole mission's evidence places each member from its start: the smoothed track is within
+    2.5 m of the truth on the rounds *before* the member converged (when the online estimate had
+    none or a wrong one), and over the whole walk."""
+    fp, eng, tracks, names = team_run
+    for n in names:
+        tr = eng.smoothed_track(n)
+        t, xy = tracks[n]
+        assert tr.t_s.shape == (len(eng.rounds),) and tr.xy_m.shape == (len(eng.rounds), 2)
+        inside = (tr.t_s >= t[0]) & (tr.t_s <= t[-1])
+        truth = np.column_stack([np.interp(tr.t_s, t, xy[:, 0]), np.interp(tr.t_s, t, xy[:, 1])])
+        err = np.hypot(*(tr.xy_m - truth).T)[inside]
+        walked = np.interp(tr.t_s[inside], t, np.r_[0.0, np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        before = walked < eng.state(n).distance_at_convergence_m
+        assert before.sum() >= 5, n
+        assert np.median(err[before]) <= 2.5, (n, np.median(err[before]))
+        assert np.median(err) <= 2.0, (n, np.median(err))
+        assert np.all(np.isfinite(tr.spread_m[inside]))

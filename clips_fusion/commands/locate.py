@@ -30,15 +30,19 @@ members and the paper's beyond (its memory grows with the number of pairs of mem
          locations and feasible sets between the members.  Scales to large teams.
 
 Outputs in DIR (written to a temporary folder and moved into place only when the job succeeded):
-  positions.csv      t_s, member, x_m, y_m, n_candidates, converged (x_m, y_m empty without estimate)
+  positions.csv      t_s, member, x_m, y_m, n_candidates, converged (x_m, y_m empty without estimate):
+                     the online estimate, what the team knew at each moment
+  smoothed.csv/.png  joint engine: t_s, member, x_m, y_m, spread_m at every beacon round, each track
+                     given the whole mission (later walls and beacons place the start of a walk
+                     too, long before the member converged): where the analyst should look first
   candidates_M.png   member M's candidate cells over the floor plan at a few moments
-  tracks.png         every member's estimated track (and the truth, when given)
+  tracks.png         every member's estimated (online) track (and the truth, when given)
   fcr.png            feasible coordinate ratio vs distance walked
   errors.csv/.png    with truth.csv: error of the estimate and mean candidate error
   summary.json       the --json summary;  run.json: version, arguments, timings
 
---json prints, for each member, the distance walked to converge and, with truth, the final error
-and the median error after convergence.  Progress goes to stderr.
+--json prints, for each member, the distance walked to converge and, with truth, the final error,
+the median error after convergence and the median error of the smoothed track over the whole walk.  Progress goes to stderr.
 
 Examples:
   clips locate recordings/demo --out out/demo
@@ -170,11 +174,15 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
             err = f"; final error {s.final_error_m:.1f} m"
         if truth and s.median_error_after_convergence_m is not None:
             err += f"{',' if err else ';'} median {s.median_error_after_convergence_m:.1f} m after converging"
+        if truth and s.median_smoothed_error_m is not None:
+            err += f"; smoothed track median {s.median_smoothed_error_m:.1f} m"
         lines.append(f"{m}: {where}, {conv}; walked {s.distance_walked_m:.0f} m{err}")
     from clips_fusion.plots_locate import candidates_file
 
-    figs = [candidates_file(m) for m in result.members] + ["tracks.png", "fcr.png"] + (["errors.png"] if truth else [])
-    lines.append(f"positions: {out_dir / 'positions.csv'}")
+    smoothed = bool(getattr(result, "smoothed", None))
+    figs = ([candidates_file(m) for m in result.members] + ["tracks.png"] + (["smoothed.png"] if smoothed else [])
+            + ["fcr.png"] + (["errors.png"] if truth else []))
+    lines.append(f"positions: {out_dir / 'positions.csv'}" + (f" (online), {out_dir / 'smoothed.csv'} (whole mission)" if smoothed else ""))
     if (out_dir / "tracks.png").exists():
         lines.append(f"pictures:  {out_dir}/{{{','.join(figs)}}}")
     return "\n".join(lines)
