@@ -274,6 +274,7 @@ class MemberRow:
     med_err_m: float | None
     final_err_m: float | None
     truth_kept: bool | None
+    smooth_err_m: float | None = None  # median error of the smoothed track over the whole walk (joint engine)
 
 
 def run_case(args) -> tuple[list[MemberRow], dict]:
@@ -321,7 +322,7 @@ def run_case(args) -> tuple[list[MemberRow], dict]:
                 0.0 if cfg.heading_offsets_deg is None else cfg.heading_offsets_deg[k % len(cfg.heading_offsets_deg)],
                 0.0 if cfg.stride_errors_frac is None else cfg.stride_errors_frac[k % len(cfg.stride_errors_frac)],
                 s.distance_walked_m, s.distance_to_converge_m, s.median_error_after_convergence_m, s.final_error_m,
-                bool(hit[-1] <= 2.0) if hit.size else None))
+                bool(hit[-1] <= 2.0) if hit.size else None, s.median_smoothed_error_m))
     if fig_dir is not None:
         crow = [r for r in rows if r.variant == "CLIPS"]
         if not all(_goal(r) for r in crow):
@@ -400,26 +401,36 @@ def print_case_table(title: str, cases: list[Case], rows: list[MemberRow], facts
               + " | ".join(f"{x:>24}" for x in cells))
 
 
+def _goal_cell(rs: list[MemberRow]) -> str:
+    """converged / <= 50 m / median error <= 3 m / both, of the member rows."""
+    conv = sum(r.conv_m is not None for r in rs)
+    fast = sum(r.conv_m is not None and r.conv_m <= GOAL_DISTANCE_M for r in rs)
+    good = sum(r.conv_m is not None and r.med_err_m is not None and r.med_err_m <= GOAL_ERROR_M for r in rs)
+    return f"{conv:>3}/{fast:>3}/{good:>3}/{sum(_goal(r) for r in rs):>3} of {len(rs):<3}"
+
+
+def _smoothed_cell(rs: list[MemberRow]) -> str:
+    """Members whose smoothed track's median error over the whole walk is <= 3 m, and the median error."""
+    es = [r.smooth_err_m for r in rs if r.smooth_err_m is not None]
+    return f"{sum(e <= GOAL_ERROR_M for e in es):>3} of {len(es):<3}, {np.median(es):5.1f} m" if es else "-"
+
+
 def print_totals(groups: dict[str, list[Case]], rows: list[MemberRow], variants=VARIANTS) -> None:
-    print("\n== totals (members over all cases of a row), per variant: converged / <= 50 m / med err <= 3 m / both")
+    tables = (("totals (members over all cases of a row), per variant: converged / <= 50 m / med err <= 3 m / both", _goal_cell),
+              ("smoothed tracks (clips locate's smoothed.csv, joint engine): members whose median error over the whole "
+               "walk is <= 3 m, and the median of those errors", _smoothed_cell))
     head = f"{'cases':<40} {'members':>7} | " + " | ".join(f"{v:^24}" for v in variants)
-    print(head)
-    print("-" * len(head))
-    for label, cs in groups.items():
-        sel = set(cs)
-        if not sel:
-            continue
-        cells = []
-        for v in variants:
-            rs = [r for r in rows if r.case in sel and r.variant == v]
-            n = len(rs)
-            conv = sum(r.conv_m is not None for r in rs)
-            fast = sum(r.conv_m is not None and r.conv_m <= GOAL_DISTANCE_M for r in rs)
-            good = sum(r.conv_m is not None and r.med_err_m is not None and r.med_err_m <= GOAL_ERROR_M for r in rs)
-            both = sum(_goal(r) for r in rs)
-            cells.append(f"{conv:>3}/{fast:>3}/{good:>3}/{both:>3} of {n:<3}")
-        n = len([r for r in rows if r.case in sel and r.variant == variants[0]])
-        print(f"{label:<40} {n:>7} | " + " | ".join(f"{x:>24}" for x in cells))
+    for title, cell in tables:
+        print(f"\n== {title}")
+        print(head)
+        print("-" * len(head))
+        for label, cs in groups.items():
+            sel = set(cs)
+            if not sel:
+                continue
+            cells = [cell([r for r in rows if r.case in sel and r.variant == v]) for v in variants]
+            n = len([r for r in rows if r.case in sel and r.variant == variants[0]])
+            print(f"{label:<40} {n:>7} | " + " | ".join(f"{x:>24}" for x in cells))
 
 
 def print_member_table(cases: list[Case], rows: list[MemberRow], variants=VARIANTS) -> None:

@@ -48,3 +48,41 @@ def run_clips(capsys):
         return code, out.out, out.err
 
     return _run
+
+
+@pytest.fixture
+def clips(capsys):
+    """``clips(*args) -> (status, stdout, stderr)`` like :func:`run_clips`, but warnings reach stderr as
+    they do outside pytest (each shown once per place, as Python's default filter does)."""
+    import sys
+    import warnings
+
+    from clips_fusion.cli import main
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+    def run(*args):
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.showwarning = show
+            code = main([str(a) for a in args])
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def small_scenario(tmp_path_factory) -> Path:
+    """A 3-member team on small20 (30 m walks at 25 Hz, beacons, truth): the demo generator, shrunk.
+    Shared by the test files: copy it before changing anything in it."""
+    import warnings
+
+    from clips_fusion.demo_scenario import DemoConfig, build_demo_scenario
+
+    d = tmp_path_factory.mktemp("scenario") / "small"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=30, fs_hz=25.0))
+    return d

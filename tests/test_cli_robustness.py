@@ -20,15 +20,12 @@ import io
 import json
 import re
 import shutil
-import sys
-import warnings
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from clips_fusion.cli import main as clips_main
 from pdr.formats import writers as W
 from pdr.recording import ACCELEROMETER, GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording, SensorSeries
 from pdr.synth import synthesize_walk
@@ -40,23 +37,6 @@ T0_S = 1.7e9
 
 
 # ----------------------------------------------------------------------------- harness
-
-
-@pytest.fixture
-def clips(capsys):
-    """``clips(*args) -> (status, stdout, stderr)``; warnings reach stderr as they do outside pytest."""
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
-
-    def run(*args):
-        with warnings.catch_warnings():
-            warnings.showwarning = show
-            code = clips_main([str(a) for a in args])
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
 
 
 def assert_works(result):
@@ -618,18 +598,6 @@ def test_text_grid_variants_load_the_same_plan(clips, tmp_path, edit):
 
 
 # ----------------------------------------------------------------------------- scenarios
-
-
-@pytest.fixture(scope="session")
-def small_scenario(tmp_path_factory) -> Path:
-    """A 3-member team on small20 (30 m walks at 25 Hz, beacons, truth): the demo generator, shrunk."""
-    from clips_fusion.demo_scenario import DemoConfig, build_demo_scenario
-
-    d = tmp_path_factory.mktemp("scenario") / "small"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=30, fs_hz=25.0))
-    return d
 
 
 def _edit(p: Path, f):

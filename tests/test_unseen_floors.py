@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import re
 import shutil
-import sys
 import warnings
 from pathlib import Path
 
@@ -21,31 +20,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from clips_fusion.cli import main as clips_main
-from clips_fusion.floorplan import ACCESSIBLE, load_floorplan, parse_text_grid
+from clips_fusion.floorplan import load_floorplan
 from pdr.errors import ClipsWarning, FloorplanError, ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL20 = ROOT / "recordings" / "floorplans" / "small20.txt"
 K_DEG = 1.0 / 111319.49  # degrees of latitude per metre (the loader's constant)
-
-
-@pytest.fixture
-def clips(capsys):
-    """``clips(*args) -> (status, stdout, stderr)``; warnings reach stderr as they do outside pytest."""
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
-
-    def run(*args):
-        with warnings.catch_warnings():
-            warnings.simplefilter("default")
-            warnings.showwarning = show
-            code = clips_main([str(a) for a in args])
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
 
 
 def one_error(result, where, pattern):
@@ -342,21 +322,9 @@ def test_simulate_anchor_sweep_of_a_small_team_uses_the_counts_it_allows(clips, 
 # ----------------------------------------------------------------------------- scenarios
 
 
-@pytest.fixture(scope="module")
-def scenario_dir(tmp_path_factory) -> Path:
-    """A 3-member team on small20 (30 m walks at 25 Hz, beacons, truth): the demo generator, shrunk."""
-    from clips_fusion.demo_scenario import DemoConfig, build_demo_scenario
-
-    d = tmp_path_factory.mktemp("unseen") / "base"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=30, fs_hz=25.0))
-    return d
-
-
-def _copy(scenario_dir: Path, tmp_path: Path, name="s") -> Path:
+def _copy(small_scenario: Path, tmp_path: Path, name="s") -> Path:
     d = tmp_path / name
-    shutil.copytree(scenario_dir, d)
+    shutil.copytree(small_scenario, d)
     return d
 
 
@@ -381,15 +349,15 @@ def _problems(d: Path) -> list[str]:
      r"scenario\.toml:\d+: members\[0\]\.offset: unknown key: did you mean 'offset_s'\?"),
     (lambda s: s.replace("cell_m = 2.0", "Cell_m = 1.0"), r"unknown key 'Cell_m': did you mean 'cell_m'\?"),
 ])
-def test_a_misspelt_key_is_a_problem_not_a_silent_default(tmp_path, scenario_dir, edit, pattern):
-    d = _copy(scenario_dir, tmp_path)
+def test_a_misspelt_key_is_a_problem_not_a_silent_default(tmp_path, small_scenario, edit, pattern):
+    d = _copy(small_scenario, tmp_path)
     _edit(d / "scenario.toml", edit)
     problems = _problems(d)
     assert len(problems) == 1 and re.search(pattern, problems[0]), problems
 
 
-def test_toml_and_file_problems_are_listed_together(clips, tmp_path, scenario_dir):
-    d = _copy(scenario_dir, tmp_path)
+def test_toml_and_file_problems_are_listed_together(clips, tmp_path, small_scenario):
+    d = _copy(small_scenario, tmp_path)
     _edit(d / "scenario.toml", lambda s: s.replace("cell_m = 2.0", 'cell_m = "2 m"'))
     _edit(d / "beacons.csv", lambda s: s + "9.0,zed,ana,-50\n9.5,ana,ben,loud\n")
     (d / "members" / "ben.txt").write_text("")
@@ -403,8 +371,8 @@ def test_toml_and_file_problems_are_listed_together(clips, tmp_path, scenario_di
     assert not (tmp_path / "out").exists()
 
 
-def test_rssmap_of_another_floor_or_a_folder_is_found_before_any_work(clips, tmp_path, scenario_dir):
-    d = _copy(scenario_dir, tmp_path)
+def test_rssmap_of_another_floor_or_a_folder_is_found_before_any_work(clips, tmp_path, small_scenario):
+    d = _copy(small_scenario, tmp_path)
     other = tmp_path / "other.txt"
     other.write_text("WWWW\nW11W\nW11W\nWWWW\n")
     assert clips("rssmap", other, "--out", d / "other map.npz", "--quiet")[0] == 0
@@ -413,31 +381,31 @@ def test_rssmap_of_another_floor_or_a_folder_is_found_before_any_work(clips, tmp
                            ("raytraced.npy", r"the RSS map has 7 cells but the floor plan has 204"),
                            ("members", r"members: is a folder; name the RSS map file"),
                            ("truth.csv", r"unknown RSS map type '\.csv'")]:
-        shutil.copy(scenario_dir / "scenario.toml", d / "scenario.toml")
+        shutil.copy(small_scenario / "scenario.toml", d / "scenario.toml")
         _edit(d / "scenario.toml", lambda s: s.replace('truth = "truth.csv"', f'truth = "truth.csv"\nrssmap = "{value}"'))
         problems = _problems(d)  # was: found after dead reckoning (or "unknown path-loss file type ''")
         assert len(problems) == 1 and re.search(pattern, problems[0]), problems
 
 
-def test_members_sharing_a_recording_warn(tmp_path, scenario_dir):
+def test_members_sharing_a_recording_warn(tmp_path, small_scenario):
     from clips_fusion.scenario import read_scenario_spec
 
-    d = _copy(scenario_dir, tmp_path)
+    d = _copy(small_scenario, tmp_path)
     _edit(d / "scenario.toml", lambda s: s.replace("members/ben.txt", "members/ana.zip"))
     with pytest.warns(ClipsWarning, match=r"members 'ana', 'ben' name the same recording .*ana\.zip: each member's phone"):
         read_scenario_spec(d)
 
 
-def test_member_names_are_read_as_the_csv_files_read_them(tmp_path, scenario_dir):
+def test_member_names_are_read_as_the_csv_files_read_them(tmp_path, small_scenario):
     from clips_fusion.scenario import read_scenario_spec
 
-    d = _copy(scenario_dir, tmp_path)
+    d = _copy(small_scenario, tmp_path)
     _edit(d / "scenario.toml", lambda s: s.replace('name = "ben"', 'name = " ben "'))
     assert read_scenario_spec(d).member_names == ("ana", "ben", "chloe")  # was: ' ben ', foreign to beacons.csv
 
 
-def test_utf16_beacons_and_truth_from_a_spreadsheet_run(clips, tmp_path, scenario_dir):
-    d = _copy(scenario_dir, tmp_path, "équipe 2")
+def test_utf16_beacons_and_truth_from_a_spreadsheet_run(clips, tmp_path, small_scenario):
+    d = _copy(small_scenario, tmp_path, "équipe 2")
     for name in ("beacons.csv", "truth.csv"):  # Excel's "Unicode text": UTF-16 with a BOM, tab-separated
         text = (d / name).read_text().replace(",", "\t")
         (d / name).write_bytes(text.encode("utf-16"))
@@ -451,7 +419,7 @@ def test_utf16_beacons_and_truth_from_a_spreadsheet_run(clips, tmp_path, scenari
 
 
 @pytest.mark.parametrize("command", ["locate", "simulate", "rssmap"])
-def test_interruption_leaves_no_half_written_output(clips, tmp_path, scenario_dir, monkeypatch, command):
+def test_interruption_leaves_no_half_written_output(clips, tmp_path, small_scenario, monkeypatch, command):
     """Ctrl-C while the outputs are being written: status 130, nothing at --out, no temporary left."""
     import clips_fusion.commands.simulate as simulate_cmd
     import clips_fusion.locate as locate_mod
@@ -467,7 +435,7 @@ def test_interruption_leaves_no_half_written_output(clips, tmp_path, scenario_di
 
     if command == "locate":
         monkeypatch.setattr(locate_mod, "write_outputs", interrupt_after(locate_mod.write_outputs))
-        argv = ["locate", scenario_dir, "--out", tmp_path / "out", "--quiet", "--no-figures"]
+        argv = ["locate", small_scenario, "--out", tmp_path / "out", "--quiet", "--no-figures"]
     elif command == "simulate":
         monkeypatch.setattr(simulate_cmd, "_write_plots", interrupt_after(None))
         argv = ["simulate", "--floorplan", SMALL20, "--team", "2", "--runs", "1", "--distance", "4", "--jobs", "1",

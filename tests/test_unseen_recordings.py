@@ -21,7 +21,6 @@ import errno
 import functools
 import json
 import re
-import shutil
 import sys
 import warnings
 import zipfile
@@ -30,7 +29,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clips_fusion.cli import main as clips_main
 from pdr.errors import ClipsWarning, FormatError
 from pdr.formats import _common as C
 from pdr.formats import load_recording
@@ -40,23 +38,6 @@ from pdr.synth import synthesize_walk
 
 ROUTE = [(0.0, 0.0), (20.0, 0.0), (20.0, 10.0)]  # 30 m, one right-angle turn
 T0_S = 1.7e9
-
-
-@pytest.fixture
-def clips(capsys):
-    """``clips(*args) -> (status, stdout, stderr)``; warnings reach stderr as they do outside pytest."""
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
-
-    def run(*args):
-        with warnings.catch_warnings():
-            warnings.showwarning = show
-            code = clips_main([str(a) for a in args])
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
 
 
 @functools.lru_cache(maxsize=None)
