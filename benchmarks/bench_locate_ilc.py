@@ -359,6 +359,19 @@ def team_out_profile(team, walks):
     return profile
 
 
+def smoothed_error_after_m(track, t_converged_s, truth):
+    """Median error of a member's smoothed track (clips locate's smoothed.csv) from the moment it
+    converged online; None without a track or a convergence.  The issue's goal read offline: the
+    analyst looks at the smoothed track, and converging online says from when it is trusted."""
+    from clips_fusion.locate import smoothed_errors_m
+
+    if track is None or t_converged_s is None:
+        return None
+    e = smoothed_errors_m(track, truth)[track.t_s >= t_converged_s]
+    e = e[np.isfinite(e)]
+    return float(np.median(e)) if e.size else None
+
+
 def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0: int):
     """Run every variant on every team; returns rows (team, variant, member, length, summary, seconds, kept)."""
     rows = []
@@ -388,7 +401,8 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
                 hit = res.timelines[m].truth_to_set_m
                 hit = hit[np.isfinite(hit)] if hit is not None else np.zeros(0)
                 kept = bool(hit[-1] <= 2.0) if hit.size else None
-                rows.append((k, vlabel, m, mission_length_m(mission), s, dt, kept))
+                rows.append((k, vlabel, m, mission_length_m(mission), s, dt, kept,
+                             smoothed_error_after_m(res.smoothed.get(m), s.t_converged_s, sc.truth)))
     return rows
 
 
@@ -412,7 +426,7 @@ def print_tables(title: str, teams, variants, rows) -> None:
             print(f"{k:>4} {m:<16} {mission_length_m(mission):>6.0f} | " + " | ".join(cells))
     print()
     print(f"{'variant':<23} {'members':>7} {'converged':>9} {'conv<=50m':>9} {'med err<=3m':>11} {'both':>5} {'median conv. m':>14} "
-          f"{'median err m':>12} {'end cells':>9} {'truth kept':>10} {'team pass s':>11} {'smoothed<=3m':>12} {'smoothed m':>10}")
+          f"{'median err m':>12} {'end cells':>9} {'truth kept':>10} {'team pass s':>11} {'smoothed<=3m':>12} {'smoothed m':>10} {'both, smoothed after':>20}")
     for lab in variants:
         ss = [r[4] for r in rows if r[1] == lab]
         conv = [s for s in ss if s.converged]
@@ -426,12 +440,15 @@ def print_tables(title: str, teams, variants, rows) -> None:
         kept = [r[6] for r in rows if r[1] == lab and r[6] is not None]
         sm = [s.median_smoothed_error_m for s in ss if s.median_smoothed_error_m is not None]
         sm_good = f"{sum(e <= GOAL_ERROR_M for e in sm)}/{len(sm)}" if sm else "-"
+        both_sm = sum(r[4].converged and r[4].distance_to_converge_m <= GOAL_DISTANCE_M and r[7] is not None
+                      and r[7] <= GOAL_ERROR_M for r in rows if r[1] == lab)
         print(f"{lab:<23} {len(ss):>7} {len(conv):>9} {len(fast):>9} {len(good):>11} {len(both):>5} {fmt(dconv):>14} "
               f"{fmt(derr):>12} {cells:>9.0f} {f'{sum(kept)}/{len(kept)}':>10} {secs:>11.1f} {sm_good:>12} "
-              f"{fmt(np.median(sm) if sm else None):>10}")
+              f"{fmt(np.median(sm) if sm else None):>10} {both_sm:>20}")
     print("end cells: median candidate cells left at the end of the walks; truth kept: members whose final candidate set "
           "holds a cell within 2 m of the truth; smoothed: members whose smoothed track (clips locate's smoothed.csv, "
-          "the whole mission's evidence) has a median error <= 3 m over the whole walk, and the median of those errors")
+          "the whole mission's evidence) has a median error <= 3 m over the whole walk, and the median of those errors; "
+          "both, smoothed after: converged within 50 m and the smoothed track's median error from then on <= 3 m")
 
 
 def main(argv=None) -> int:
@@ -526,7 +543,6 @@ def diagnose(label, title, teams, args, fp, rssmap, tmp: Path) -> None:
     """Exact-DR diagnostics: is the truth reachable on the map, how many pairs hear each other,
     how well the model explains the beacons, and how the truth's belief mass and the credible set
     evolve with the distance walked (walk-only belief and the job's belief)."""
-    from clips_fusion import candidates as cand
     from clips_fusion.locate import inflate_dr_covariance, make_engine, merge_events
     from clips_fusion.scenario import group_rounds
 
