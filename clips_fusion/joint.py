@@ -406,7 +406,7 @@ class SmoothedTrack:
     spread_m: np.ndarray
 
 
-def ancestral_mean(hist_xy: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def ancestral_mean(hist_xy: np.ndarray, weights: np.ndarray, rounds_per_chunk: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The smoothed position of a member at every past round, and the spread about it.
 
     Each hypothesis carries the positions its lineage had at every round (``hist_xy`` (H, R, 2),
@@ -418,21 +418,29 @@ def ancestral_mean(hist_xy: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray
     (over the hypotheses with a position at round r) is the smoothed estimate of round r: every
     later wall and beacon has shaped it, as the ancestry of a particle filter is its fixed-interval
     smoother (cf. :mod:`pdr.map_matching`).  Returns ``(xy (R, 2), spread (R,))``, NaN where no
-    hypothesis has a position."""
-    H = np.asarray(hist_xy, dtype=np.float64)
+    hypothesis has a position.  The rounds are taken ``rounds_per_chunk`` at a time (None: about
+    2·10⁶ positions a chunk), so an hour's mission does not need the whole history in float64."""
+    hist = np.asarray(hist_xy)
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
-    if H.ndim != 3 or H.shape[2] != 2 or H.shape[0] != w.shape[0]:
-        raise ValueError(f"hist_xy {H.shape} must be (H, R, 2) with H = len(weights) = {w.shape[0]}")
-    ok = np.isfinite(H).all(axis=2)  # (H, R)
-    ww = np.where(ok, w[:, None], 0.0)
-    tot = ww.sum(axis=0)
-    X = np.where(ok[..., None], H, 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        xy = (ww[..., None] * X).sum(axis=0) / tot[:, None]
-        d2 = np.where(ok, ((X - xy[None]) ** 2).sum(axis=2), 0.0)
-        spread = np.sqrt((ww * d2).sum(axis=0) / tot)
-    none = ~(tot > 0)
-    xy[none], spread[none] = np.nan, np.nan
+    if hist.ndim != 3 or hist.shape[2] != 2 or hist.shape[0] != w.shape[0]:
+        raise ValueError(f"hist_xy {hist.shape} must be (H, R, 2) with H = len(weights) = {w.shape[0]}")
+    R = hist.shape[1]
+    xy, spread = np.full((R, 2), np.nan), np.full(R, np.nan)
+    chunk = max(1, 2_000_000 // max(1, hist.shape[0])) if rounds_per_chunk is None else int(rounds_per_chunk)
+    if chunk < 1:
+        raise ValueError(f"rounds_per_chunk = {rounds_per_chunk!r} must be >= 1 or None")
+    for r0 in range(0, R, chunk):
+        H = hist[:, r0:r0 + chunk].astype(np.float64)
+        ok = np.isfinite(H).all(axis=2)  # (H, r)
+        ww = np.where(ok, w[:, None], 0.0)
+        tot = ww.sum(axis=0)
+        X = np.where(ok[..., None], H, 0.0)
+        has = tot > 0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m = (ww[..., None] * X).sum(axis=0) / tot[:, None]
+            d2 = np.where(ok, ((X - m[None]) ** 2).sum(axis=2), 0.0)
+            sp = np.sqrt((ww * d2).sum(axis=0) / tot)
+        xy[r0:r0 + chunk][has], spread[r0:r0 + chunk][has] = m[has], sp[has]
     return xy, spread
 
 

@@ -538,13 +538,17 @@ def test_ancestral_mean_agrees_with_the_reference(n_hyps, n_rounds, seed):
     H[rng.random((n_hyps, n_rounds)) < 0.3] = np.nan  # rounds before a hypothesis existed
     w = rng.random(n_hyps) * (rng.random(n_hyps) < 0.8)  # some weights exactly 0
     got, want = ancestral_mean(H, w), ancestral_mean_reference(H, w)
-    for g, r in zip(got, want):
+    chunked = ancestral_mean(H, w, rounds_per_chunk=2)  # a long mission, a few rounds at a time
+    for g, r, c in zip(got, want, chunked):
         assert np.allclose(g, r, equal_nan=True, atol=1e-9)
+        assert np.array_equal(g, c, equal_nan=True)
 
 
 def test_ancestral_mean_validates_its_shapes():
     with pytest.raises(ValueError, match="hist_xy"):
         ancestral_mean(np.zeros((3, 4, 2)), np.ones(2))
+    with pytest.raises(ValueError, match="rounds_per_chunk"):
+        ancestral_mean(np.zeros((3, 4, 2)), np.ones(3), rounds_per_chunk=0)
 
 
 def test_smoothed_tracks_place_the_whole_walk_before_the_members_converged(team_run):
