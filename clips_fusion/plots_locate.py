@@ -146,7 +146,7 @@ def smoothed_figure(result, floorplan, truth, path: Path) -> Path:
         if tr is None or not np.isfinite(tr.xy_m[:, 0]).any():
             continue
         xy = tr.xy_m
-        ax.scatter(xy[:, 0], xy[:, 1], s=np.clip(tr.spread_m, 0.0, 10.0) ** 2 * 6.0, color=col, alpha=0.08, lw=0)
+        ax.scatter(xy[:, 0], xy[:, 1], s=np.clip(np.nan_to_num(tr.spread_m), 0.0, 10.0) ** 2 * 6.0, color=col, alpha=0.08, lw=0)
         s = result.summaries[m]
         err = "" if s.median_smoothed_error_m is None else f", median error {s.median_smoothed_error_m:.1f} m"
         ax.plot(xy[:, 0], xy[:, 1], color=col, lw=1.6, label=f"{m}{err}")
