@@ -17,7 +17,9 @@ and 16 m rooms, where the walls constrain much less) and each of ``--walks`` wal
    drawn uniformly in ±[0°, 40°], a heading drift (random walk of 0.3° per √step), a stride
    error drawn uniformly in ±10 %, the same for both rows;
 4. **no map**: the perturbed steps summed from the true start; **map**: the same steps through
-   ``map_match`` on the plan's walkable cells (start = the true start, no other position).
+   ``map_match`` on the plan's walkable cells (start = the true start, no other position), with
+   ``--runs`` independent runs averaged (``n_runs``; default ``pdr.pipeline.MAP_N_RUNS``, 4, what
+   ``run_pdr`` uses; ``--runs 1`` is the single filter).
 
 Metrics (as in bench_pdr_ilc): end-point error |p(t_end) − P_end| / L (L the route length); the
 heading error per route leg (corner to corner, legs ≥ 2 m) between the estimated displacement
@@ -26,7 +28,7 @@ length-weighted medians over legs (heading), the share of the matched track off 
 cells, and the time map matching took per walk; the ``|offset| ≥ 25°`` row is the map row over
 the walks with the largest heading offsets.
 
-Run:  python benchmarks/bench_map_matching.py [--walks 20] [--plans building48 corridors48 wide60] [--seed 0]
+Run:  python benchmarks/bench_map_matching.py [--walks 20] [--plans building48 corridors48 wide60] [--seed 0] [--runs 4]
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from clips_fusion.commands.pdr import walkable_from_floorplan  # noqa: E402
 from clips_fusion.floorplan_files import load_floorplan  # noqa: E402
 from pdr.heading import wrap_pi  # noqa: E402
 from pdr.map_matching import map_match  # noqa: E402
-from pdr.pipeline import run_pdr  # noqa: E402
+from pdr.pipeline import MAP_N_RUNS, run_pdr  # noqa: E402
 from pdr.synth import synthesize_walk  # noqa: E402
 
 PLANS = ROOT / "recordings" / "floorplans"
@@ -128,7 +130,7 @@ def weighted_median(v, w):
     return float(v[o][np.searchsorted(c, 0.5 * c[-1])])
 
 
-def one_walk(fp, mask, rng, seed):
+def one_walk(fp, mask, rng, seed, n_runs=MAP_N_RUNS):
     route = random_route(fp, rng)
     speed = float(rng.uniform(1.1, 1.5))
     w = synthesize_walk(route, speed, seed=seed)
@@ -148,7 +150,7 @@ def one_walk(fp, mask, rng, seed):
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        mt = map_match(t, sp, hp, mask, tuple(start), t0_s=t_rows[0], seed=seed)
+        mt = map_match(t, sp, hp, mask, tuple(start), t0_s=t_rows[0], seed=seed, n_runs=n_runs)
     dt = time.perf_counter() - t0
     corner_t = np.concatenate([[w.truth_t_s[0]], w.turn_t_s, [w.truth_t_s[-1]]])
     out = {}
@@ -167,10 +169,12 @@ def main(argv=None):
                     help="recordings/floorplans/NAME.txt, or wide60: a generated plan with 8 m corridors and "
                          "16 m rooms (open ground, where walls say less)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--runs", type=int, default=MAP_N_RUNS, help="map_match's n_runs: independent particle "
+                    f"filters averaged (default {MAP_N_RUNS}, as run_pdr; 1: a single filter)")
     args = ap.parse_args(argv)
     print("synthetic hand-held walks on the project's floor plans (2 m cells); per walk: heading offset "
           "U±[0, 40]°, drift 0.3°/√step, stride error U±10 %; map = pdr.map_matching.map_match "
-          "(defaults, start = true start)\n")
+          f"(defaults, n_runs {args.runs}, start = true start)\n")
     hdr = (f"{'plan':12s} {'method':19s} {'walks':>5s} {'route m':>8s} {'end err':>8s} {'end p90':>8s} "
            f"{'head |e|':>9s} {'len-wtd':>8s} {'legs':>5s} {'off-map':>7s} {'ms/walk':>8s}")
     print(hdr)
@@ -184,7 +188,7 @@ def main(argv=None):
         for i in range(args.walks):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                out, dt, dist, off_deg, off_map = one_walk(fp, mask, rng, args.seed * 1000 + i)
+                out, dt, dist, off_deg, off_map = one_walk(fp, mask, rng, args.seed * 1000 + i, args.runs)
             if off_deg >= 25.0:
                 rows["map, |offset| ≥ 25°"].append(out["map"])
             times.append(dt)

@@ -44,7 +44,10 @@ forward Kalman filter; the profile is fitted from every waypoint segment unless 
 Map-aided variants (``+ map``): the same dead reckoning, then matched to the floor plan
 (``pdr.map_matching.map_match`` with its defaults: a particle filter whose only measurement is
 that steps do not cross walls, a soft wall of weight 0.3; it learns the walk's heading offset
-and stride scale).  The floor plan is the site's own
+and stride scale), as ``run_pdr`` does it: the mean track of ``--map-runs`` independent filters
+(default ``pdr.pipeline.MAP_N_RUNS``, 4; ``n_runs``).  "particle-filter seed s" rows: the
+ensemble of seed s, i.e. runs with seeds 4s … 4s+3 (``--map-runs 1``: the single filter of
+seed s).  The floor plan is the site's own
 ``geojson_map.json`` (walkable = outline minus shops), rasterised at 0.5 m with each cell tested
 at its centre (``clips pdr --floorplan`` does the same); the walk starts at its first waypoint
 (moved to the nearest walkable cell centre when that cell is not walkable, counted in the table
@@ -57,6 +60,7 @@ above mean + 0.5·std), Weinberg stride ``K·(a_max − a_min)^(1/4)`` per step 
 calibration walks (Σ polyline / Σ (a_max − a_min)^(1/4)), the rotation-vector heading.
 
 Run:  python benchmarks/bench_pdr_ilc.py [--data DIR] [--min-segment-m 2] [--no-loo] [--no-map] [--map-seeds 1,2]
+      [--map-runs 4]
 """
 
 from __future__ import annotations
@@ -80,7 +84,7 @@ from pdr.calibration import calibrate_profile  # noqa: E402
 from pdr.formats import load_recording  # noqa: E402
 from pdr.heading import estimate_heading, wrap_pi  # noqa: E402
 from pdr.map_matching import WalkableMask  # noqa: E402
-from pdr.pipeline import run_pdr  # noqa: E402
+from pdr.pipeline import MAP_N_RUNS, run_pdr  # noqa: E402
 from pdr.resample import uniform_grid  # noqa: E402
 
 DEFAULT_DATA = ROOT.parent / "shared" / "data" / "ilc20" / "data" / "site2" / "F4" / "path_data_files"
@@ -209,6 +213,8 @@ MAP_VARIANTS = {
 HEADLINE_MAP = "clips + map (profile, smoothed gyro+RV)"
 # the particle filter is random: the headline map row again with other seeds (its default is seed 0)
 SEED_VARIANTS: dict[str, dict] = {}
+# map_match options of every map row (--map-runs sets n_runs)
+MAP_OPTIONS: dict = {"n_runs": MAP_N_RUNS}
 
 
 def load_mask(data_dir):
@@ -256,7 +262,8 @@ def run_folds(recs, folds, min_segment_m, mask=None):
                 p = None if kw is None else prof[tuple(sorted(kw.items()))][0]
                 if name in MAP_VARIANTS or name in SEED_VARIANTS:
                     res = run_pdr(r, p, heading_source=src, heading_options=opts, walkable=mask,
-                                  start_xy_m=map_start(mask, r)[0], map_options=SEED_VARIANTS.get(name))
+                                  start_xy_m=map_start(mask, r)[0],
+                                  map_options={**MAP_OPTIONS, **SEED_VARIANTS.get(name, {})})
                 else:
                     res = run_pdr(r, p, heading_source=src, heading_options=opts)
                 tr = res.track
@@ -301,6 +308,8 @@ def main(argv=None):
     ap.add_argument("--no-map", action="store_true", help="skip the map-aided rows")
     ap.add_argument("--map-seeds", default="1,2", help="extra particle-filter seeds for the headline map row "
                     "(comma-separated; '' for none; default 1,2)")
+    ap.add_argument("--map-runs", type=int, default=MAP_N_RUNS, help="independent particle filters averaged per "
+                    f"walk (map_match's n_runs; default {MAP_N_RUNS}, as run_pdr; 1: a single filter)")
     args = ap.parse_args(argv)
     files = sorted(glob.glob(os.path.join(args.data, "*.txt")))
     if not files:
@@ -314,13 +323,15 @@ def main(argv=None):
           f"polyline; medians over evaluated walks (distance, end point) and over waypoint segments of "
           f"≥ {args.min_segment_m:g} m (heading; see the module docstring for the definitions)\n")
     mask = None if args.no_map else load_mask(args.data)
+    MAP_OPTIONS["n_runs"] = args.map_runs
     for seed in (int(x) for x in args.map_seeds.split(",") if x.strip()):
         SEED_VARIANTS[f"  the same, particle-filter seed {seed}"] = {"seed": seed}
     if mask is not None:
         moved = sum(map_start(mask, r)[1] for r in recs)
         print(f"map-aided rows (+ map): floor plan {Path(args.data).parent / 'geojson_map.json'} at {mask.cell_m:g} m "
               f"cells ({int(mask.walkable.sum())} walkable); start = first waypoint ({moved} moved to the nearest "
-              f"walkable cell); the other rows use no map\n")
+              f"walkable cell); track = mean of {args.map_runs} particle filter(s) (n_runs); the other rows use no "
+              f"map\n")
     even = [i for i in range(n) if i % 2 == 0]
     odd = [i for i in range(n) if i % 2 == 1]
     splits = [("even→odd: calibrate on the walks at even positions, evaluate the odd ones", [(even, odd)]),

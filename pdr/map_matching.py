@@ -75,6 +75,23 @@ fixed-lag smoother: every L/2 steps the rows older than L steps (``smoother_lag_
 default, about 350 m of walking) are traced from the particles of that moment and dropped, so
 memory stays ≈ 22 · 1.5 L · N bytes (33 MB with the defaults) however long the walk.
 
+Ensemble (``n_runs`` = K > 1).  Resampling makes the genealogy degenerate: after a few hundred
+steps nearly every surviving particle descends from one early particle, so the smoothed track is
+essentially one ancestral path, and the walk's heading offset one draw from the posterior; where
+the walls allow two rotations of the walk, another seed picks the other one.  K independent
+filters (seeds ``K · seed + r``, N particles each) are averaged, each run's smoothed rows with
+weight 1/K::
+
+    x̄_k = (1/K) Σ_r x_k^(r),  ȳ_k likewise,  κ̄_k = (1/K) Σ_r κ_k^(r)
+    Σ̄_k = (1/K) Σ_r [Σ_k^(r) + (p_k^(r) − p̄_k)(p_k^(r) − p̄_k)ᵀ]        (the pooled spread)
+    θ̄_k = atan2(Σ_r sin θ_k^(r), Σ_r cos θ_k^(r)),  δ̄_k likewise       (circular means)
+
+that is the mean over the K runs' posteriors, closer to the posterior mean than one run's
+ancestry.  (On the ILC site2/F4 walks, ``benchmarks/bench_pdr_ilc.py``, leave-one-out, K = 4
+lowered the length-weighted heading error from 7.20° — the mean over 48 single seeds — to
+6.90°, the mean over 12 ensembles; 8,000 particles in one filter did not help: 7.5–7.6°.)  A
+mean of two modes can lie between them, inside a wall; ``alive_fraction`` is the mean over runs.
+
 The mask: :class:`WalkableMask` has the geometry of ``clips_fusion.floorplan.FloorPlan`` (row 0
 north, column 0 west, ``origin`` the south-west corner); ``clips_fusion`` builds one from a floor
 plan (``grid == ACCESSIBLE``).  Use cells of 0.5–1 m for matching: a 2 m grid's walls are 2 m
@@ -281,8 +298,11 @@ class MatchedTrack:
     alive_fraction : ndarray (n,)
         Share of the weight that survived each step's wall test (1 = no particle hit a wall).
     recovered_steps : tuple[int, ...]
-        0-based steps at which every particle died and the filter recovered.
+        0-based steps at which every particle died and the filter recovered (in any run).
     n_particles : int
+        Particles per run.
+    n_runs : int
+        Independent runs averaged into the track (1: a single filter; module notes, *Ensemble*).
     """
 
     t_s: np.ndarray
@@ -296,6 +316,7 @@ class MatchedTrack:
     alive_fraction: np.ndarray
     recovered_steps: tuple = field(default_factory=tuple)
     n_particles: int = 0
+    n_runs: int = 1
 
     def __len__(self) -> int:
         return int(len(self.t_s))
@@ -364,7 +385,7 @@ def map_match(step_t_s, stride_m, heading_rad, walkable: WalkableMask, start_xy_
               stride_scale_walk: float = 0.001, step_stride_sigma: float = 0.05,
               wall_likelihood: float = 0.3, resample_threshold: float = 0.5,
               recovery_heading_sigma_deg: float = 10.0, smoother_lag_steps: int | None = 500,
-              seed: int = 0) -> MatchedTrack:
+              seed: int = 0, n_runs: int = 1) -> MatchedTrack:
     """Constrain a dead-reckoned walk to the walkable area (particle filter; module notes).
 
     Parameters
@@ -404,7 +425,13 @@ def map_match(step_t_s, stride_m, heading_rad, walkable: WalkableMask, start_xy_
         [10, 100000]; ``None`` smooths the whole walk at its end (memory grows with the walk).
         Walks of fewer than 1.5 L steps are smoothed over the whole walk either way.
     seed : int
-        Seeds every random draw: the same inputs and seed give the same track.
+        Seeds every random draw: the same inputs and seed give the same track.  With ``n_runs``
+        = K, run r (0 ≤ r < K) has seed ``K · seed + r`` (seeds 0 … K−1 for seed 0, K … 2K−1
+        for seed 1: ensembles of different seeds share no run).
+    n_runs : int
+        K, [1, 64]: run K independent filters of ``n_particles`` each and average their smoothed
+        tracks (module notes, *Ensemble*).  1 (the default) is the single filter; ``run_pdr``
+        uses 4.  Costs K times the time of one run.
 
     Returns
     -------
@@ -432,6 +459,10 @@ def map_match(step_t_s, stride_m, heading_rad, walkable: WalkableMask, start_xy_
         raise ValueError(f"walkable must be a WalkableMask, got {type(walkable).__name__}")
     if not (isinstance(n_particles, (int, np.integer)) and 10 <= n_particles <= 100_000):
         raise ValueError(f"n_particles must be an integer in [10, 100000], got {n_particles!r}")
+    if not (isinstance(n_runs, (int, np.integer)) and 1 <= n_runs <= 64):
+        raise ValueError(f"n_runs must be an integer in [1, 64], got {n_runs!r}")
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     _check("start_sigma_m", start_sigma_m, 0, 50)
     _check("heading_offset_sigma_deg", heading_offset_sigma_deg, 0, 180)
     _check("heading_offset_walk_deg", heading_offset_walk_deg, 0, 30)
@@ -458,6 +489,45 @@ def map_match(step_t_s, stride_m, heading_rad, walkable: WalkableMask, start_xy_
             f"the nearest walkable cell centre is ({near[0]:.2f}, {near[1]:.2f}) m"
         raise ValueError(f"start_xy_m = ({sx:.2f}, {sy:.2f}) m is not in a walkable cell of the floor plan; {hint}")
 
+    params = dict(start_sigma_m=start_sigma_m, n_particles=int(n_particles),
+                  heading_offset_sigma_deg=heading_offset_sigma_deg, heading_offset_walk_deg=heading_offset_walk_deg,
+                  step_heading_sigma_deg=step_heading_sigma_deg, stride_scale_sigma=stride_scale_sigma,
+                  stride_scale_walk=stride_scale_walk, step_stride_sigma=step_stride_sigma,
+                  wall_likelihood=wall_likelihood, resample_threshold=resample_threshold,
+                  recovery_heading_sigma_deg=recovery_heading_sigma_deg, smoother_lag_steps=smoother_lag_steps)
+    k_runs = int(n_runs)
+    runs = [_run_filter(t, s, h, walkable, sx, sy, seed=k_runs * int(seed) + r, **params) for r in range(k_runs)]
+    rows, alive_frac, recovered = _combine(runs) if k_runs > 1 else runs[0]
+    n = len(t)
+    if n:
+        rows.th[0] = rows.th[1]
+    if recovered:
+        where = "" if k_runs == 1 else f" in at least one of {k_runs} runs"
+        warn(f"map matching: the walk did not fit the floor plan at {len(recovered)} of {n} steps{where} "
+             f"(first at step {recovered[0]}); the filter recovered there, check the start point and the plan")
+    if t0_s is None:
+        t0_s = float(t[0]) if n else 0.0
+    return MatchedTrack(
+        t_s=np.concatenate([[float(t0_s)], t]),
+        x_m=rows.x, y_m=rows.y,
+        heading_deg=np.mod(np.degrees(rows.th), 360.0),
+        heading_offset_deg=np.degrees(rows.dh),
+        stride_scale=rows.k,
+        stride_m=rows.k[1:] * s,
+        cov_m2=rows.cov,
+        alive_fraction=alive_frac,
+        recovered_steps=tuple(recovered),
+        n_particles=int(n_particles),
+        n_runs=k_runs,
+    )
+
+
+def _run_filter(t, s, h, walkable, sx, sy, *, seed, start_sigma_m, n_particles, heading_offset_sigma_deg,
+                heading_offset_walk_deg, step_heading_sigma_deg, stride_scale_sigma, stride_scale_walk,
+                step_stride_sigma, wall_likelihood, resample_threshold, recovery_heading_sigma_deg,
+                smoother_lag_steps):
+    """One particle filter over validated inputs (:func:`map_match`): its smoothed rows, the
+    surviving weight share per step and the steps at which it recovered."""
     rng = np.random.default_rng(seed)
     n_p = int(n_particles)
     n = len(t)
@@ -523,26 +593,28 @@ def map_match(step_t_s, stride_m, heading_rad, walkable: WalkableMask, start_xy_
         if block is not None and len(buf) >= smoother_lag_steps + block:
             _flush(buf, w, block, rows)
     _flush(buf, w, len(buf), rows)
-    rows_x, rows_y, rows_dh, rows_k, rows_th, cov = rows.x, rows.y, rows.dh, rows.k, rows.th, rows.cov
-    if n:
-        rows_th[0] = rows_th[1]
-    if recovered:
-        warn(f"map matching: the walk did not fit the floor plan at {len(recovered)} of {n} steps "
-             f"(first at step {recovered[0]}); the filter recovered there, check the start point and the plan")
-    if t0_s is None:
-        t0_s = float(t[0]) if n else 0.0
-    return MatchedTrack(
-        t_s=np.concatenate([[float(t0_s)], t]),
-        x_m=rows_x, y_m=rows_y,
-        heading_deg=np.mod(np.degrees(rows_th), 360.0),
-        heading_offset_deg=np.degrees(rows_dh),
-        stride_scale=rows_k,
-        stride_m=rows_k[1:] * s,
-        cov_m2=cov,
-        alive_fraction=alive_frac,
-        recovered_steps=tuple(recovered),
-        n_particles=n_p,
-    )
+    return rows, alive_frac, recovered
+
+
+def _combine(runs) -> tuple[_Rows, np.ndarray, list]:
+    """The ensemble of K runs (module notes, *Ensemble*): mean positions, pooled covariance,
+    circular means of the angles, mean stride scale and surviving weight, the union of the
+    recovered steps."""
+    rws = [r[0] for r in runs]
+    out = _Rows(len(rws[0].x) - 1)
+    xs, ys = np.array([r.x for r in rws]), np.array([r.y for r in rws])
+    # x̄_k = (1/K) Σ_r x_k^(r)
+    out.x, out.y = xs.mean(axis=0), ys.mean(axis=0)
+    # Σ_k = (1/K) Σ_r [Σ_k^(r) + (p_k^(r) − p̄_k)(p_k^(r) − p̄_k)ᵀ]
+    d = np.stack([xs - out.x, ys - out.y], axis=-1)  # (K, n+1, 2)
+    out.cov = np.mean([r.cov for r in rws], axis=0) + np.einsum("rki,rkj->kij", d, d) / len(rws)
+    for name in ("dh", "th"):  # circular means
+        a = np.array([getattr(r, name) for r in rws])
+        setattr(out, name, np.arctan2(np.sin(a).mean(axis=0), np.cos(a).mean(axis=0)))
+    out.k = np.mean([r.k for r in rws], axis=0)
+    alive = np.mean([r[1] for r in runs], axis=0)
+    recovered = sorted(set().union(*(r[2] for r in runs)))
+    return out, alive, recovered
 
 
 __all__ = ["WalkableMask", "MatchedTrack", "map_match", "segment_walkable", "segment_walkable_reference",

@@ -27,6 +27,11 @@ from .stride import StrideProfile, static_stride_m
 from .tracker import Track, _step_q, displacement_events, track_steps
 from .turns import TurnParams, Turns, detect_turns, snap_heading
 
+#: Independent map-matching runs averaged by :func:`run_pdr` (``map_match(..., n_runs=...)``):
+#: ILC site2/F4 leave-one-out, length-weighted heading error per segment, means over base seeds:
+#: 1 run 7.20° (48 seeds), 4 runs 6.90° (12), 8 runs 6.81° (6); time ∝ runs.
+MAP_N_RUNS = 4
+
 
 @dataclass(frozen=True)
 class PdrResult:
@@ -153,7 +158,10 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
         Where the walk starts on the mask (x east, y north, metres), at the recording's start.
     map_options : dict, optional
         Further keyword arguments of :func:`pdr.map_matching.map_match` (``n_particles``,
-        ``heading_offset_sigma_deg``, ``seed`` ...).
+        ``heading_offset_sigma_deg``, ``seed`` ...).  ``n_runs`` defaults to
+        :data:`MAP_N_RUNS` (4) here, not map_match's 1: the track is the mean of four
+        independent filters (map_match's notes, *Ensemble*; on the ILC walks 0.3° less heading
+        error on average than one filter, at four times the matching time).
 
     Raises
     ------
@@ -222,7 +230,8 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
                                  ).at(steps.t_s)
         if corridor_dirs_deg is not None and len(map_h):
             map_h = snap_heading(map_h, corridor_dirs_deg, max_snap_deg)
-    mt = map_match(steps.t_s, stride, map_h, walkable, start_xy_m, t0_s=t0, **(map_options or {}))
+    mt = map_match(steps.t_s, stride, map_h, walkable, start_xy_m, t0_s=t0,
+                   **{"n_runs": MAP_N_RUNS, **(map_options or {})})
     m_track, m_events = matched_track_and_events(mt, step_sigma, stride_sigma_frac, cell_m)
     m_stride = np.asarray(mt.stride_m, float)
     return PdrResult(steps=steps, stride_m=m_stride, speed_mps=m_stride * cad,
@@ -246,4 +255,4 @@ def matched_track_and_events(mt: MatchedTrack, heading_sigma_rad, stride_sigma_f
     return track, displacement_events(mt.t_s, u, q, cell_m)
 
 
-__all__ = ["PdrResult", "matched_track_and_events", "run_pdr", "stride_per_step"]
+__all__ = ["MAP_N_RUNS", "PdrResult", "matched_track_and_events", "run_pdr", "stride_per_step"]

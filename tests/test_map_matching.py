@@ -70,6 +70,58 @@ def test_same_seed_same_track_other_seed_differs():
     assert not np.array_equal(a.x_m, c.x_m)
 
 
+def test_ensemble_is_the_mean_of_its_runs():
+    """n_runs = K: run r has seed K·seed + r; positions, stride scale and stride are the means of
+    the runs, angles their circular means, the covariance the pooled spread (module notes)."""
+    t, s, h = l_walk()
+    k, seed = 3, 2
+    ens = map_match(t, s, h - 0.4, L_MASK, (5, 5), seed=seed, n_runs=k, n_particles=300)
+    runs = [map_match(t, s, h - 0.4, L_MASK, (5, 5), seed=k * seed + r, n_particles=300) for r in range(k)]
+    assert ens.n_runs == k and ens.n_particles == 300 and all(r.n_runs == 1 for r in runs)
+    assert not np.allclose(runs[0].x_m, runs[1].x_m)  # the runs differ
+    xs, ys = np.array([r.x_m for r in runs]), np.array([r.y_m for r in runs])
+    np.testing.assert_allclose(ens.x_m, xs.mean(0), atol=1e-12)
+    np.testing.assert_allclose(ens.y_m, ys.mean(0), atol=1e-12)
+    np.testing.assert_allclose(ens.stride_scale, np.mean([r.stride_scale for r in runs], 0), atol=1e-12)
+    np.testing.assert_allclose(ens.stride_m, np.mean([r.stride_m for r in runs], 0), atol=1e-12)
+    np.testing.assert_allclose(ens.alive_fraction, np.mean([r.alive_fraction for r in runs], 0), atol=1e-12)
+    for name in ("heading_deg", "heading_offset_deg"):
+        a = np.radians([getattr(r, name) for r in runs])
+        mean = np.degrees(np.arctan2(np.sin(a).mean(0), np.cos(a).mean(0)))
+        np.testing.assert_allclose(np.mod(getattr(ens, name) - mean + 180, 360) - 180, 0, atol=1e-9)
+    # pooled covariance at one row, written out: mean of the runs' covariances + spread of their means
+    i = 50
+    p = np.column_stack([xs[:, i], ys[:, i]])
+    d = p - p.mean(0)
+    cov = np.mean([r.cov_m2[i] for r in runs], 0) + d.T @ d / k
+    np.testing.assert_allclose(ens.cov_m2[i], cov, atol=1e-12)
+    # one run is the single filter itself
+    one = map_match(t, s, h - 0.4, L_MASK, (5, 5), seed=5, n_runs=1, n_particles=300)
+    np.testing.assert_array_equal(one.x_m, map_match(t, s, h - 0.4, L_MASK, (5, 5), seed=5, n_particles=300).x_m)
+
+
+def test_ensemble_heading_is_closer_to_the_posterior_mean_than_one_run():
+    """In an open room the walls hardly constrain a straight walk's rotation: each run's smoothed
+    track is one draw from a wide posterior (centred on the truth here: the sensor is exact), and
+    the mean of four runs is nearer the truth than the median run."""
+    mask = rect_mask([(5, 25, 2, 34)])  # a room of 20 m × 32 m
+    n = 40
+    t, s, h = np.arange(n) * 0.55, np.full(n, 0.7), np.zeros(n)  # 28 m due north from (15, 4)
+
+    def err_deg(mt):
+        return abs(math.degrees(math.atan2(mt.x_m[-1] - mt.x_m[0], mt.y_m[-1] - mt.y_m[0])))
+
+    k = 4
+    ens, median_run = [], []
+    for seed in range(6):
+        ens.append(err_deg(map_match(t, s, h, mask, (15, 4), seed=seed, n_runs=k, n_particles=500)))
+        runs = [err_deg(map_match(t, s, h, mask, (15, 4), seed=k * seed + r, n_particles=500)) for r in range(k)]
+        median_run.append(float(np.median(runs)))
+        # the ensemble's displacement is the mean of the runs': its angle is within their mean error
+        assert ens[-1] <= np.mean(runs) + 0.05
+    assert np.mean(ens) < 0.7 * np.mean(median_run)
+
+
 def test_fixed_lag_smoother():
     t, s, h = l_walk()
     off = math.radians(30.0)
@@ -101,6 +153,9 @@ def test_start_outside_the_walkable_area_raises():
     ({"heading_offset_sigma_deg": 400.0}, r"heading_offset_sigma_deg must be in \[0, 180\]"),
     ({"wall_likelihood": 1.0}, r"wall_likelihood must be in \[0, 1\)"),
     ({"resample_threshold": float("nan")}, r"resample_threshold must be in \[0, 1\]"),
+    ({"n_runs": 0}, r"n_runs must be an integer in \[1, 64\], got 0"),
+    ({"n_runs": 2.0}, r"n_runs must be an integer in \[1, 64\], got 2.0"),
+    ({"seed": -1}, r"seed must be a non-negative integer, got -1"),
 ])
 def test_parameters_are_validated(kw, msg):
     t, s, h = l_walk()
@@ -253,7 +308,7 @@ def test_run_pdr_gives_the_map_matcher_the_slope_prior_heading(l_walk_synth):
     # shape; it learns the offset itself); heading and dead_reckoned stay the plain ones
     from pdr.heading import estimate_heading
     from pdr.map_matching import map_match
-    from pdr.pipeline import run_pdr
+    from pdr.pipeline import MAP_N_RUNS, run_pdr
 
     w = l_walk_synth
     opts = {"placement_offset_deg": -30.0}
@@ -265,12 +320,18 @@ def test_run_pdr_gives_the_map_matcher_the_slope_prior_heading(l_walk_synth):
     np.testing.assert_array_equal(res.heading.heading_rad, plain_h.heading_rad)
     dr = res.dead_reckoned
     s = np.hypot(np.diff(dr.x_m), np.diff(dr.y_m))  # the plain strides, from the dead-reckoned rows
-    expect = map_match(t, s, prior_h.at(t), L_MASK, L_ROUTE[0], t0_s=w.recording.t_start_s)
+    # run_pdr averages MAP_N_RUNS runs of the matcher (map_match's n_runs)
+    assert MAP_N_RUNS == 4 and res.map_matched.n_runs == MAP_N_RUNS
+    expect = map_match(t, s, prior_h.at(t), L_MASK, L_ROUTE[0], t0_s=w.recording.t_start_s, n_runs=MAP_N_RUNS)
     np.testing.assert_allclose(res.map_matched.x_m, expect.x_m, atol=1e-6)
+    one = run_pdr(w.recording, height_m=1.75, sex="m", heading_options=opts, walkable=L_MASK, start_xy_m=L_ROUTE[0],
+                  map_options={"n_runs": 1})
+    np.testing.assert_allclose(one.map_matched.x_m, map_match(t, s, prior_h.at(t), L_MASK, L_ROUTE[0],
+                                                              t0_s=w.recording.t_start_s).x_m, atol=1e-6)
     # the caller's own slope_prior is used for both
     off = run_pdr(w.recording, height_m=1.75, sex="m", heading_options={**opts, "slope_prior": False},
                   walkable=L_MASK, start_xy_m=L_ROUTE[0])
-    plain_mt = map_match(t, s, plain_h.at(t), L_MASK, L_ROUTE[0], t0_s=w.recording.t_start_s)
+    plain_mt = map_match(t, s, plain_h.at(t), L_MASK, L_ROUTE[0], t0_s=w.recording.t_start_s, n_runs=MAP_N_RUNS)
     np.testing.assert_allclose(off.map_matched.x_m, plain_mt.x_m, atol=1e-6)
     assert np.max(np.abs(off.map_matched.x_m - res.map_matched.x_m)) > 1e-6
 
