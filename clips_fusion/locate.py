@@ -574,10 +574,17 @@ def clip_track(track, t0_s: float, t1_s: float):
 
 def smoothed_errors_m(track, truth: TruthLog | None) -> np.ndarray:
     """Distance from each row of a smoothed track to the interpolated truth; NaN without either."""
-    if truth is None or track is None or track.t_s.size == 0:
-        return np.zeros(0) if track is None else np.full(track.t_s.size, np.nan)
-    txy = truth.at(track.member, track.t_s)
-    return np.hypot(track.xy_m[:, 0] - txy[:, 0], track.xy_m[:, 1] - txy[:, 1])
+    if track is None:
+        return np.zeros(0)
+    return distance_to_truth_m(truth, track.member, track.t_s, track.xy_m)
+
+
+def distance_to_truth_m(truth: TruthLog | None, member: str, t_s: np.ndarray, xy_m: np.ndarray) -> np.ndarray:
+    """Distance from estimates ``xy_m`` (n, 2) at ``t_s`` (n,) to the interpolated truth; NaN without truth."""
+    if truth is None or len(t_s) == 0:
+        return np.full(len(t_s), np.nan)
+    txy = truth.at(member, t_s)
+    return np.hypot(xy_m[:, 0] - txy[:, 0], xy_m[:, 1] - txy[:, 1])
 
 
 def convergence_index(converged: np.ndarray) -> int | None:
@@ -591,10 +598,7 @@ def convergence_index(converged: np.ndarray) -> int | None:
 
 def position_errors_m(timeline: MemberTimeline, truth: TruthLog | None) -> np.ndarray:
     """Distance from each recorded estimate to the interpolated truth; NaN without either."""
-    if truth is None or len(timeline) == 0:
-        return np.full(len(timeline), np.nan)
-    txy = truth.at(timeline.name, timeline.t_s)
-    return np.hypot(timeline.xy_m[:, 0] - txy[:, 0], timeline.xy_m[:, 1] - txy[:, 1])
+    return distance_to_truth_m(truth, timeline.name, timeline.t_s, timeline.xy_m)
 
 
 def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m: float | None = None,
