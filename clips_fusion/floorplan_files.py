@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from pdr.errors import FloorplanError, InputNotFoundError, warn
+from pdr.textfile import SAVE_AS, decode_text, detect_encoding, encoding_name, how_found, looks_binary
 
 from .floorplan import ACCESSIBLE, INACCESSIBLE, WALL, FloorPlan, parse_text_grid
 
@@ -89,14 +90,39 @@ def warn_if_disconnected(fp: FloorPlan, path=None) -> None:
 
 
 # --------------------------------------------------------------------------------------------
+def _grid_text(path: Path) -> str:
+    """The text of a text-grid file in UTF-8 or UTF-16 (with a BOM or without: :mod:`pdr.textfile`);
+    # comment lines may hold bytes of another encoding (an editor's Latin-1 note), grid lines may not."""
+    data = _read_bytes(path)
+    codec, bom = detect_encoding(data)
+    text = decode_text(data, path, errors="replace")
+    what = "expected lines of 1, 0 and W"
+    if looks_binary(text):
+        raise FloorplanError(f"not a text floor plan (binary content); {what}", path)
+    grid_lines = [(k, ln) for k, ln in enumerate(text.splitlines(), start=1) if not ln.strip().startswith("#")]
+    bad = next((k for k, ln in grid_lines if "\ufffd" in ln), None)
+    if bad is not None:
+        raise FloorplanError(f"not {encoding_name(codec)} text{how_found(codec, bom)}: this line has bytes that are not "
+                             f"{encoding_name(codec)}; "
+                             f"{SAVE_AS}; {what}", path, bad)
+    if codec != "utf-8" and any(not ln.isascii() for _, ln in grid_lines):
+        # bytes that merely decode as UTF-16 (garbage after FF FE) make CJK characters, not a grid
+        raise FloorplanError(f"not a text floor plan: read as {encoding_name(codec)}{how_found(codec, bom)}, its lines "
+                             f"are not 1, 0 and W; {SAVE_AS}; {what}", path)
+    return text
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as e:
+        raise FloorplanError(f"cannot read the file ({e.strerror or e}); check its permissions", path) from None
+
+
 def load_text_floorplan(path, cell_m: float = 2.0, origin_x_m: float = 0.0, origin_y_m: float = 0.0) -> FloorPlan:
     """The paper's text format (Fig. 4): lines of 1, 0 and W."""
     path = Path(path)
-    # a BOM (Windows editors) is fine, and so are other encodings in # comment lines
-    text = path.read_bytes().decode("utf-8-sig", errors="replace")
-    if any("\ufffd" in ln for ln in text.splitlines() if not ln.strip().startswith("#")):
-        raise FloorplanError("not a text floor plan (not UTF-8 text); expected lines of 1, 0 and W", path)
-    fp = parse_text_grid(text, cell_m=cell_m, name=path.stem, path=path)
+    fp = parse_text_grid(_grid_text(path), cell_m=cell_m, name=path.stem, path=path)
     if origin_x_m or origin_y_m:
         fp = FloorPlan(fp.grid, cell_m, origin_x_m, origin_y_m, fp.name)
     return fp
@@ -333,9 +359,11 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supers
         raise ValueError(f"supersample = {supersample!r} must be an integer in [1, 16]")
     if min_walkable_fraction is not None and not (0.0 < min_walkable_fraction <= 1.0):
         raise ValueError(f"min_walkable_fraction = {min_walkable_fraction!r} must be in (0, 1]")
+    # UTF-8 or UTF-16, a BOM (Windows editors) or none: pdr.textfile
+    text = decode_text(_read_bytes(path), path, error=FloorplanError, what="expected an ILC geojson_map.json")
     try:
-        doc = json.loads(path.read_bytes().decode("utf-8-sig"))  # a BOM (Windows editors) is fine
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        doc = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as e:
         line = getattr(e, "lineno", None)
         raise FloorplanError(f"not valid JSON ({getattr(e, 'msg', e)}); expected an ILC geojson_map.json", path, line) from None
     if isinstance(doc, dict) and doc.get("type") == "Feature":  # one Feature: the outline alone
@@ -387,8 +415,9 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supers
     width_m, height_m = (deg_span_m if kx is not None else metre_span_m)
     info_path = Path(floor_info) if floor_info is not None else path.with_name("floor_info.json")
     if info_path.is_file():
+        text = decode_text(_read_bytes(info_path), info_path, error=FloorplanError, what="expected an ILC floor_info.json")
         try:
-            info = json.loads(info_path.read_bytes().decode("utf-8-sig"))["map_info"]
+            info = json.loads(text)["map_info"]
             w_info, h_info = float(info["width"]), float(info["height"])
         except (ValueError, KeyError, TypeError, OSError) as e:
             raise FloorplanError(f"cannot read map_info width/height ({e})", info_path) from None

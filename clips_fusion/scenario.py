@@ -49,7 +49,6 @@ arrays and return problem strings, so they are tested without files.
 
 from __future__ import annotations
 
-import codecs
 import csv
 import io
 import math
@@ -64,6 +63,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from pdr.errors import ClipsError, ScenarioError, warn
+from pdr.textfile import decode_text, read_text_file
 
 SCENARIO_FILE = "scenario.toml"
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
@@ -521,11 +521,12 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
 
 def _read_scenario_toml(path: str | os.PathLike) -> tuple[ScenarioSpec, _Problems, bool]:
     p = resolve_scenario_path(path)
-    try:
-        text = p.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is fine
-    except UnicodeDecodeError:
-        raise ScenarioError("scenario.toml is not UTF-8 text; save it as UTF-8", p, problems=()) from None
-    return _parse_scenario_toml(text, p, p.parent)
+    return _parse_scenario_toml(_toml_text(p), p, p.parent)
+
+
+def _toml_text(p: Path) -> str:
+    """The text of ``scenario.toml``: UTF-8 or UTF-16, a BOM (Windows editors) or none (pdr.textfile)."""
+    return read_text_file(p, error=ScenarioError, what="scenario.toml is TOML text")
 
 
 def read_scenario_spec(path: str | os.PathLike) -> ScenarioSpec:
@@ -882,7 +883,7 @@ def _default_load_floorplan(path, cell_m, **options):
     except ImportError:  # only the text format is available
         from clips_fusion.floorplan import parse_text_grid
 
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
+        text = decode_text(Path(path).read_bytes(), path, errors="replace")
         return parse_text_grid(text, cell_m=cell_m, name=Path(path).stem, path=path)
     return load_floorplan(path, cell_m=cell_m, **options)
 
@@ -894,17 +895,14 @@ def _default_load_profile(path):
 
 
 def _read_csv_text(p: Path, key: str, problems: _Problems, toml, line) -> str | None:
-    """The text of a scenario CSV (UTF-8, or UTF-16 with its BOM; a BOM is dropped; bytes that are not
-    UTF-8 become U+FFFD), or
-    None with a problem when ``p`` is a folder or unreadable."""
+    """The text of a scenario CSV (UTF-8 or UTF-16, with a BOM or without: :mod:`pdr.textfile`; a BOM is
+    dropped; bytes the encoding cannot decode become U+FFFD), or None with a problem when ``p`` is a
+    folder or unreadable."""
     if p.is_dir():
         problems.add(f"{key} = {p} is a folder; name the CSV file (relative to the scenario folder)", toml, line)
         return None
     try:
-        data = p.read_bytes()
-        if data[:2] in (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE):  # a spreadsheet's "Unicode text"
-            return data.decode("utf-16", errors="replace")
-        return data.decode("utf-8-sig", errors="replace")
+        return decode_text(p.read_bytes(), p, errors="replace")  # a spreadsheet's "Unicode text" is UTF-16
     except OSError as e:
         problems.add(f"cannot read {key} {p}: {e.strerror or e}", toml, line)
         return None
@@ -930,7 +928,7 @@ def load_scenario(
     load_floorplan = load_floorplan or _default_load_floorplan
     load_profile = load_profile or _default_load_profile
     toml = spec.toml_path
-    text = toml.read_bytes().decode("utf-8-sig")
+    text = _toml_text(toml)
     table_lines = _member_table_lines(text)
 
     def missing(p: Path, what: str, line=None):

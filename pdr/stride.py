@@ -314,10 +314,10 @@ def load_profile(path: str | os.PathLike) -> StrideProfile:
         raise InputNotFoundError("no such profile file; create one with `clips profile` or `clips calibrate`", p)
     if p.is_dir():
         raise ProfileError("is a folder, not a stride profile; give the profile's .json file", p)
-    try:
-        text = p.read_bytes().decode("utf-8-sig")  # a BOM (Windows editors) is fine
-    except UnicodeDecodeError:
-        raise ProfileError("not a text file; a stride profile is JSON", p) from None
+    from .textfile import read_text_file
+
+    # UTF-8 or UTF-16, a BOM (Windows editors) or none
+    text = read_text_file(p, error=ProfileError, what="a stride profile is JSON")
     if not text.strip():
         raise ProfileError("the file is empty; a stride profile is JSON (recreate it with `clips profile`)", p)
     try:

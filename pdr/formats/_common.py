@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import DataError, FormatError, InputNotFoundError, warn
+from ..textfile import decode_text, detect_encoding, looks_binary
 from ..recording import (
     ACCELEROMETER,
     GRAVITY,
@@ -85,34 +86,20 @@ def check_exists(path) -> Path:
     return p
 
 
-_UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
-
-
-def check_bytes(data: bytes, label) -> None:
-    """Raise for an empty or binary file (UTF-16 text with a byte-order mark is text)."""
-    if data.startswith(_UTF16_BOMS):
-        if not data[2:].replace(b"\x00", b"").strip():
-            raise FormatError("the file is empty; record again or pick the right file", label)
-        return
-    if not data.strip():
+def check_text(text: str, label) -> None:
+    """Raise for an empty or binary file, given its decoded text (:func:`pdr.textfile.decode_text`:
+    UTF-16 text, with a byte-order mark or without, is text)."""
+    if not text.strip():
         raise FormatError("the file is empty; record again or pick the right file", label)
-    head = data[:65536]
-    if b"\x00" in head:
-        raise FormatError("this is a binary file, not a text sensor log; export the recording as CSV/text", label)
-    ctrl = sum(1 for b in head if b < 9 or 13 < b < 32)
-    if ctrl > 0.05 * len(head):
+    if looks_binary(text):
         raise FormatError("this is a binary file, not a text sensor log; export the recording as CSV/text", label)
 
 
 def decode(data: bytes, label) -> str:
-    check_bytes(data, label)
-    if data.startswith(_UTF16_BOMS):
-        text = data.decode("utf-16", errors="replace")
-    else:
-        try:
-            text = data.decode("utf-8-sig")
-        except UnicodeDecodeError:
-            text = data.decode("latin-1")
+    """The text of a sensor log in UTF-8 or UTF-16 (BOM or none; :mod:`pdr.textfile`), Latin-1 when it
+    is not UTF-8, line ends made ``\\n``; empty and binary files raise :class:`FormatError`."""
+    text = decode_text(data, label, errors="latin-1")
+    check_text(text, label)
     return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
@@ -135,7 +122,7 @@ def read_text(path) -> str:
 def head_text(path, n_bytes: int = 65536) -> str:
     """First bytes of a file as text (for sniffing); checks empty/binary."""
     data = read_bytes(path, n_bytes)
-    if data.startswith(_UTF16_BOMS) and len(data) % 2:
+    if detect_encoding(data)[0] != "utf-8" and len(data) % 2:  # UTF-16 cut mid-character
         data = data[:-1]
     return decode(data, path)
 
@@ -189,6 +176,10 @@ def _one_recording(names: list[str], path) -> list[str]:
         path,
     )
     return keep
+
+
+class DamagedMemberError(FormatError):
+    """One member of a zip archive cannot be read (bad CRC, truncated data): that file is lost, not the archive."""
 
 
 class Bundle:
@@ -259,23 +250,24 @@ class Bundle:
                 raise FormatError(f"the zip archive uses a compression method this reader lacks ({e}); unzip it "
                                   "and point at the folder", self.label(member)) from None
             except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as e:
-                raise FormatError(f"cannot read this member of the zip archive ({e}); export again", self.label(member))
+                raise DamagedMemberError(f"cannot read this member of the zip archive ({e}); export again",
+                                         self.label(member)) from None
         return read_bytes(self.path / member)
 
     def read_text(self, member: str) -> str:
         return decode(self.read_bytes(member), self.label(member))
 
     def head(self, member: str, n: int = 8192) -> str:
-        if self.is_zip:
-            data = self.read_bytes(member)[:n]
-        else:
-            data = read_bytes(self.path / member, n)
-        if not data.strip():
-            return ""
+        """The first ``n`` bytes of a member as text (for sniffing; UTF-8 or UTF-16); ``""`` when it is
+        empty or cannot be read (the loader reports that, naming the member)."""
         try:
-            return data.decode("utf-8-sig", errors="replace")
-        except Exception:  # pragma: no cover
+            data = self.read_bytes(member)[:n] if self.is_zip else read_bytes(self.path / member, n)
+        except DamagedMemberError:  # (a password or an unknown compression stays an error: the whole archive has it)
             return ""
+        if detect_encoding(data)[0] != "utf-8" and len(data) % 2:
+            data = data[:-1]
+        text = decode_text(data, errors="replace")
+        return text if text.strip() else ""
 
     def size(self, member: str) -> int:
         if self.is_zip:
