@@ -681,19 +681,84 @@ def _overlap(a: tuple[float, float], b: tuple[float, float]) -> float:
     return min(a[1], b[1]) - max(a[0], b[0])
 
 
+def _coincidence(b: tuple[float, float], a: tuple[float, float]) -> float:
+    """How well span ``b`` lies on span ``a``: their overlap over the longer of the two (at least 1 s);
+    1 for equal spans, 0 for spans apart."""
+    return max(0.0, _overlap(a, b)) / max(b[1] - b[0], a[1] - a[0], 1.0)
+
+
+#: A span coincides with another "well" from this :func:`_coincidence` on (a unit hint needs every member's).
+UNIT_COINCIDENCE = 0.25
+
+
+def clock_unit_hint(
+    member_spans_s: Mapping[str, tuple[float, float]],
+    beacon_spans_s: Mapping[str, tuple[float, float]],
+) -> float | None:
+    """The factor (1e-3 or 1e3) that would put the beacon log on the members' clock, or None.
+
+    A factor is returned when, for every member with beacons, the beacons' span times that factor
+    coincides with the member's recording (:func:`_coincidence` >= :data:`UNIT_COINCIDENCE`) while
+    the span as written does not: 1e-3 for a log in milliseconds (its times, and its span, ~1000
+    times the recordings'), 1e3 for recordings in milliseconds against a log in seconds.  A hint,
+    never applied to the data.
+    """
+    names = [n for n in beacon_spans_s if n in member_spans_s]
+    if not names:
+        return None
+    for n in names:
+        if _coincidence(beacon_spans_s[n], member_spans_s[n]) >= UNIT_COINCIDENCE:
+            return None
+    for factor in (1e-3, 1e3):
+        if all(_coincidence((beacon_spans_s[n][0] * factor, beacon_spans_s[n][1] * factor), member_spans_s[n])
+               >= UNIT_COINCIDENCE for n in names):
+            return factor
+    return None
+
+
+def _span_text(a: float, b: float) -> str:
+    return f"{a:.4g}…{b:.4g} s"
+
+
+def clock_unit_text(member_spans_s, beacon_spans_s, factor: float, verb: str = "do not overlap") -> str:
+    """The message of a beacon log on another time unit than the recordings (``factor`` from
+    :func:`clock_unit_hint`), e.g. ``beacon times 5368…2.749e+04 s do not overlap the members'
+    recordings (2.387…28.01 s); they look like milliseconds: divide t_s by 1000``."""
+    names = [n for n in beacon_spans_s if n in member_spans_s]
+    b = _span_text(min(beacon_spans_s[n][0] for n in names), max(beacon_spans_s[n][1] for n in names))
+    a = _span_text(min(member_spans_s[n][0] for n in names), max(member_spans_s[n][1] for n in names))
+    if factor < 1:
+        return f"beacon times {b} {verb} the members' recordings ({a}); they look like milliseconds: divide t_s by 1000"
+    return (f"beacon times {b} {verb} the members' recordings ({a}), which run 1000 times larger: the recordings look "
+            "like milliseconds read as seconds (state their time unit, e.g. a column named 'time (ms)'); if the "
+            "beacons are the ones off, multiply t_s by 1000")
+
+
 def check_clock_overlap(
     member_spans_s: Mapping[str, tuple[float, float]],
     beacon_spans_s: Mapping[str, tuple[float, float]] | None = None,
     path=None,
+    *,
+    beacons_path=None,
+    offsets_s: Mapping[str, float] | None = None,
 ) -> list[str]:
     """Problems for clocks that do not overlap (scenario clock, seconds).
 
     A member's recording span must overlap at least one other member's span (when the team has
-    more than one member), and the span of the beacons that member sent or received.
+    more than one member), and the span of the beacons that member sent or received.  When the
+    beacons' times look like another unit (:func:`clock_unit_hint`: milliseconds against seconds)
+    that is one problem for the log (in ``beacons_path``) instead of one per member; otherwise a
+    member's problem suggests the ``offset_s`` that would start its recording at its first beacon
+    (``offsets_s``: the member's current one; without it, the amount to add).
     """
     problems = _Problems()
     names = list(member_spans_s)
     hint = "set offset_s in its [[members]] table so that t_scenario = t_recording + offset_s"
+    bspans = beacon_spans_s or {}
+    apart = [n for n in names if n in bspans and _overlap(member_spans_s[n], bspans[n]) < 0]
+    factor = clock_unit_hint(member_spans_s, bspans) if apart else None
+    if factor is not None:  # one problem for the log; the members' own would all say the same
+        problems.add(clock_unit_text(member_spans_s, bspans, factor), beacons_path)
     for n in names:
         a = member_spans_s[n]
         if len(names) > 1 and all(_overlap(a, member_spans_s[o]) < 0 for o in names if o != n):
@@ -702,14 +767,18 @@ def check_clock_overlap(
                 f"member {n!r}: its recording covers scenario time [{a[0]:.1f}, {a[1]:.1f}] s and overlaps no other member ({others}); {hint}",
                 path,
             )
-        if beacon_spans_s and n in beacon_spans_s:
-            b = beacon_spans_s[n]
-            if _overlap(a, b) < 0:
-                problems.add(
-                    f"member {n!r}: its recording covers scenario time [{a[0]:.1f}, {a[1]:.1f}] s but its beacons are at "
-                    f"[{b[0]:.1f}, {b[1]:.1f}] s: the clocks do not overlap; {hint}",
-                    path,
-                )
+        if n in apart and factor is None:
+            b = bspans[n]
+            shift = b[0] - a[0]
+            if offsets_s is not None and n in offsets_s:
+                value = f"offset_s = {offsets_s[n] + shift:.3f} would start the recording at its first beacon"
+            else:
+                value = f"adding {shift:.3f} s to offset_s would start the recording at its first beacon"
+            problems.add(
+                f"member {n!r}: its recording covers scenario time [{a[0]:.1f}, {a[1]:.1f}] s but its beacons are at "
+                f"[{b[0]:.1f}, {b[1]:.1f}] s: the clocks do not overlap; {hint}; {value}",
+                path,
+            )
     return problems.items
 
 
@@ -1028,15 +1097,21 @@ def load_scenario(
         for m in spec.members:
             recs = parts.get(m.name) or (recordings[m.name],)
             spans[m.name] = (recs[0].t_start_s + m.segments[0][1], recs[-1].t_end_s + m.segments[-1][1])
-        problems.extend(check_clock_overlap(spans, beacon_spans(beacons) if beacons is not None else None, toml))
-        if beacons is not None:
-            for n, b in beacon_spans(beacons).items():
-                if n in spans and _overlap(spans[n], b) >= 0 and (b[0] < spans[n][0] - 1.0 or b[1] > spans[n][1] + 1.0):
-                    warn(
-                        f"member {n!r} has beacons at [{b[0]:.1f}, {b[1]:.1f}] s, beyond its recording "
-                        f"[{spans[n][0]:.1f}, {spans[n][1]:.1f}] s; those beacons are used with its last known state",
-                        spec.beacons,
-                    )
+        bspans = beacon_spans(beacons) if beacons is not None else None
+        offsets = {m.name: m.offset_s for m in spec.members if not m.parts}
+        problems.extend(check_clock_overlap(spans, bspans, toml, beacons_path=spec.beacons, offsets_s=offsets))
+        if bspans is not None and all(_overlap(spans[n], b) >= 0 for n, b in bspans.items() if n in spans):
+            beyond = {n: b for n, b in bspans.items()
+                      if n in spans and (b[0] < spans[n][0] - 1.0 or b[1] > spans[n][1] + 1.0)}
+            factor = clock_unit_hint(spans, bspans) if beyond else None
+            if factor is not None:  # overlapping by chance (relative clocks from 0): one warning for the log
+                warn(clock_unit_text(spans, bspans, factor, verb="lie far beyond"), spec.beacons)
+            for n, b in (beyond.items() if factor is None else ()):
+                warn(
+                    f"member {n!r} has beacons at [{b[0]:.1f}, {b[1]:.1f}] s, beyond its recording "
+                    f"[{spans[n][0]:.1f}, {spans[n][1]:.1f}] s; those beacons are used with its last known state",
+                    spec.beacons,
+                )
         if beacons is not None:
             for m in spec.members:
                 if len(beacons) and m.name not in beacons.names:

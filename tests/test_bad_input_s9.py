@@ -205,6 +205,145 @@ def test_geojson_floor_and_stride_profile_in_utf16_are_read(tmp_path, encoding):
     assert prof.name == "zoé" and prof.height_m == 1.7
 
 
+# ============================================================================= 2. clocks
+
+
+def _scale_beacons(d: Path, factor: float) -> None:
+    lines = (d / "beacons.csv").read_text(encoding="utf-8").splitlines()
+    rows = [ln.split(",", 1) for ln in lines[1:]]
+    (d / "beacons.csv").write_text("\n".join([lines[0]] + [f"{float(t) * factor:.3f},{rest}" for t, rest in rows]) + "\n")
+
+
+def _problems(d: Path) -> list[str]:
+    from clips_fusion.scenario import load_scenario
+    from pdr.errors import ScenarioError
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ScenarioError) as ei:
+            load_scenario(d)
+    return list(ei.value.problems)
+
+
+def _scenario_errors(result) -> list[str]:
+    code, out, err = result
+    assert code == 2 and "Traceback" not in err, (code, err)
+    return [ln for ln in err.splitlines() if ln.startswith("error:")]
+
+
+def test_beacons_in_milliseconds_are_named_as_such(clips, tmp_path, small_scenario):
+    # was: one "the clocks do not overlap; set offset_s" per member, which would not have fixed it
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    _scale_beacons(d, 1000.0)
+    problems = _problems(d)
+    assert len(problems) == 1, problems  # one for the log, not one per member
+    assert problems[0].startswith(f"{d / 'beacons.csv'}: beacon times "), problems[0]
+    assert re.search(r"beacon times [\d.e+]+…[\d.e+]+ s do not overlap the members' recordings \([-\d.e+]+…[\d.e+]+ s\); "
+                     r"they look like milliseconds: divide t_s by 1000", problems[0]), problems[0]
+    errors = _scenario_errors(clips("locate", d, "--out", tmp_path / "out", "--no-figures", "--quiet"))
+    assert any(e.startswith(f"error: {d / 'beacons.csv'}: beacon times") and e.endswith("divide t_s by 1000")
+               for e in errors), errors
+    assert not (tmp_path / "out").exists()  # a suggestion: nothing converted, nothing run
+
+
+def test_unix_millisecond_beacons_against_unix_second_recordings(tmp_path, small_scenario):
+    # the same on a unix clock: the scenario clock made ana's phone's (her offset_s 0, the others' moved
+    # with it), the beacons on it in unix milliseconds
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    toml = d / "scenario.toml"
+    offsets = [float(x) for x in re.findall(r"offset_s = (\S+)", toml.read_text())]
+    moved = iter(off - offsets[0] for off in offsets)
+    toml.write_text(re.sub(r"offset_s = \S+", lambda m: f"offset_s = {next(moved)!r}", toml.read_text()))
+    lines = (d / "beacons.csv").read_text().splitlines()
+    t0 = -offsets[0]  # scenario time 0 on ana's unix clock
+    (d / "beacons.csv").write_text("\n".join([lines[0]] + [f"{(float(ln.split(',')[0]) + t0) * 1000:.0f},"
+                                                           + ln.split(",", 1)[1] for ln in lines[1:]]) + "\n")
+    problems = _problems(d)
+    ms = [p for p in problems if "they look like milliseconds: divide t_s by 1000" in p]
+    assert len(ms) == 1 and re.search(r"beacon times 1\.765e\+12…1\.765e\+12 s .* \(1\.765e\+09…1\.765e\+09 s\)", ms[0]), problems
+    assert not any("the clocks do not overlap" in p for p in problems), problems
+
+
+def test_beacons_in_seconds_against_recordings_in_milliseconds():
+    from clips_fusion.scenario import check_clock_overlap
+
+    spans = {"a": (1.7e12, 1.7e12 + 60e3), "b": (1.7e12 + 5e3, 1.7e12 + 70e3)}
+    beacons = {"a": (1.7e9 + 6.0, 1.7e9 + 59.0), "b": (1.7e9 + 6.0, 1.7e9 + 59.0)}
+    problems = check_clock_overlap(spans, beacons, "scenario.toml", beacons_path="beacons.csv")
+    assert len(problems) == 1, problems
+    assert problems[0].startswith("beacons.csv: beacon times 1.7e+09…1.7e+09 s do not overlap"), problems[0]
+    assert "the recordings look like milliseconds" in problems[0] and "multiply t_s by 1000" in problems[0], problems[0]
+
+
+def test_clocks_apart_by_other_factors_keep_the_offset_hint():
+    from clips_fusion.scenario import check_clock_overlap
+
+    spans = {"a": (0.0, 60.0), "b": (0.0, 60.0)}
+    for beacons in ({"a": (600.0, 650.0), "b": (600.0, 650.0)},  # ten times: no unit
+                    {"a": (6000.0, 55000.0), "b": (30.0, 50.0)}):  # a in ms, b in s: not the log's unit
+        problems = check_clock_overlap(spans, beacons, "scenario.toml", beacons_path="beacons.csv")
+        assert problems and not any("milliseconds" in p for p in problems), problems
+        assert all("the clocks do not overlap; set offset_s" in p for p in problems), problems
+
+
+def test_unix_beacons_against_a_relative_recording_suggest_the_offset(tmp_path, small_scenario):
+    # recordings on unix time, beacons on the scenario clock, offset_s missing: the hint gives a value
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    toml = d / "scenario.toml"
+    offsets = [float(x) for x in re.findall(r"offset_s = (\S+)", toml.read_text())]
+    toml.write_text(re.sub(r"offset_s = \S+\n", "", toml.read_text()))
+    problems = [p for p in _problems(d) if "its beacons are at" in p]
+    assert len(problems) == 3, problems
+    for p, true in zip(problems, offsets):
+        m = re.search(r"offset_s = (-?[\d.]+) would start the recording at its first beacon", p)
+        assert m, p
+        assert abs(float(m.group(1)) - true) < 15.0, (p, true)  # the first beacon is a few seconds in
+
+
+def _fake_recording(path, fmt=None):
+    """A 'recording' file holding its start and end time: a 20 Hz accelerometer stepping at 1.8 Hz."""
+    from pdr.recording import ACCELEROMETER, Recording, SensorSeries
+
+    t0, t1 = (float(v) for v in Path(path).read_text().split())
+    t = np.linspace(t0, t1, int(round((t1 - t0) * 20)) + 1)
+    acc = np.column_stack([np.zeros_like(t), np.zeros_like(t), 9.81 + np.sin(2 * np.pi * 1.8 * (t - t0))])
+    return Recording({ACCELEROMETER: SensorSeries(t, acc)}, format="fake", source=str(path))
+
+
+def _fake_scenario(d: Path, spans: dict, beacon_t_s) -> Path:
+    d.mkdir()
+    members = "".join(f'[[members]]\nname = "{n}"\nrecording = "{n}.rec"\n\n' for n in spans)
+    (d / "scenario.toml").write_text('name = "t"\nfloorplan = "plan.txt"\ncell_m = 2.0\ntx_power_dbm = 20.0\n'
+                                     f'alpha_db = 10.0\nbeacons = "beacons.csv"\n\n{members}')
+    (d / "plan.txt").write_text("1111\n1001\n1111\n")
+    for n, (a, b) in spans.items():
+        (d / f"{n}.rec").write_text(f"{a} {b}")
+    names = list(spans)
+    rows = [f"{t:.3f},{names[k % 2]},{names[(k + 1) % 2]},-60" for k, t in enumerate(beacon_t_s)]
+    (d / "beacons.csv").write_text("t_s,receiver,sender,rssi_dbm\n" + "\n".join(rows) + "\n")
+    return d
+
+
+def test_millisecond_beacons_that_overlap_by_chance_are_hinted_in_the_warning(tmp_path):
+    # relative clocks from 0: beacons at 0.04 .. 59 s written in ms (40 .. 59,000) overlap the 60 s
+    # recordings, so there is no error, only the warning that beacons lie beyond them; it says why
+    from clips_fusion.scenario import load_scenario
+
+    t = np.r_[0.04, np.arange(1.0, 60.0, 2.0)]
+    loaders = dict(load_recording=_fake_recording)
+    d = _fake_scenario(tmp_path / "ms", {"a": (0.0, 60.0), "b": (0.0, 60.0)}, t * 1000.0)
+    _, warns = quiet(load_scenario, d, **loaders)
+    beyond = [w for w in warns if "beyond" in w]
+    assert len(beyond) == 1 and beyond[0].startswith(f"{d / 'beacons.csv'}: beacon times 40…5.9e+04 s"), warns
+    assert "they look like milliseconds: divide t_s by 1000" in beyond[0], beyond
+    _, warns = quiet(load_scenario, _fake_scenario(tmp_path / "s", {"a": (0.0, 60.0), "b": (0.0, 60.0)}, t), **loaders)
+    assert not any("beyond" in w or "milliseconds" in w for w in warns), warns
+    # beacons beyond a recording for another reason keep the plain per-member warning
+    _, warns = quiet(load_scenario, _fake_scenario(tmp_path / "late", {"a": (0.0, 60.0), "b": (0.0, 60.0)},
+                                                   np.r_[t, 90.0]), **loaders)
+    assert any("beyond its recording" in w for w in warns) and not any("milliseconds" in w for w in warns), warns
+
+
 # ----------------------------------------------------------------------------- shared by the cases
 
 
