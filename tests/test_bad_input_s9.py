@@ -344,6 +344,170 @@ def test_millisecond_beacons_that_overlap_by_chance_are_hinted_in_the_warning(tm
     assert any("beyond its recording" in w for w in warns) and not any("milliseconds" in w for w in warns), warns
 
 
+# ============================================================================= 3. damaged files of exports
+
+# format: (optional file, what the recording loses without it, the required accelerometer file)
+EXPORTS = {
+    "sensor_logger": ("Gyroscope.csv", "gyroscope", "TotalAcceleration.csv"),
+    "phyphox": ("Gyroscope.csv", "gyroscope", "Accelerometer.csv"),
+    "oxford": ("stepcounter.csv", "foot-switch step times", "accelerometer.csv"),
+}
+DAMAGES = {
+    "binary": lambda data: bytes(range(256)) * 16,
+    "cut in its header": lambda data: data[:7],
+    "wrong columns": lambda data: b"foo,bar\n" + b"1,2\n" * 200,
+    "half its rows garbled": lambda data: b"\n".join(ln if k % 2 or k == 0 else b"x,y,z,w,v"
+                                                      for k, ln in enumerate(data.split(b"\n"))),
+    "bad CRC": None,  # a zip member whose stored bytes no longer match their CRC-32
+}
+CASES = [(fmt, box, damage) for fmt in EXPORTS for box in (("folder", "zip") if fmt != "oxford" else ("folder",))
+         for damage in DAMAGES if damage != "bad CRC" or box == "zip"]
+
+
+def _export(fmt: str, tmp_path: Path, box: str) -> Path:
+    from pdr.formats import writers as W
+
+    rec = _walk().recording
+    if fmt == "oxford":
+        return W.write_oxford(rec, tmp_path / "Pixel_Test_Hard_InHand_1", step_times_s=_walk().step_times_s)
+    write = W.write_sensor_logger if fmt == "sensor_logger" else W.write_phyphox
+    return write(rec, tmp_path / (f"{fmt}.zip" if box == "zip" else fmt))
+
+
+def _damage(path: Path, member: str, damage: str) -> str:
+    """Damage ``member`` of a folder or zip export in place; returns the label messages give it."""
+    import zipfile
+
+    if path.is_dir():
+        f = path / member
+        f.write_bytes(DAMAGES[damage](f.read_bytes()))
+        return str(f)
+    with zipfile.ZipFile(path) as z:
+        files = {i.filename: z.read(i) for i in z.infolist()}
+    name = next(n for n in files if n.rsplit("/", 1)[-1] == member)
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as z:
+        for n, data in files.items():
+            z.writestr(n, DAMAGES[damage](data) if n == name and damage != "bad CRC" else data)
+    if damage == "bad CRC":
+        raw = bytearray(path.read_bytes())
+        with zipfile.ZipFile(path) as z:
+            info = z.getinfo(name)
+        k = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra) + info.compress_size // 2
+        raw[k] ^= 0xFF
+        path.write_bytes(bytes(raw))
+    return f"{path}!{name}"
+
+
+@pytest.mark.parametrize("fmt, box, damage", CASES)
+def test_a_damaged_optional_file_of_an_export_is_a_warning(clips, tmp_path, fmt, box, damage):
+    # was: an error (Sensor Logger, Oxford), or the sensor silently missing (phyphox)
+    from pdr.formats import load_recording
+
+    member, lost, _ = EXPORTS[fmt]
+    path = _export(fmt, tmp_path, box)
+    ref, _ = quiet(load_recording, path)
+    label = _damage(path, member, damage)
+    rec, warns = quiet(load_recording, path)
+    skipped = [w for w in warns if f"{member} skipped, no {lost}: " in w]
+    assert len(skipped) == 1 and re.match(rf"{re.escape(label)}(:\d+)?: ", skipped[0]), warns
+    assert rec.format == ref.format
+    if fmt == "oxford":
+        assert rec.truth.step_times_s is None and ref.truth.step_times_s is not None
+    else:
+        assert lost not in rec.sensors and lost in ref.sensors
+    for name in rec.sensors:  # everything else as before
+        assert np.array_equal(rec.sensors[name].values, ref.sensors[name].values), name
+    assert set(ref.sensors) - set(rec.sensors) == (set() if fmt == "oxford" else {lost})
+    code, _, err = clips("info", path)
+    assert code == 0 and "Traceback" not in err and "error:" not in err, err
+    assert re.search(rf"^warning: {re.escape(label)}(:\d+)?: {re.escape(member)} skipped, no {lost}: ", err, re.M), err
+
+
+@pytest.mark.parametrize("fmt, box, damage", CASES)
+def test_a_damaged_accelerometer_file_of_an_export_is_an_error(clips, tmp_path, fmt, box, damage):
+    _, _, member = EXPORTS[fmt]
+    path = _export(fmt, tmp_path, box)
+    label = _damage(path, member, damage)
+    why = {"binary": r"binary file", "bad CRC": r"cannot read this member of the zip archive"}.get(damage, r".")
+    one_error(clips("info", path), label, why)
+    one_error(clips("pdr", path, "--out", tmp_path / "out"), label, why)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("box", ["folder", "zip"])
+def test_sensor_logger_linear_acceleration_is_required_only_without_total_acceleration(clips, tmp_path, box):
+    # Accelerometer.csv (gravity excluded) is the step sensor of an export without TotalAcceleration.csv
+    import zipfile
+
+    path = _export("sensor_logger", tmp_path, box)
+    label = _damage(path, "Accelerometer.csv", "binary")
+    code, _, err = clips("info", path)
+    assert code == 0 and re.search(rf"^warning: {re.escape(label)}: Accelerometer.csv skipped, no linear_acceleration",
+                                   err, re.M), err
+    if box == "folder":
+        (path / "TotalAcceleration.csv").unlink()
+    else:
+        with zipfile.ZipFile(path) as z:
+            files = {n: z.read(n) for n in z.namelist() if not n.endswith("TotalAcceleration.csv")}
+        with zipfile.ZipFile(path, "w") as z:
+            for n, data in files.items():
+                z.writestr(n, data)
+    one_error(clips("info", path), label, r"binary file")
+
+
+def test_one_encrypted_member_stays_an_error_of_the_archive(clips, tmp_path):
+    # a password is the archive's problem, not one damaged file: never "skipped"
+    import io
+    import zipfile
+
+    from pdr.formats import writers as W
+
+    data = bytearray(W.sensor_logger_zip_bytes(_walk().recording))
+    infos = {i.filename: i for i in zipfile.ZipFile(io.BytesIO(bytes(data))).infolist()}
+    data[infos["Gyroscope.csv"].header_offset + 6] |= 0x1  # the local header's "encrypted" flag
+    k = data.find(b"PK\x01\x02")
+    while k >= 0:  # and the central directory's entry of Gyroscope.csv
+        n = int.from_bytes(data[k + 28:k + 30], "little")
+        if bytes(data[k + 46:k + 46 + n]) == b"Gyroscope.csv":
+            data[k + 8] |= 0x1
+        k = data.find(b"PK\x01\x02", k + 4)
+    p = _write(tmp_path / "locked.zip", bytes(data))
+    code, _, err = clips("info", p)
+    assert "skipped" not in err, err
+    one_error((code, "", err), f"{p}!Gyroscope.csv", r"the zip archive is password-protected")
+
+
+@pytest.mark.parametrize("fmt", ["sensor_logger", "phyphox"])
+def test_absurd_values_in_an_optional_file_stay_an_error(clips, tmp_path, fmt):
+    # not damage but wrong units (9999 rad/s): the file parses, and the user has to know
+    path = _export(fmt, tmp_path, "folder")
+    g = path / "Gyroscope.csv"
+    lines = g.read_text(encoding="utf-8").splitlines()
+    n_time = 2 if fmt == "sensor_logger" else 1
+    g.write_text("\n".join(lines[:1] + [",".join(ln.split(",")[:n_time] + ["9999"] * 3) for ln in lines[1:]]) + "\n")
+    one_error(clips("info", path), f"{g}:2", r"absurd gyroscope magnitude")
+
+
+def test_a_damaged_metadata_txt_of_an_oxford_folder_is_a_warning(clips, tmp_path):
+    path = _export("oxford", tmp_path, "folder")
+    label = _damage(path, "metadata.txt", "binary")
+    code, out, err = clips("info", path, "--json")
+    assert code == 0 and re.search(rf"^warning: {re.escape(label)}: metadata.txt skipped, no sensor name: this is a "
+                                   "binary file", err, re.M), err
+    assert "sensor" not in __import__("json").loads(out)["meta"]
+
+
+def test_a_phyphox_csv_that_names_no_sensor_is_still_ignored(tmp_path):
+    # notes or another app's CSV beside the sensors are not "damaged sensor files"
+    from pdr.formats import load_recording
+
+    path = _export("phyphox", tmp_path, "folder")
+    (path / "notes.csv").write_text("where,when\nstairs,10:00\n")
+    (path / "Location.header_only.csv").write_bytes(bytes(range(256)))
+    _, warns = quiet(load_recording, path)
+    assert not any("skipped" in w for w in warns), warns
+
+
 # ----------------------------------------------------------------------------- shared by the cases
 
 

@@ -17,6 +17,19 @@ Timing
 Gaps
     A sensor interval longer than :func:`gap_threshold_s` (0.5 s, or 2.5 median sample intervals
     for sensors slower than 4 Hz) is a gap: one warning per sensor, and :func:`find_gaps` lists them.
+Damaged files of an export
+    In the formats of several files (Sensor Logger, phyphox: a folder or zip; Oxford: a folder) a
+    sensor file that is damaged (a :class:`~pdr.errors.FormatError`: binary, truncated, wrong
+    columns, too many truncated or non-numeric rows, an unreadable zip member) is skipped with one
+    warning naming it and the reason (:func:`skip_damaged`) when the recording can do without it;
+    the step sensor's file (the accelerometer; the linear acceleration when the export has no
+    accelerometer file) is required and stays an error.  Values that parse but are unusable (a
+    :class:`~pdr.errors.DataError`: NaN rows, absurd magnitudes from wrong units) stay errors in any
+    sensor file; files that carry no sensor (metadata, GPS or foot-switch truth) are skipped for
+    either.  Errors of the whole archive (a password, an unknown compression) stay errors.
+Encodings
+    UTF-8 or UTF-16, with a byte-order mark or without (:mod:`pdr.textfile`); Latin-1 when a file
+    is not UTF-8.
 """
 
 from __future__ import annotations
@@ -31,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import DataError, FormatError, InputNotFoundError, warn
+from ..errors import ClipsError, DataError, FormatError, InputNotFoundError, warn
 from ..textfile import decode_text, detect_encoding, looks_binary
 from ..recording import (
     ACCELEROMETER,
@@ -182,6 +195,23 @@ class DamagedMemberError(FormatError):
     """One member of a zip archive cannot be read (bad CRC, truncated data): that file is lost, not the archive."""
 
 
+class ArchiveError(FormatError):
+    """The zip archive as a whole cannot be read (a password, a compression method zipfile lacks):
+    never skipped as one damaged file."""
+
+
+def skip_damaged(e: ClipsError, name: str, lost: str, label) -> None:
+    """Warn that the optional file ``name`` of an export cannot be used and is skipped (``lost``: what
+    the recording goes without, e.g. ``"gyroscope"``); the load goes on.  An :class:`ArchiveError`
+    is re-raised: every file of the archive has it.
+
+    See "Damaged files of an export" in the module notes.
+    """
+    if isinstance(e, ArchiveError):
+        raise e
+    warn(f"{name} skipped, no {lost}: {e.message}", e.path if e.path is not None else label, e.line, stacklevel=3)
+
+
 class Bundle:
     """A folder or a zip archive of CSV files, with members found by base name (case-insensitive)."""
 
@@ -244,11 +274,11 @@ class Bundle:
             except RuntimeError as e:  # zipfile: "File ... is encrypted, password required for extraction"
                 if "encrypt" not in str(e).lower() and "password" not in str(e).lower():
                     raise
-                raise FormatError("the zip archive is password-protected; unzip it with its password and point at "
-                                  "the folder, or export again without a password", self.label(member)) from None
+                raise ArchiveError("the zip archive is password-protected; unzip it with its password and point at "
+                                   "the folder, or export again without a password", self.label(member)) from None
             except NotImplementedError as e:  # a compression method zipfile lacks (Deflate64, ...)
-                raise FormatError(f"the zip archive uses a compression method this reader lacks ({e}); unzip it "
-                                  "and point at the folder", self.label(member)) from None
+                raise ArchiveError(f"the zip archive uses a compression method this reader lacks ({e}); unzip it "
+                                   "and point at the folder", self.label(member)) from None
             except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as e:
                 raise DamagedMemberError(f"cannot read this member of the zip archive ({e}); export again",
                                          self.label(member)) from None

@@ -6,7 +6,8 @@ Recording folder (``optimisation/data/<Phone>_<User>_<Surface>_<Position>_<n>/``
     true step is each 0 -> 1 change of either foot (a foot already down in the first row is not
     a step).  When ``../../stats.csv`` lists the folder, its step total is ``truth.step_count``
     (else the number of foot-switch steps).  A folder with only ``accelerometer.csv`` loads
-    without truth.
+    without truth; a damaged ``stepcounter.csv`` or ``metadata.txt`` is skipped with a warning, a
+    damaged ``accelerometer.csv`` is an error.
 Validation CSV (``validation/*.csv``), no header
     ``ts_ns, ax, ay, az, algo_steps_cum, groundtruth_steps_cum, hw_stepcounter_cum``: a true
     step at each increment of column 6.  Column 7, the phone's hardware step counter, is kept for
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FormatError
+from ..errors import ClipsError, FormatError
 from ..recording import ACCELEROMETER, GroundTruth, Recording
 from . import _common as C
 
@@ -53,7 +54,13 @@ def sniff_bundle(b: C.Bundle) -> bool:
     if m is None:
         return False
     first = next((ln for ln in b.head(m, 512).split("\n") if ln.strip()), "")
-    return _numeric_fields(first) == 5
+    if _numeric_fields(first) == 5:
+        return True
+    # a damaged accelerometer.csv beside the DataSet's foot-switch log is still an Oxford folder (the
+    # loader then names the damage, not "cannot tell which logger app wrote this folder")
+    sc = b.find("stepcounter.csv")
+    first = next((ln for ln in b.head(sc, 512).split("\n") if ln.strip()), "") if sc is not None else ""
+    return _numeric_fields(first) == 3
 
 
 def _table(text, label, names):
@@ -173,21 +180,27 @@ def load(path, **_opts) -> Recording:
         acc_path = folder / "accelerometer.csv"
         if not acc_path.is_file():
             raise FormatError("an Oxford recording folder needs accelerometer.csv; it is missing", p)
-    acc = _accelerometer(C.read_text(acc_path), acc_path)
+    acc = _accelerometer(C.read_text(acc_path), acc_path)  # required: a damaged one is an error
     truth = GroundTruth()
     sc = folder / "stepcounter.csv"
     meta = {"kind": "recording"}
+    steps = None
     if sc.is_file() and sc.stat().st_size > 0:
-        steps = _stepcounter(C.read_text(sc), sc)
-        total = _stats_total(folder)
+        try:  # truth only: a damaged foot-switch log costs it, not the recording
+            steps = _stepcounter(C.read_text(sc), sc)
+        except ClipsError as e:
+            C.skip_damaged(e, "stepcounter.csv", "foot-switch step times", sc)
+    total = _stats_total(folder)
+    if steps is not None:
         truth = GroundTruth(step_times_s=steps, step_count=total if total is not None else int(len(steps)))
         meta["foot_switch_steps"] = str(len(steps))
-    else:
-        total = _stats_total(folder)
-        if total is not None:
-            truth = GroundTruth(step_count=total)
+    elif total is not None:
+        truth = GroundTruth(step_count=total)
     md = folder / "metadata.txt"
-    if md.is_file():
-        meta["sensor"] = md.read_text(errors="replace").strip().split("\n")[0][:200]
+    if md.is_file() and md.stat().st_size > 0:
+        try:
+            meta["sensor"] = C.read_text(md).strip().split("\n")[0][:200]
+        except ClipsError as e:
+            C.skip_damaged(e, "metadata.txt", "sensor name", md)
     sensors = {ACCELEROMETER: acc} if acc is not None else {}
     return Recording(sensors, format=NAME, source=str(p), truth=truth, meta=meta)

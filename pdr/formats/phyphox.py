@@ -12,6 +12,12 @@ Sensors: "Acceleration" / "Accelerometer" (with g) -> ``accelerometer``; "Linear
 ``gyroscope``; "Magnetic field" / "Magnetometer" -> ``magnetometer``; "Pressure" / "Barometer" ->
 ``pressure``.  Each time column serves the sensor columns after it.
 
+Damaged files: a CSV named for a sensor that cannot be used (binary, not a phyphox header, no
+sensor columns, too many truncated or non-numeric rows, a bad zip member) is skipped with a
+warning, except the step sensor's (``Accelerometer.csv``, or the linear acceleration's in an
+export without one) and ``Raw Data.csv``: those are errors.  Values that parse but are absurd
+(wrong units) are an error in any file.
+
 Clock: phyphox's "experiment time" stops while an experiment is paused.  ``meta/time.csv`` lists
 the START/PAUSE events with experiment and system (unix) times; each sample is mapped to unix
 seconds through the START segment it belongs to, ``t = system_start + (t_exp - exp_start)``, so
@@ -179,7 +185,9 @@ def _load_csv(text: str, label, file_sensor: str | None, starts, sensors: dict) 
         if sensor in sensors:
             continue
         t = table.numeric(tc)
-        mask = np.isfinite(t) | np.any(np.isfinite(np.column_stack([table.numeric(c) for c in cols])), axis=1)
+        # a row whose time and axis cells are all empty is no sample of this group (several time columns
+        # in one file); text in them is a bad row, reported by the bad-row policy (was: dropped unsaid)
+        mask = ~C.unsampled_rows(table, [tc] + cols)
         if sensor == ACCELEROMETER and file_sensor is None and not _sensor_of(cols[0].rsplit(" ", 2)[0]):
             # acceleration named by its unit only: with g (|a| ~ 9.8 m/s²) or without ("Acceleration without g")
             v = np.column_stack([table.numeric(c) for c in cols]) * scale
@@ -212,15 +220,31 @@ def load(path, **_opts) -> Recording:
         tm = b.find("time.csv", under="meta")
         text_tm = _read_meta(lambda: b.read_text(tm), b.label(tm), _TIME_WHAT) if tm else None
         starts, pauses = _time_map(text_tm, b.label(tm) if tm else None)
-        members = b.csv_members()
+        members = [m for m in b.csv_members() if b.size(m) > 0]
         raw = [m for m in members if m.split("/")[-1].lower() == "raw data.csv"]
+        named = {m: _sensor_of(Path(m).name) for m in members}
+        # the step sensor's file is required (a damaged one is an error); any other damaged file is skipped
+        step = ACCELEROMETER if ACCELEROMETER in named.values() else LINEAR_ACCELERATION
         for m in raw + [m for m in members if m not in raw]:
-            if b.size(m) == 0:
+            if named[m] is None and m not in raw and not sniff(b.head(m, 512)):
+                continue  # a CSV that names no sensor and is not phyphox's (notes, another app's file)
+            found: dict = {}
+            try:
+                text = b.read_text(m)
+                if not sniff(text[:512]):
+                    first = next((ln for ln in text.split("\n") if ln.strip()), "")[:60]
+                    raise FormatError(f"not a phyphox CSV: its first line is {first!r}, expected a header starting "
+                                      '"Time (s)"; export the experiment again', b.label(m), 1)
+                if not _load_csv(text, b.label(m), named[m], starts, found) and named[m] is not None:
+                    raise FormatError(f"no {named[m]} columns recognised (expected e.g. 'Time (s)', 'X (m/s^2)'...); "
+                                      "export the experiment again", b.label(m), 1)
+            except FormatError as e:  # damaged; values that parse but are absurd (units) stay a DataError
+                if m in raw or named[m] == step:
+                    raise
+                C.skip_damaged(e, m.split("/")[-1], named[m] or "sensor", b.label(m))
                 continue
-            head = b.head(m, 512)
-            if not sniff(head):
-                continue
-            _load_csv(b.read_text(m), b.label(m), _sensor_of(Path(m).name), starts, sensors)
+            for sensor, series in found.items():
+                sensors.setdefault(sensor, series)
         dev = b.find("device.csv", under="meta")
         dev_text = _read_meta(lambda: b.read_text(dev), b.label(dev), "meta/device.csv") if dev else None
         if dev_text:

@@ -16,7 +16,10 @@ file                      sensor                   columns
 ========================  =======================  ==========================================
 
 ``Metadata.csv`` fills ``meta`` (device, platform, app version); one that cannot be read is
-skipped with a warning.  Uncalibrated sensors,
+skipped with a warning.  So is any damaged sensor CSV (binary, truncated, wrong columns, a bad zip
+member) but the step sensor's: ``TotalAcceleration.csv`` (``Accelerometer.csv`` in an export
+without it) is required and a damaged one is an error.  Values that parse but are absurd (a
+pressure in Pa) stay an error in any file: the units are wrong.  Uncalibrated sensors,
 ``Annotation.csv`` and unknown files are skipped.  The clock is unix seconds (``time`` / 1e9).
 
 GPS as (noisy) ground truth.  ``Location.csv`` (``time``, ``latitude``, ``longitude``,
@@ -204,11 +207,18 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         return Recording(sensors, format=NAME, source=str(p), meta={"files": p.name})
     b = C.Bundle(p)
     found = []
-    for fname, (sensor, axes) in FILES.items():
-        m = b.find(fname)
-        if m is None or b.size(m) == 0:
+    members = {fname: m for fname in FILES if (m := b.find(fname)) is not None and b.size(m) > 0}
+    # the step sensor's file is required (a damaged one is an error); any other damaged file is skipped
+    required = "totalacceleration.csv" if "totalacceleration.csv" in members else "accelerometer.csv"
+    for fname, m in members.items():
+        sensor, axes = FILES[fname]
+        try:
+            s = _load_table(b.read_text(m), b.label(m), sensor, axes)
+        except FormatError as e:  # damaged; values that parse but are absurd (units) stay a DataError
+            if fname == required:
+                raise
+            C.skip_damaged(e, m.split("/")[-1], sensor, b.label(m))
             continue
-        s = _load_table(b.read_text(m), b.label(m), sensor, axes)
         if s is not None:
             sensors[sensor] = s
             found.append(m.split("/")[-1])
@@ -222,7 +232,7 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         try:  # device facts only: a damaged Metadata.csv costs them, not the recording
             meta.update(_metadata(b.read_text(m)))
         except ClipsError as e:
-            warn(f"Metadata.csv skipped, no device facts: {e.message}", b.label(m))
+            C.skip_damaged(e, "Metadata.csv", "device facts", b.label(m))
     if not (isinstance(gps_max_accuracy_m, (int, float)) and gps_max_accuracy_m > 0):
         raise ValueError(f"gps_max_accuracy_m must be > 0 metres, got {gps_max_accuracy_m!r}")
     truth = GroundTruth()
@@ -233,7 +243,7 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
             meta["location_samples"] = str(sum(1 for ln in text.split("\n")[1:] if ln.strip()))
             gps, _ = _location_truth(text, b.label(m), float(gps_max_accuracy_m))
         except ClipsError as e:
-            warn(f"Location.csv skipped, no GPS truth: {e.message}", b.label(m), getattr(e, "line", None))
+            C.skip_damaged(e, "Location.csv", "GPS truth", b.label(m))
             gps = None
         if gps is not None:
             truth = gps
