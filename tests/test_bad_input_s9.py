@@ -26,7 +26,7 @@ import pytest
 
 from clips_fusion.floorplan import load_floorplan
 from conftest import SMALL_PLAN_TEXT
-from pdr.errors import ClipsWarning, FloorplanError, FormatError
+from pdr.errors import ClipsWarning, FloorplanError
 
 # ----------------------------------------------------------------------------- helpers
 
