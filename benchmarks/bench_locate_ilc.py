@@ -34,6 +34,11 @@ starts except the two "+ entry" rows:
   CLIPS is the dead reckoning's share;
 * ``oracle peers`` / ``oracle, exact DR``: upper bounds of the sharing — every receiver is told
   each sender's true cell (per-round soft likelihood); diagnostic only, it reads the truth;
+* ``joint`` / ``joint, exact DR``: the joint engine (``clips locate``'s default for teams of up to
+  8) on the phones' dead reckoning / on displacements cut from the truth; ``joint, at events`` /
+  ``joint, exact, at ev.``: the same reporting each member where its last displacement event put it
+  (``between_events=False``, the job before the ninth session) instead of where its dead
+  reckoning has it at the round (the exact paths are the truth, interpolated linearly);
 * ``+ entry of w0`` / ``+ entry, map-matched`` / ``+ entry, exact DR``: extra rows, the team
   leader (member w0) enters at a known point (scenario ``start_xy_m``), with its plain dead
   reckoning, with its dead reckoning matched to the floor plan from the entry point (what
@@ -63,7 +68,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from clips_fusion.demo_scenario import simulate_beacons  # noqa: E402
-from clips_fusion.locate import LocateSettings, member_displacements, run_locate  # noqa: E402
+from clips_fusion.locate import LocateSettings, member_dead_reckoning, run_locate  # noqa: E402
 from clips_fusion.scenario import TruthLog, beacons_csv_text, load_scenario, scenario_toml_text, truth_csv_text  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data" / "ilc20" / "data" / "site2" / "F4"
@@ -79,6 +84,8 @@ JOINT = "joint"  # clips locate --engine joint: joint track hypotheses of the wh
 JOINT_EXACT = "joint, exact DR"  # the same fed displacements cut from the truth
 JOINT_ENTRY = "joint + entry, map-m."  # the same with the leader's entry point, map-matched from it
 JOINT_PROFILE = "joint, team-out prof."  # the joint engine, each member with a stride profile fitted on the walks outside its team
+JOINT_AT_EVENTS = "joint, at events"  # the joint engine reporting each member at its last displacement event (before session 9)
+JOINT_EXACT_AT_EVENTS = "joint, exact, at ev."  # the same with displacements cut from the truth
 
 
 def run_oracle(sc, settings, displacements, rssmap):
@@ -289,6 +296,14 @@ def build_team_scenario(folder: Path, team, sigma_db: float, seed: int, fp, rssm
     return folder
 
 
+def truth_path(t_s: np.ndarray, xy_m: np.ndarray):
+    """Reference only: the truth as the dead-reckoned path of :func:`truth_displacements` (from
+    (0, 0), linear between the waypoints)."""
+    from pdr.displacement import WalkedPath
+
+    return WalkedPath(np.asarray(t_s, float), np.asarray(xy_m, float) - np.asarray(xy_m, float)[0], max_step_s=None)
+
+
 def truth_displacements(t_s: np.ndarray, xy_m: np.ndarray, cell_m: float = 2.0):
     """Reference only: displacement events cut every ``cell_m`` from the interpolated waypoints
     (what a perfect dead reckoning would report), to separate the PDR's share of the error."""
@@ -344,6 +359,8 @@ def make_variants(mode: str, extra: bool) -> dict:
     v[JOINT_EXACT] = LocateSettings(**{**base, "engine": "joint"})
     v[JOINT_ENTRY] = LocateSettings(**{**base, "use_entry_points": True, "engine": "joint"})
     v[JOINT_PROFILE] = LocateSettings(**{**base, "engine": "joint"})
+    v[JOINT_AT_EVENTS] = LocateSettings(**{**base, "engine": "joint", "between_events": False})
+    v[JOINT_EXACT_AT_EVENTS] = LocateSettings(**{**base, "engine": "joint", "between_events": False})
     return v
 
 
@@ -379,22 +396,23 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
         folder = build_team_scenario(tmp / f"{label}{k}", team, args.sigma_db, seed0 + k, fp, rssmap, args.alpha_db,
                                      hold_end_s=args.hold_end_s)
         sc = load_scenario(folder)
-        disp = member_displacements(sc)
+        disp = member_dead_reckoning(sc)
         disp_prof = None
         if JOINT_PROFILE in variants:  # the same beacons (same seed), the members given a stride profile
             folder_p = build_team_scenario(tmp / f"{label}{k}p", team, args.sigma_db, seed0 + k, fp, rssmap, args.alpha_db,
                                            hold_end_s=args.hold_end_s, profile=team_out_profile(team, args.walks))
-            disp_prof = member_displacements(load_scenario(folder_p))
-        disp_map = member_displacements(sc, map_entry=True) if {ENTRY_MAP, JOINT_ENTRY} & set(variants) else None
-        exact = {m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names}
+            disp_prof = member_dead_reckoning(load_scenario(folder_p))
+        disp_map = member_dead_reckoning(sc, map_entry=True) if {ENTRY_MAP, JOINT_ENTRY} & set(variants) else None
+        exact = ({m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names},
+                 {m: truth_path(*sc.truth.track(m)) for m in sc.spec.member_names})
         for vlabel, settings in variants.items():
             t0 = time.perf_counter()
             if vlabel in (ORACLE, ORACLE_EXACT):
-                res = run_oracle(sc, settings, exact if vlabel == ORACLE_EXACT else disp, rssmap)
+                res = run_oracle(sc, settings, (exact if vlabel == ORACLE_EXACT else disp)[0], rssmap)
             else:
-                use = (exact if vlabel in (REFERENCE, ENTRY_EXACT, JOINT_EXACT)
+                use = (exact if vlabel in (REFERENCE, ENTRY_EXACT, JOINT_EXACT, JOINT_EXACT_AT_EVENTS)
                        else disp_map if vlabel in (ENTRY_MAP, JOINT_ENTRY) else disp_prof if vlabel == JOINT_PROFILE else disp)
-                res = run_locate(sc, settings, displacements=use, rssmap=rssmap)
+                res = run_locate(sc, settings, displacements=use[0], paths=use[1], rssmap=rssmap)
             dt = time.perf_counter() - t0
             for mission, m in zip(team, sc.spec.member_names):
                 s = res.summaries[m]

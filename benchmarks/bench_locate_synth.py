@@ -80,7 +80,7 @@ BUNDLED = ("building48", "corridors48", "building100")
 GENERATED = ("hall", "lwing", "hospital")
 ALL_FLOORS = BUNDLED + GENERATED
 VARIANTS = ("CLIPS", "joint", "no sharing", "DR only")
-EXTRA_VARIANTS = ("CLIPS, heading σ 30°", "CLIPS, snapped DR", "CLIPS, exact DR")  # --extra: diagnostics
+EXTRA_VARIANTS = ("CLIPS, heading σ 30°", "CLIPS, snapped DR", "CLIPS, exact DR", "joint at events")  # --extra: diagnostics
 SNAP_DIRS_DEG = (0.0, 90.0)  # the grid's axes: every bundled and generated plan is axis-aligned
 SNAP_MAX_DEG = 35.0
 REALISTIC_PLACEMENTS = ("hand", "pocket", "bag", "swinging")
@@ -248,6 +248,9 @@ def variant_settings(names=VARIANTS):
         "CLIPS": LocateSettings(**base),
         # clips locate --engine joint: joint track hypotheses (start, compass offset) of the team
         "joint": LocateSettings(**{**base, "engine": "joint"}, engine_options=dict(JOINT_OPTIONS)),
+        # the same reporting each member at its last displacement event (the job before session 9)
+        "joint at events": LocateSettings(**{**base, "engine": "joint", "between_events": False},
+                                          engine_options=dict(JOINT_OPTIONS)),
         "no sharing": LocateSettings(**base, share_locations=False, share_feasible=False),
         "DR only": LocateSettings(**base, use_rss=False),
         # the dead-reckoning model widened to cover a constant compass offset (settings only)
@@ -282,7 +285,7 @@ def run_case(args) -> tuple[list[MemberRow], dict]:
     case, generated, tmp, fig_dir, variants = args
     warnings.simplefilter("ignore")
     from clips_fusion.demo_scenario import build_demo_scenario
-    from clips_fusion.locate import member_displacements, run_locate
+    from clips_fusion.locate import member_dead_reckoning, run_locate
     from clips_fusion.rssmap import cached_rssmap
     from clips_fusion.scenario import group_rounds, load_scenario
 
@@ -292,7 +295,7 @@ def run_case(args) -> tuple[list[MemberRow], dict]:
     build_demo_scenario(folder, cfg)
     sc = load_scenario(folder)
     rssmap = cached_rssmap(sc.floorplan)
-    disp = member_displacements(sc, map_entry=True)
+    disp, paths = member_dead_reckoning(sc, map_entry=True)
     rounds = group_rounds(sc.beacons, sc.spec.tx_power_dbm, sc.spec.round_s)
     names = sc.spec.member_names
     links = [sum(len(row) for row in r.pathloss_db.values()) for r in rounds]
@@ -303,15 +306,16 @@ def run_case(args) -> tuple[list[MemberRow], dict]:
     results = {}
     exact = None
     for vlabel, settings in variant_settings(variants).items():
-        use = disp
+        use, use_paths = disp, paths
         if vlabel == "CLIPS, exact DR":
-            from bench_locate_ilc import truth_displacements
+            from bench_locate_ilc import truth_displacements, truth_path
 
-            exact = exact or {m: truth_displacements(*sc.truth.track(m)) for m in names}
-            use = exact
+            exact = exact or ({m: truth_displacements(*sc.truth.track(m)) for m in names},
+                              {m: truth_path(*sc.truth.track(m)) for m in names})
+            use, use_paths = exact
         elif vlabel == "CLIPS, snapped DR":
-            use = snapped_displacements(sc)
-        res = run_locate(sc, settings, displacements=use, rssmap=rssmap)
+            use, use_paths = snapped_displacements(sc), None  # reported at its events
+        res = run_locate(sc, settings, displacements=use, paths=use_paths, rssmap=rssmap)
         results[vlabel] = res
         for k, m in enumerate(names):
             s = res.summaries[m]
@@ -342,7 +346,7 @@ def run_case(args) -> tuple[list[MemberRow], dict]:
 def snapped_displacements(sc) -> dict:
     """Each member's dead reckoning with step headings snapped to :data:`SNAP_DIRS_DEG` (within
     :data:`SNAP_MAX_DEG`), on the scenario clock; a member with a known entry point is map-matched
-    from it as ``clips locate`` does (:func:`clips_fusion.locate.member_displacements`)."""
+    from it as ``clips locate`` does (:func:`clips_fusion.locate.member_dead_reckoning`)."""
     from pdr.pipeline import run_pdr
 
     from clips_fusion.floorplan_files import load_walkable_mask
@@ -415,8 +419,19 @@ def _smoothed_cell(rs: list[MemberRow]) -> str:
     return f"{sum(e <= GOAL_ERROR_M for e in es):>3} of {len(es):<3}, {np.median(es):5.1f} m" if es else "-"
 
 
+def _error_after_cell(rs: list[MemberRow]) -> str:
+    """The median over the converged members of their median error after converging, and its quartiles."""
+    es = [r.med_err_m for r in rs if r.conv_m is not None and r.med_err_m is not None]
+    if not es:
+        return "-"
+    q1, q2, q3 = np.percentile(es, [25, 50, 75])
+    return f"{q2:4.1f} m ({q1:.1f}–{q3:.1f}), {len(es):>3}"
+
+
 def print_totals(groups: dict[str, list[Case]], rows: list[MemberRow], variants=VARIANTS) -> None:
     tables = (("totals (members over all cases of a row), per variant: converged / <= 50 m / med err <= 3 m / both", _goal_cell),
+              ("error after converging: the median over the converged members of their median error after "
+               "converging (quartiles), and how many", _error_after_cell),
               ("smoothed tracks (clips locate's smoothed.csv, joint engine): members whose median error over the whole "
                "walk is <= 3 m, and the median of those errors", _smoothed_cell))
     head = f"{'cases':<40} {'members':>7} | " + " | ".join(f"{v:^24}" for v in variants)

@@ -478,6 +478,7 @@ class _Hyps:
     cell: np.ndarray  # (H,) last accessible cell of x_h
     hist: np.ndarray  # (H, R) cell at every past round (-1 before the member joined)
     hist_xy: np.ndarray  # (H, R, 2) float32 position x_h at every past round (NaN before), for shift_check
+    hist_lead: np.ndarray  # (H, R, 2) float16 what x_h had walked since its last event at each round (walked_since)
 
     def take(self, idx: np.ndarray) -> "_Hyps":
         return _Hyps(*(getattr(self, f.name)[idx] for f in fields(self)))
@@ -486,10 +487,13 @@ class _Hyps:
         """x_h(t) = s_h + κ_h R(δ_h) (P(t) − P(t_h)) for the dead-reckoned position ``p`` = P(t), (H, 2)."""
         return self.anchor_xy + self.scale[:, None] * _rotate(p[None, :] - self.anchor_p, self.delta)
 
-    def record_round(self) -> None:
-        """Append the current cell and position as the newest round of the histories."""
+    def record_round(self, lead_xy: np.ndarray | None = None) -> None:
+        """Append the current cell and position as the newest round of the histories; ``lead_xy``:
+        the positions at the round's own time (:meth:`at` ``P + lead``), kept beside them."""
         self.hist = np.concatenate([self.hist, self.cell[:, None].astype(np.int32)], axis=1)
         self.hist_xy = np.concatenate([self.hist_xy, self.xy[:, None, :].astype(np.float32)], axis=1)
+        lead = np.zeros_like(self.xy) if lead_xy is None else lead_xy - self.xy
+        self.hist_lead = np.concatenate([self.hist_lead, lead[:, None, :].astype(np.float16)], axis=1)
 
     def __len__(self) -> int:
         return len(self.delta)
@@ -500,6 +504,7 @@ class _JMember:
     name: str
     hyps: _Hyps
     p: np.ndarray = field(default_factory=lambda: np.zeros(2))  # P_a(t), dead-reckoned from (0, 0)
+    lead: np.ndarray = field(default_factory=lambda: np.zeros(2))  # walked since the last event (walked_since)
     t_last_s: float = -np.inf
     walked_m: float = 0.0
     walked_at_branch_m: float = 0.0
@@ -562,7 +567,8 @@ class JointTeamLocalizer:
         rep = lambda a: np.repeat(a, K, axis=0)  # noqa: E731
         return _Hyps(anchor_xy=rep(starts_xy), anchor_p=np.tile(p, (S * K, 1)), delta=np.tile(self._deltas, S),
                      scale=np.ones(S * K), unary=rep(base_unary) + np.tile(self._log_prior, S), xy=rep(starts_xy), cell=rep(base_cell),
-                     hist=rep(base_hist), hist_xy=np.full((S * K, base_hist.shape[1], 2), np.nan, np.float32))
+                     hist=rep(base_hist), hist_xy=np.full((S * K, base_hist.shape[1], 2), np.nan, np.float32),
+                     hist_lead=np.zeros((S * K, base_hist.shape[1], 2), np.float16))
 
     def join(self, member: str, t_s: float = 0.0) -> None:
         """Add ``member`` anywhere on the accessible cells, with every heading offset."""
@@ -635,6 +641,7 @@ class JointTeamLocalizer:
         elif pr.branch_every_m is not None and m.paired and m.walked_m - m.walked_at_branch_m >= pr.branch_every_m:
             self._regrid(m, relative=True)
         m.p = m.p + np.array([d.dx_m, d.dy_m], float)
+        m.lead = np.zeros(2)
         m.t_last_s = float(d.t_s)
         m.walked_m += d.length_m
         h = m.hyps
@@ -702,7 +709,8 @@ class JointTeamLocalizer:
         prior = np.tile(log_prior, len(keep))
         parent, delta, scale, xy, cell, prior = parent[ok], delta[ok], scale[ok], xy[ok], cell[ok], prior[ok]
         m.hyps = _Hyps(anchor_xy=xy, anchor_p=np.tile(m.p, (len(parent), 1)), delta=delta, scale=scale,
-                       unary=h.unary[parent] + prior, xy=xy, cell=cell, hist=h.hist[parent], hist_xy=h.hist_xy[parent])
+                       unary=h.unary[parent] + prior, xy=xy, cell=cell, hist=h.hist[parent], hist_xy=h.hist_xy[parent],
+                       hist_lead=h.hist_lead[parent])
         self._reindex(m.name, keep[parent])
         if m.belief is not None:
             m.belief = m.belief[keep][parent] + prior
@@ -728,7 +736,7 @@ class JointTeamLocalizer:
                     if i != j and i not in row:
                         obs.append((j, i, None))
         for name, m in self.members.items():
-            m.hyps.record_round()
+            m.hyps.record_round(self._lead_xy(m))
             if m.reps is not None:
                 m.reps.record_round()
             row = pathloss_db.get(name, {})
@@ -933,7 +941,37 @@ class JointTeamLocalizer:
         cum_c = np.cumsum(cw[order_c])
         n_keep = int(min(np.searchsorted(cum_c, self.params.candidate_mass) + 1, np.count_nonzero(cw)))
         cells = np.sort(order_c[:n_keep])
+        lead_xy = self._lead_xy(m)
+        if lead_xy is not None:  # reported where the member is now, not at its last event
+            centre = centre + (w[near, None] * (lead_xy[near] - m.hyps.xy[near])).sum(axis=0) / w[near].sum()
         return cells, cw[cells], (float(centre[0]), float(centre[1])), spread, radius
+
+    def walked_since(self, member: str, dx_m: float, dy_m: float) -> None:
+        """``member`` has walked ``(dx_m, dy_m)`` (its dead-reckoning frame, metres) since its last
+        displacement event: less than a cell, so no event yet.
+
+        Each hypothesis is then at ``x_h(P + lead) = s_h + κ_h R(δ_h)(P + lead − P(t_h))`` (the
+        model of the module notes at the present time, not at the last event): the reported centre
+        (:meth:`state`) and the smoothed track's positions at the next beacon rounds use it.  The
+        evidence is unchanged: the walls and the beacons are scored on the events' cells, the
+        rigid-shift check on the events' positions, and the candidates, the convergence radius and
+        so the convergence are the same.  Without it the estimate lags the walker by up to a cell
+        (half a cell on average at the beacon rounds).  The next displacement event resets it to zero.
+        """
+        m = self._get(member)
+        lead = np.array([dx_m, dy_m], float)
+        if not np.isfinite(lead).all():
+            raise ValueError(f"walked_since: (dx_m, dy_m) must be finite, got ({dx_m!r}, {dy_m!r})")
+        if not np.array_equal(lead, m.lead):
+            m.lead = lead
+            self._views.pop(member, None)
+            self._summaries.pop(member, None)
+
+    def _lead_xy(self, m: _JMember) -> np.ndarray | None:
+        """(H, 2) the hypotheses at ``P + lead`` (None when the lead is zero)."""
+        if not m.lead.any():
+            return None
+        return m.hyps.at(m.p + m.lead)
 
     def _clear_views(self) -> None:
         self._views.clear()
@@ -1015,6 +1053,7 @@ class JointTeamLocalizer:
         (:func:`ancestral_mean` of its hypotheses' pasts under its current belief): offline, the
         whole mission's evidence places the start of a walk too, long before the member converged."""
         m = self._get(member)
-        xy, spread = ancestral_mean(m.hyps.hist_xy, self._weights(m))
+        # where the lineages were at each round's own time: at their event, plus the part of a cell since
+        xy, spread = ancestral_mean(m.hyps.hist_xy + m.hyps.hist_lead, self._weights(m))
         t = np.array([r[0] for r in self.rounds], dtype=float)
         return SmoothedTrack(member, t, xy, spread)

@@ -36,7 +36,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from pdr.displacement import Displacement
+from pdr.displacement import Displacement, WalkedPath
 
 from .metrics import positioning_error_m
 from .scenario import BeaconRound, Scenario, TruthLog, group_rounds
@@ -125,10 +125,17 @@ class LocateSettings:
         reckoning: truth kept 9 → 11 of 12 (round-robin teams), 10 → 11 (area teams).
     map_match_entry : bool
         A member with a known entry point is dead-reckoned on the floor plan from it (map matching:
-        the walls correct its heading offset and stride), see :func:`member_displacements`.
+        the walls correct its heading offset and stride), see :func:`member_dead_reckoning`.
     use_entry_points : bool
         Place the members whose ``start_xy_m`` (a known entry point) the scenario gives there at
         the start (False: ignore them, every member starts anywhere).
+    between_events : bool
+        Report each member where its dead reckoning has it *now* (default): at a beacon round
+        between two displacement events the estimate is moved by the part of a cell walked since the
+        last event (:class:`pdr.displacement.WalkedPath`; the joint engine moves each hypothesis by
+        its own heading offset and stride scale, :meth:`clips_fusion.joint.JointTeamLocalizer.walked_since`).
+        False: at the last event, up to a cell behind the walker (the job before the ninth session).
+        The evidence (walls, beacons) is the same either way.
     cell_capacity : int
         Members one 2 m cell may hold in the matching (1 = the paper's distinct points; 2 by
         default: team mates walk together).
@@ -163,6 +170,7 @@ class LocateSettings:
     use_entry_points: bool = True
     use_unheard: bool = True
     map_match_entry: bool = True
+    between_events: bool = True
     engine_options: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
@@ -455,6 +463,7 @@ def locate_team(
     n_snapshots: int = 4,
     estimate_spread_m: float = 4.0,
     progress: Callable[[float, float], None] | None = None,
+    paths: Mapping[str, WalkedPath] | None = None,
 ) -> LocateResult:
     """Drive the team engine through the scenario in time order and record every member's state.
 
@@ -474,6 +483,12 @@ def locate_team(
     n_snapshots : int
     progress : callable(fraction, t_s), optional
         Called about every 5 % of the events.
+    paths : mapping member -> WalkedPath, optional
+        Each member's dead-reckoned path (scenario clock, the frame of its events).  Before every
+        beacon round a member is told what it walked since its last event,
+        ``lead = P(t) − Σ events so far`` (:meth:`clips_fusion.joint.JointTeamLocalizer.walked_since`; an
+        engine without that method has its reported estimate moved by ``lead``), so it is reported
+        where it is at the round, not where it was at its last event.
     """
     members = tuple(members)
     events = merge_events(displacements, rounds)
@@ -484,6 +499,11 @@ def locate_team(
         snaps_t = []
     rows = {m: {"t": [], "xy": [], "n": [], "conv": [], "dist": [], "cerr": [], "hit": []} for m in members}
     walked = {m: 0.0 for m in members}
+    paths = {m: p for m, p in (paths or {}).items() if m in walked}
+    # where each member's events put it (the sum of its events; the path is in that frame)
+    at_event = {m: np.zeros(2) for m in paths}
+    lead = {m: np.zeros(2) for m in paths}
+    tells = hasattr(engine, "walked_since")
     snapshots: list[Snapshot] = []
     step = max(1, len(events) // 20)
 
@@ -493,11 +513,18 @@ def locate_team(
         xy = truth.at(m, [t])[0]
         return (float(xy[0]), float(xy[1])) if np.isfinite(xy).all() else None
 
+    def reported_xy(m, st):
+        xy = st.xy_m
+        if xy is not None and not tells and m in lead:  # an engine that only knows the events
+            xy = (xy[0] + float(lead[m][0]), xy[1] + float(lead[m][1]))
+        return xy
+
     def record(m, t):
         st = _as_state(engine.state(m), estimate_spread_m)
         r = rows[m]
         r["t"].append(t)
-        r["xy"].append(st.xy_m if st.xy_m is not None else (np.nan, np.nan))
+        xy = reported_xy(m, st)
+        r["xy"].append(xy if xy is not None else (np.nan, np.nan))
         r["n"].append(int(st.candidates.size))
         r["conv"].append(st.converged)
         r["dist"].append(walked[m])
@@ -516,7 +543,14 @@ def locate_team(
             engine.displacement(who, payload)
             walked[who] += payload.length_m
             touched = (who,)
+            if who in paths:
+                at_event[who] = at_event[who] + (payload.dx_m, payload.dy_m)
+                lead[who] = np.zeros(2)
         else:
+            for m, p in paths.items():  # where each member is now, between its events
+                lead[m] = p.at(t) - at_event[m]
+                if tells:
+                    engine.walked_since(m, float(lead[m][0]), float(lead[m][1]))
             engine.beacon_round(t, payload.pathloss_db)
             heard = set(payload.pathloss_db)
             for d in payload.pathloss_db.values():
@@ -528,7 +562,7 @@ def locate_team(
             snaps_t.pop(0)
             for m in members:
                 st = _as_state(engine.state(m), estimate_spread_m)
-                snapshots.append(Snapshot(t, m, st.candidates.copy(), st.xy_m, truth_at(m, t)))
+                snapshots.append(Snapshot(t, m, st.candidates.copy(), reported_xy(m, st), truth_at(m, t)))
         if progress is not None and (k % step == 0 or k == len(events) - 1):
             progress((k + 1) / len(events), t)
 
@@ -660,7 +694,15 @@ def place_entry_points(engine, scenario: Scenario, t_s: float) -> list[str]:
 
 def member_displacements(scenario: Scenario, cell_m: float | None = None, progress=None,
                          map_entry: bool = False) -> dict[str, list[Displacement]]:
-    """Run each member's dead reckoning and shift its displacement events to the scenario clock.
+    """Each member's displacement events on the scenario clock (:func:`member_dead_reckoning`
+    without the paths)."""
+    return member_dead_reckoning(scenario, cell_m, progress, map_entry)[0]
+
+
+def member_dead_reckoning(scenario: Scenario, cell_m: float | None = None, progress=None,
+                          map_entry: bool = False) -> tuple[dict[str, list[Displacement]], dict[str, WalkedPath]]:
+    """Run each member's dead reckoning: its displacement events and its walked path
+    (:class:`pdr.displacement.WalkedPath`, where it is between two events), both on the scenario clock.
 
     With ``map_entry``, a member whose known entry point the scenario gives (``start_xy_m``) is
     dead-reckoned *on the floor plan* from there (:func:`pdr.map_matching.map_match`, the plan
@@ -675,7 +717,7 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
     from pdr.pipeline import run_pdr
 
     cell_m = scenario.spec.cell_m if cell_m is None else cell_m
-    out, problems = {}, []
+    out, paths, problems = {}, {}, []
     mask = None
     if map_entry and any(m.start_xy_m is not None for m in scenario.members):
         from .floorplan_files import load_walkable_mask
@@ -690,7 +732,7 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
         if progress is not None:
             progress(m.name, k, len(scenario.members))
         parts = scenario.member_recordings(m.name)
-        events, failed = [], False
+        events, part_paths, failed = [], [], False
         start = m.start_xy_m if mask is not None else None
         if start is not None and not mask.is_walkable(*start):
             start = mask.nearest_walkable_xy(*start)
@@ -711,10 +753,15 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
             # consecutive recordings: the events are concatenated on the scenario clock; the member
             # stands still between two files (no event), and each file's dead reckoning starts where the
             # previous one ended (displacements are relative, so nothing else is needed)
+            # the path in the frame of the events: each file's from where the events so far end (the
+            # part of a cell walked after a file's last event is in no event, nor in the frame)
+            at = np.sum([[d.dx_m, d.dy_m] for d in events], axis=0) if events else np.zeros(2)
+            part_paths.append(WalkedPath(res.track.t_s + offset_s, res.track.xy_m - res.track.xy_m[0] + at))
             events += [replace(d, t_s=float(d.t_s) + offset_s) for d in res.displacements]
         if failed:
             continue
         out[m.name] = events
+        paths[m.name] = WalkedPath.concatenate(part_paths)
         if not out[m.name]:
             from pdr.errors import warn
 
@@ -723,7 +770,7 @@ def member_displacements(scenario: Scenario, cell_m: float | None = None, progre
     if problems:
         raise ScenarioError("dead reckoning failed; nothing was written (each member is listed below)",
                             scenario.spec.toml_path, problems=tuple(problems))
-    return out
+    return out, paths
 
 
 def build_rssmap(scenario: Scenario, progress=None):
@@ -756,11 +803,14 @@ def run_locate(
     *,
     progress: Callable[[str, float | None], None] | None = None,
     displacements: Mapping[str, Sequence[Displacement]] | None = None,
+    paths: Mapping[str, WalkedPath] | None = None,
     rssmap=None,
 ) -> LocateResult:
     """The whole job on a loaded scenario (dead reckoning, rounds, the team engine, summaries).
 
-    ``displacements`` and ``rssmap`` may be passed to reuse them across runs (baselines).
+    ``displacements`` (with their ``paths``, :func:`member_dead_reckoning`) and ``rssmap`` may be
+    passed to reuse them across runs (baselines); a member given events without a path is
+    reported at its events (``between_events`` needs the path).
     ``progress(stage, fraction)`` is called with stage names ``"pdr"``, ``"rssmap"``, ``"engine"``
     (with the engine's name and why it was chosen), ``"team"``.
     """
@@ -771,8 +821,9 @@ def run_locate(
     say = progress or (lambda stage, frac: None)
     t0 = time.perf_counter()
     if displacements is None:
-        displacements = member_displacements(scenario, progress=lambda name, k, n: say("pdr", (name, k, n)),
-                                             map_entry=settings.use_entry_points and settings.map_match_entry)
+        displacements, paths = member_dead_reckoning(
+            scenario, progress=lambda name, k, n: say("pdr", (name, k, n)),
+            map_entry=settings.use_entry_points and settings.map_match_entry)
     timings["pdr_s"] = time.perf_counter() - t0
     displacements = {m: inflate_dr_covariance(ds, settings.heading_sigma_deg, settings.stride_sigma_frac)
                      for m, ds in displacements.items()}
@@ -807,6 +858,7 @@ def run_locate(
         n_snapshots=settings.n_snapshots,
         estimate_spread_m=settings.estimate_spread_m,
         progress=(lambda f, t: say("team", f)),
+        paths=paths if settings.between_events else None,
     )
     timings["team_s"] = time.perf_counter() - t0
     return replace(res, timings_s=MappingProxyType(timings), engine=chosen)

@@ -221,7 +221,7 @@ def test_outputs_are_atomic(tmp_path, monkeypatch):
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(plots_locate, "write_figures", boom)
-    monkeypatch.setattr("clips_fusion.locate.member_displacements", lambda sc, **kw: disps)
+    monkeypatch.setattr("clips_fusion.locate.member_dead_reckoning", lambda sc, **kw: (disps, {}))
     spec = SimpleNamespace(member_names=tuple(names), round_s=1.0, alpha_db=10.0, tx_power_dbm=20.0, name="t", toml_path=tmp_path / "s.toml", rssmap=None, sensitivity_dbm=-95.0, members=())
     from clips_fusion.scenario import BeaconLog
 
@@ -247,3 +247,34 @@ def test_inflate_dr_covariance_adds_along_and_across_track_terms():
         LocateSettings(heading_sigma_deg=120.0)
     with pytest.raises(ValueError, match="rss_likelihood"):
         LocateSettings(rss_likelihood="soft")
+
+
+@pytest.mark.parametrize("engine", ["clips", "joint"])
+def test_members_are_reported_where_they_are_between_their_events(engine):
+    """At a beacon round a member has walked part of a cell since its last displacement event; with
+    its walked path (``paths``) it is reported there, not up to a cell behind.  Exact dead
+    reckoning, walking at 1.3 m/s, an event every 2 m, a round every second: behind by about a
+    metre on average without the path."""
+    from pdr.displacement import WalkedPath
+
+    fp, rm, names, disps, rounds, truth = _routes_scenario(n=3, walk_m=60.0)
+    paths = {}
+    for m in names:
+        t, xy = truth.track(m)
+        paths[m] = WalkedPath(t, xy - xy[0], max_step_s=None)
+    med = {}
+    for key, p in (("events", None), ("paths", paths)):
+        eng = make_engine(fp, rm, 10.0, names, LocateSettings(engine=engine), t0_s=0.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = locate_team(eng, fp, names, disps, rounds, truth=truth, paths=p)
+        errs = []
+        for m in names:
+            tl = res.timelines[m]
+            at_round = np.isin(tl.t_s, [r.t_s for r in rounds])  # the rows between events
+            ok = tl.converged & np.isfinite(tl.xy_m[:, 0]) & at_round
+            assert ok.sum() >= 10, (key, m)
+            errs.append(np.hypot(*(tl.xy_m[ok] - truth.at(m, tl.t_s[ok])).T))
+        med[key] = float(np.median(np.concatenate(errs)))
+    # measured: 1.05 m -> 0.00 m (paper's engine), 0.99 m -> 0.13 m (joint engine)
+    assert med["events"] >= 0.5 and med["paths"] <= 0.3 * med["events"], med

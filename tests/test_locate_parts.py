@@ -8,7 +8,8 @@ import numpy as np
 
 import pdr.pipeline
 from clips_fusion.floorplan import parse_text_grid
-from clips_fusion.locate import LocateSettings, make_engine, member_displacements, place_entry_points
+from clips_fusion.locate import (LocateSettings, make_engine, member_dead_reckoning, member_displacements,
+                                 place_entry_points)
 from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
 from clips_fusion.scenario import load_scenario
 from pdr.displacement import Displacement
@@ -24,14 +25,27 @@ def test_displacements_of_consecutive_recordings_are_concatenated(tmp_path, monk
 
     def fake_pdr(rec, **kw):  # one 2 m event east at the start and one north at the end of each file
         t0, t1 = float(rec.t_start_s), float(rec.t_end_s)
-        return SimpleNamespace(displacements=[Displacement(t0 + 1.0, 2.0, 0.0), Displacement(t1 - 1.0, 0.0, 2.0)])
+        # the track walks 0.5 m further north after the last event: part of a cell, in no event
+        track = SimpleNamespace(t_s=np.array([t0, t0 + 1.0, t1 - 1.0, t1 - 0.5]),
+                                xy_m=np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [2.0, 2.5]]) + 7.0)
+        return SimpleNamespace(displacements=[Displacement(t0 + 1.0, 2.0, 0.0), Displacement(t1 - 1.0, 0.0, 2.0)],
+                               track=track)
 
     monkeypatch.setattr(pdr.pipeline, "run_pdr", fake_pdr)
-    d = member_displacements(sc)
+    d, paths = member_dead_reckoning(sc)
+    assert d == member_displacements(sc)
     assert [e.t_s for e in d["a"]] == [1.0, 99.0]
     # b: -5..95 shifted by 5, then c: 0..30 shifted by 110 (the member stands still from 100 to 110 s)
     assert [e.t_s for e in d["b"]] == [1.0, 99.0, 111.0, 139.0]
     assert sum(e.dx_m for e in d["b"]) == 4.0 and sum(e.dy_m for e in d["b"]) == 4.0
+    # the paths are in the events' frame (from (0, 0), whatever the track's origin): at each event
+    # the path is where the events so far put the member; the second file starts where the first
+    # file's events end, not where its track ended 0.5 m later
+    pb = paths["b"]
+    assert np.allclose(pb.at([0.0, 1.0, 99.0, 99.5]), [[0, 0], [2, 0], [2, 2], [2, 2.5]])
+    assert np.allclose(pb.at([105.0, 110.0, 111.0, 139.0]), [[2, 2.5], [2, 2], [4, 2], [4, 4]])
+    # a 98 s "step" is a stop, then one step in its last second: no creeping while standing
+    assert np.allclose(paths["a"].at([50.0, 98.0, 98.5]), [[2.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
 
 
 def test_entry_point_places_the_member():
