@@ -169,6 +169,14 @@ class JointParams:
         80-85 % within 3 m for tens of metres with an error of about 1 m.
     candidate_mass : the reported candidate cells (``n_candidates``, the FCR) are the fewest cells
         holding this share of the belief (0.9, as the paper's engine reports them).
+    beacons_at_round : score a round's beacons where each hypothesis is at the round
+        (:meth:`JointTeamLocalizer.walked_since`: its last event's position plus the part of a cell
+        walked since, a cell in a wall falling back to the event's), and the rigid-shift check's
+        tracks there too; False (default): at the last displacement event, up to a cell back.
+        Without ``walked_since`` the two are the same.  Measured on ILC site2/F4
+        (benchmarks/bench_locate_ilc.py, seeds 1-3, both team sets, 72 member runs): both goals met
+        for 52 runs with exact dead reckoning against 45, but 21 with the phones against 26 (one
+        area team of seed 2 kept a wrong mode 40-74 m off), so it is an option.
     """
 
     heading_offsets_deg: tuple[float, ...] = (-30.0, -15.0, 0.0, 15.0, 30.0)
@@ -206,6 +214,7 @@ class JointParams:
     candidate_mass: float = 0.9
     converge_hold: int = 3
     release_radius_m: float = 5.0
+    beacons_at_round: bool = False
 
     def __post_init__(self):
         if not self.heading_offsets_deg or not all(math.isfinite(d) and -90 <= d <= 90 for d in self.heading_offsets_deg):
@@ -487,10 +496,11 @@ class _Hyps:
         """x_h(t) = s_h + κ_h R(δ_h) (P(t) − P(t_h)) for the dead-reckoned position ``p`` = P(t), (H, 2)."""
         return self.anchor_xy + self.scale[:, None] * _rotate(p[None, :] - self.anchor_p, self.delta)
 
-    def record_round(self, lead_xy: np.ndarray | None = None) -> None:
+    def record_round(self, lead_xy: np.ndarray | None = None, cell: np.ndarray | None = None) -> None:
         """Append the current cell and position as the newest round of the histories; ``lead_xy``:
-        the positions at the round's own time (:meth:`at` ``P + lead``), kept beside them."""
-        self.hist = np.concatenate([self.hist, self.cell[:, None].astype(np.int32)], axis=1)
+        the positions at the round's own time (:meth:`at` ``P + lead``), kept beside them;
+        ``cell``: the cells to record instead of ``self.cell`` (where the round's beacons are scored)."""
+        self.hist = np.concatenate([self.hist, (self.cell if cell is None else cell)[:, None].astype(np.int32)], axis=1)
         self.hist_xy = np.concatenate([self.hist_xy, self.xy[:, None, :].astype(np.float32)], axis=1)
         lead = np.zeros_like(self.xy) if lead_xy is None else lead_xy - self.xy
         self.hist_lead = np.concatenate([self.hist_lead, lead[:, None, :].astype(np.float16)], axis=1)
@@ -736,9 +746,12 @@ class JointTeamLocalizer:
                     if i != j and i not in row:
                         obs.append((j, i, None))
         for name, m in self.members.items():
-            m.hyps.record_round(self._lead_xy(m))
+            lead_xy = self._lead_xy(m)
+            at_round = lead_xy is not None and self.params.beacons_at_round
+            m.hyps.record_round(lead_xy, self._cells_of(lead_xy, m.hyps.cell) if at_round else None)
             if m.reps is not None:
-                m.reps.record_round()
+                r = m.reps
+                r.record_round(None, self._cells_of(r.at(m.p + m.lead), r.cell) if at_round else None)
             row = pathloss_db.get(name, {})
             m.heard = sum(1 for i in row if i in self.members and i != name)
             m.n_scans += m.heard > 0
@@ -953,10 +966,12 @@ class JointTeamLocalizer:
         Each hypothesis is then at ``x_h(P + lead) = s_h + κ_h R(δ_h)(P + lead − P(t_h))`` (the
         model of the module notes at the present time, not at the last event): the reported centre
         (:meth:`state`) and the smoothed track's positions at the next beacon rounds use it.  The
-        evidence is unchanged: the walls and the beacons are scored on the events' cells, the
-        rigid-shift check on the events' positions, and the candidates, the convergence radius and
-        so the convergence are the same.  Without it the estimate lags the walker by up to a cell
-        (half a cell on average at the beacon rounds).  The next displacement event resets it to zero.
+        evidence stays where it was: the walls on the events' segments, the beacons on the events'
+        cells and the rigid-shift check on the events' positions, so the candidates, the convergence
+        radius and the convergence are the same (``JointParams.beacons_at_round``: the beacons and
+        the check at the round's positions instead).  Without it the estimate lags the walker by up
+        to a cell (half a cell on average at the beacon rounds).  The next displacement event resets
+        it to zero.
         """
         m = self._get(member)
         lead = np.array([dx_m, dy_m], float)
@@ -966,6 +981,11 @@ class JointTeamLocalizer:
             m.lead = lead
             self._views.pop(member, None)
             self._summaries.pop(member, None)
+
+    def _cells_of(self, xy: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+        """The accessible cell holding each point, ``fallback`` where it lies in a wall or off the plan."""
+        c = self.floorplan.cell_index_at_xy(xy)
+        return np.where(c >= 0, c, fallback)
 
     def _lead_xy(self, m: _JMember) -> np.ndarray | None:
         """(H, 2) the hypotheses at ``P + lead`` (None when the lead is zero)."""
@@ -1012,7 +1032,10 @@ class JointTeamLocalizer:
         tracks = {}
         for n, o in self.members.items():
             if n == member or (self._in_pairs(o) and o.unit is None):
-                tracks[n] = o.hyps.hist_xy[int(np.argmax(self._weights(o)))].astype(float)
+                best = int(np.argmax(self._weights(o)))
+                tracks[n] = o.hyps.hist_xy[best].astype(float)
+                if self.params.beacons_at_round:  # where the beacons were scored
+                    tracks[n] = tracks[n] + o.hyps.hist_lead[best]
         anchored = any(self.members[n].anchored for n in tracks)
         return rigid_shift_mass(self.floorplan, tracks, [obs for _, obs in self.rounds], self._loglik_pairs,
                                 log_wall=self._log_wall, radius_m=self.params.converge_radius_m,

@@ -129,3 +129,28 @@ def test_the_joint_engine_reports_a_member_where_it_is_between_events(delta_deg)
         eng.walked_since("a", math.nan, 0.0)
     with pytest.raises(KeyError):
         eng.walked_since("nobody", 0.0, 0.0)
+
+
+@pytest.mark.parametrize("at_round", [True, False])
+def test_a_rounds_beacons_are_scored_where_the_member_is_at_the_round(at_round):
+    """With ``beacons_at_round`` the cell a round records (where its beacons are scored) is the one
+    holding x_h(P + lead), falling back to the event's cell where that lies in a wall; without it,
+    the event's cell."""
+    plan = parse_text_grid(SMALL_PLAN_TEXT)
+    rmap = RssMap.from_matrix(model_pathloss_db(plan, PathLossModel()))
+    eng = JointTeamLocalizer(plan, rmap, JointParams(heading_offsets_deg=(0.0,), branch_every_m=None,
+                                                      beacons_at_round=at_round))
+    xy = plan.cell_xy_m
+    cell, east = next((i, j) for i in range(plan.n_accessible) for j in range(plan.n_accessible)
+                      if np.allclose(xy[j] - xy[i], [plan.cell_m, 0.0]))
+    other = next(i for i in range(plan.n_accessible) if i not in (cell, east))
+    for name, c in (("a", cell), ("b", other)):
+        eng.join(name, 0.0)
+        eng.set_position(name, c)
+    eng.walked_since("a", 0.6 * plan.cell_m, 0.0)  # more than half a cell east: the next cell
+    eng.beacon_round(1.0, {"b": {"a": 70.0}, "a": {"b": 70.0}})
+    assert eng.members["a"].hyps.hist[:, -1].tolist() == [east if at_round else cell]
+    assert eng.members["b"].hyps.hist[:, -1].tolist() == [other]
+    eng.walked_since("a", 0.0, 50.0)  # off the plan: the event's cell
+    eng.beacon_round(2.0, {})
+    assert eng.members["a"].hyps.hist[:, -1].tolist() == [cell]
