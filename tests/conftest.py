@@ -86,3 +86,18 @@ def small_scenario(tmp_path_factory) -> Path:
         warnings.simplefilter("ignore")
         build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=30, fs_hz=25.0))
     return d
+
+
+def scenario_problems(folder: Path) -> list[str]:
+    """Every problem :func:`clips_fusion.scenario.load_scenario` reports for ``folder`` (it must
+    refuse the scenario); warnings are silenced."""
+    import warnings
+
+    from clips_fusion.scenario import load_scenario
+    from pdr.errors import ScenarioError
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ScenarioError) as e:
+            load_scenario(folder)
+    return list(e.value.problems)

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from clips_fusion.floorplan import load_floorplan
-from conftest import SMALL_PLAN_TEXT
+from conftest import SMALL_PLAN_TEXT, scenario_problems
 from pdr.errors import ClipsWarning, FloorplanError
 
 # ----------------------------------------------------------------------------- helpers
@@ -214,17 +214,6 @@ def _scale_beacons(d: Path, factor: float) -> None:
     (d / "beacons.csv").write_text("\n".join([lines[0]] + [f"{float(t) * factor:.3f},{rest}" for t, rest in rows]) + "\n")
 
 
-def _problems(d: Path) -> list[str]:
-    from clips_fusion.scenario import load_scenario
-    from pdr.errors import ScenarioError
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with pytest.raises(ScenarioError) as ei:
-            load_scenario(d)
-    return list(ei.value.problems)
-
-
 def _scenario_errors(result) -> list[str]:
     code, out, err = result
     assert code == 2 and "Traceback" not in err, (code, err)
@@ -235,7 +224,7 @@ def test_beacons_in_milliseconds_are_named_as_such(clips, tmp_path, small_scenar
     # was: one "the clocks do not overlap; set offset_s" per member, which would not have fixed it
     d = shutil.copytree(small_scenario, tmp_path / "s")
     _scale_beacons(d, 1000.0)
-    problems = _problems(d)
+    problems = scenario_problems(d)
     assert len(problems) == 1, problems  # one for the log, not one per member
     assert problems[0].startswith(f"{d / 'beacons.csv'}: beacon times "), problems[0]
     assert re.search(r"beacon times [\d.e+]+…[\d.e+]+ s do not overlap the members' recordings \([-\d.e+]+…[\d.e+]+ s\); "
@@ -258,7 +247,7 @@ def test_unix_millisecond_beacons_against_unix_second_recordings(tmp_path, small
     t0 = -offsets[0]  # scenario time 0 on ana's unix clock
     (d / "beacons.csv").write_text("\n".join([lines[0]] + [f"{(float(ln.split(',')[0]) + t0) * 1000:.0f},"
                                                            + ln.split(",", 1)[1] for ln in lines[1:]]) + "\n")
-    problems = _problems(d)
+    problems = scenario_problems(d)
     ms = [p for p in problems if "they look like milliseconds: divide t_s by 1000" in p]
     assert len(ms) == 1 and re.search(r"beacon times 1\.765e\+12…1\.765e\+12 s .* \(1\.765e\+09…1\.765e\+09 s\)", ms[0]), problems
     assert not any("the clocks do not overlap" in p for p in problems), problems
@@ -292,7 +281,7 @@ def test_unix_beacons_against_a_relative_recording_suggest_the_offset(tmp_path, 
     toml = d / "scenario.toml"
     offsets = [float(x) for x in re.findall(r"offset_s = (\S+)", toml.read_text())]
     toml.write_text(re.sub(r"offset_s = \S+\n", "", toml.read_text()))
-    problems = [p for p in _problems(d) if "its beacons are at" in p]
+    problems = [p for p in scenario_problems(d) if "its beacons are at" in p]
     assert len(problems) == 3, problems
     for p, true in zip(problems, offsets):
         m = re.search(r"offset_s = (-?[\d.]+) would start the recording at its first beacon", p)

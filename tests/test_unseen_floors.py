@@ -21,7 +21,9 @@ import pytest
 from PIL import Image
 
 from clips_fusion.floorplan import load_floorplan
-from pdr.errors import ClipsWarning, FloorplanError, ScenarioError
+from pdr.errors import ClipsWarning, FloorplanError
+
+from conftest import scenario_problems
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL20 = ROOT / "recordings" / "floorplans" / "small20.txt"
@@ -332,16 +334,6 @@ def _edit(p: Path, f) -> None:
     p.write_text(f(p.read_text(encoding="utf-8")), encoding="utf-8")
 
 
-def _problems(d: Path) -> list[str]:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with pytest.raises(ScenarioError) as e:
-            from clips_fusion.scenario import load_scenario
-
-            load_scenario(d)
-    return list(e.value.problems)
-
-
 @pytest.mark.parametrize("edit, pattern", [
     (lambda s: s.replace("alpha_db = 10.0", "alpha_dB = 5.0"),
      r"scenario\.toml:\d+: unknown key 'alpha_dB': did you mean 'alpha_db'\? \(key names are case-sensitive"),
@@ -352,7 +344,7 @@ def _problems(d: Path) -> list[str]:
 def test_a_misspelt_key_is_a_problem_not_a_silent_default(tmp_path, small_scenario, edit, pattern):
     d = _copy(small_scenario, tmp_path)
     _edit(d / "scenario.toml", edit)
-    problems = _problems(d)
+    problems = scenario_problems(d)
     assert len(problems) == 1 and re.search(pattern, problems[0]), problems
 
 
@@ -383,7 +375,7 @@ def test_rssmap_of_another_floor_or_a_folder_is_found_before_any_work(clips, tmp
                            ("truth.csv", r"unknown RSS map type '\.csv'")]:
         shutil.copy(small_scenario / "scenario.toml", d / "scenario.toml")
         _edit(d / "scenario.toml", lambda s: s.replace('truth = "truth.csv"', f'truth = "truth.csv"\nrssmap = "{value}"'))
-        problems = _problems(d)  # was: found after dead reckoning (or "unknown path-loss file type ''")
+        problems = scenario_problems(d)  # was: found after dead reckoning (or "unknown path-loss file type ''")
         assert len(problems) == 1 and re.search(pattern, problems[0]), problems
 
 
