@@ -88,7 +88,7 @@ JOINT_AT_EVENTS = "joint, at events"  # the joint engine reporting each member a
 JOINT_EXACT_AT_EVENTS = "joint, exact, at ev."  # the same with displacements cut from the truth
 
 
-def run_oracle(sc, settings, displacements, rssmap):
+def run_oracle(sc, settings, displacements, rssmap, paths=None):
     """Upper bound of the sharing: the soft round is told every sender's true cell (as if every
     peer were a perfect mobile anchor).  Diagnostic only: it reads the truth."""
     from clips_fusion.locate import inflate_dr_covariance, locate_team, make_engine
@@ -115,7 +115,7 @@ def run_oracle(sc, settings, displacements, rssmap):
     eng.beacon_round = beacon_round
     disp = {m: inflate_dr_covariance(d, settings.heading_sigma_deg, settings.stride_sigma_frac)
             for m, d in displacements.items()}
-    return locate_team(eng, fp, sc.spec.member_names, disp, rounds, truth=sc.truth, n_snapshots=1)
+    return locate_team(eng, fp, sc.spec.member_names, disp, rounds, truth=sc.truth, n_snapshots=1, paths=paths)
 
 
 @dataclass(frozen=True)
@@ -408,7 +408,8 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
         for vlabel, settings in variants.items():
             t0 = time.perf_counter()
             if vlabel in (ORACLE, ORACLE_EXACT):
-                res = run_oracle(sc, settings, (exact if vlabel == ORACLE_EXACT else disp)[0], rssmap)
+                use = exact if vlabel == ORACLE_EXACT else disp
+                res = run_oracle(sc, settings, use[0], rssmap, paths=use[1])
             else:
                 use = (exact if vlabel in (REFERENCE, ENTRY_EXACT, JOINT_EXACT, JOINT_EXACT_AT_EVENTS)
                        else disp_map if vlabel in (ENTRY_MAP, JOINT_ENTRY) else disp_prof if vlabel == JOINT_PROFILE else disp)

@@ -91,6 +91,7 @@ from .floorplan import FloorPlan
 from .team import MemberState
 
 LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
+MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
 
 __all__ = ["JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
            "team_bp", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells"]
@@ -977,6 +978,9 @@ class JointTeamLocalizer:
         lead = np.array([dx_m, dy_m], float)
         if not np.isfinite(lead).all():
             raise ValueError(f"walked_since: (dx_m, dy_m) must be finite, got ({dx_m!r}, {dy_m!r})")
+        if np.hypot(*lead) > MAX_LEAD_CELLS * self.floorplan.cell_m:
+            raise ValueError(f"walked_since: {np.hypot(*lead):.1f} m since the last event is more than "
+                             f"{MAX_LEAD_CELLS} cells: the path and the events are not in one frame")
         if not np.array_equal(lead, m.lead):
             m.lead = lead
             self._views.pop(member, None)

@@ -135,7 +135,8 @@ class LocateSettings:
         last event (:class:`pdr.displacement.WalkedPath`; the joint engine moves each hypothesis by
         its own heading offset and stride scale, :meth:`clips_fusion.joint.JointTeamLocalizer.walked_since`).
         False: at the last event, up to a cell behind the walker (the job before the ninth session).
-        The evidence (walls, beacons) is the same either way.
+        The evidence (walls, beacons) is the same either way, unless the joint engine's
+        ``beacons_at_round`` option is set (:class:`clips_fusion.joint.JointParams`).
     cell_capacity : int
         Members one 2 m cell may hold in the matching (1 = the paper's distinct points; 2 by
         default: team mates walk together).

@@ -105,7 +105,9 @@ class MemberState:
         (``"radius"``); held for ``converge_hold`` events; once set, kept while the spread (or
         the radius) stays <= ``release_radius_m``.
     centre_xy_m : tuple[float, float] or None
-        Weighted centre of the candidates (x east, y north), m.
+        Weighted centre of the candidates (x east, y north), m; the joint engine's is moved by what
+        the member walked since its last event (:meth:`clips_fusion.joint.JointTeamLocalizer.walked_since`),
+        while ``t_s`` stays the last event's time.
     spread_m : float
         Weighted RMS distance of the candidates from the centre, m.
     n_components : int

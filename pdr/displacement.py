@@ -48,7 +48,7 @@ class Displacement:
 MAX_STEP_S = 1.0  # a step takes at most this long (slower rows are a stop, then one step)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class WalkedPath:
     """The dead-reckoned position between (and within) displacement events.
 

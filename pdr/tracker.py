@@ -15,7 +15,9 @@ independent, so the covariance is a lower bound when the heading error is a slow
 Displacement events: "every time a distance equal to the distance between two coordinates on the
 grid (2 m) is traveled by the user, the path tracking module records the user's direction of
 movement".  The walked path length is cut at multiples of ``cell_m`` (the crossing step is split
-linearly), and each :class:`~pdr.displacement.Displacement` carries the vector since the previous
+linearly, in length and in time over the step's last ``τ = min(Δt, 1 s)``: a row more than a second
+after the previous one is a stop and then one step, as :class:`~pdr.displacement.WalkedPath` has
+it, so the event's time is when the walker crossed the mark), and each :class:`~pdr.displacement.Displacement` carries the vector since the previous
 event and the covariance of that segment alone (Σ of its steps' ``Q``, the split step's share
 scaled by its fraction).
 """
@@ -27,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .displacement import Displacement
+from .displacement import MAX_STEP_S, Displacement
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,9 @@ def displacement_events(t_rows_s: np.ndarray, u_m: np.ndarray, q_m2: np.ndarray,
     qcum = np.concatenate([np.zeros((1, 2, 2)), np.cumsum(q_m2, axis=0)])
     ev_xy = pos[ks] + frac[:, None] * u_m[ks]
     ev_q = qcum[ks] + frac[:, None, None] * q_m2[ks]
-    ev_t = t_rows_s[ks] + frac * (t_rows_s[ks + 1] - t_rows_s[ks])
+    # the step takes the last τ = min(Δt, MAX_STEP_S) of its row interval (WalkedPath's model)
+    tau = np.minimum(t_rows_s[ks + 1] - t_rows_s[ks], MAX_STEP_S)
+    ev_t = t_rows_s[ks + 1] - tau + frac * tau
     prev_xy = np.vstack([[0.0, 0.0], ev_xy[:-1]])
     prev_q = np.concatenate([np.zeros((1, 2, 2)), ev_q[:-1]])
     out = []

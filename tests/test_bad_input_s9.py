@@ -514,3 +514,15 @@ def _walk():
 
     return synthesize_walk([(0.0, 0.0), (20.0, 0.0), (20.0, 10.0)], 1.3, fs_hz=50.0, seed=1, t0_s=1.7e9,
                            include=(ACCELEROMETER, GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR))
+
+
+def test_a_sniffed_head_cut_inside_a_utf8_character_stays_utf8(tmp_path):
+    """The loaders sniff the first bytes of a file; a limit that cuts a multi-byte UTF-8 character
+    (µ in a header) must not make the whole head Latin-1 ('x (ÂµT)')."""
+    from pdr.formats import _common as C
+
+    p = tmp_path / "a.csv"
+    p.write_bytes(("x (µT),y\n" * 3).encode())
+    heads = [C.head_text(p, n) for n in range(3, 12)]
+    assert all("Â" not in h for h in heads)
+    assert heads[2] == "x (µ" and heads[1] == "x ("

@@ -127,6 +127,8 @@ def test_the_joint_engine_reports_a_member_where_it_is_between_events(delta_deg)
     assert np.allclose(eng.smoothed_track("a").xy_m[-1], xy[east], atol=1e-5)  # the lead was reset
     with pytest.raises(ValueError, match="finite"):
         eng.walked_since("a", math.nan, 0.0)
+    with pytest.raises(ValueError, match="not in one frame"):  # a path in other coordinates than the events
+        eng.walked_since("a", 1.0e4, 0.0)
     with pytest.raises(KeyError):
         eng.walked_since("nobody", 0.0, 0.0)
 
@@ -151,6 +153,23 @@ def test_a_rounds_beacons_are_scored_where_the_member_is_at_the_round(at_round):
     eng.beacon_round(1.0, {"b": {"a": 70.0}, "a": {"b": 70.0}})
     assert eng.members["a"].hyps.hist[:, -1].tolist() == [east if at_round else cell]
     assert eng.members["b"].hyps.hist[:, -1].tolist() == [other]
-    eng.walked_since("a", 0.0, 50.0)  # off the plan: the event's cell
+    # into a wall: the event's cell
+    wall = next(v for v in ([0.0, 0.6], [0.0, -0.6], [-0.6, 0.0], [0.6, 0.0], [0.6, 0.6], [-0.6, -0.6], [0.6, -0.6], [-0.6, 0.6])
+                if plan.cell_index_at_xy((xy[cell] + plan.cell_m * np.array(v))[None])[0] < 0)
+    eng.walked_since("a", *(plan.cell_m * np.array(wall)))
     eng.beacon_round(2.0, {})
     assert eng.members["a"].hyps.hist[:, -1].tolist() == [cell]
+
+
+def test_events_after_a_stop_are_timed_when_the_walker_crosses_the_mark():
+    """A 4 s stop, then steps: the event that the first step after the stop completes happens in
+    that step (the last second of the row interval), and the path is at the events' sum at every
+    event's time (the tracker and WalkedPath share the stop-then-step model)."""
+    t_rows = np.array([0.0, 0.5, 1.0, 5.0, 5.5, 6.0, 6.5, 7.0])
+    u = np.tile([[0.7, 0.0]], (len(t_rows) - 1, 1))
+    ev = displacement_events(t_rows, u, np.zeros((len(u), 2, 2)), cell_m=2.0)
+    path = WalkedPath(t_rows, np.vstack([[0.0, 0.0], np.cumsum(u, axis=0)]))
+    assert np.allclose(path.at([d.t_s for d in ev]), np.cumsum([[d.dx_m, d.dy_m] for d in ev], axis=0), atol=1e-9)
+    # 2 m is crossed in the third step (1.4 -> 2.1 m), which ends at 5.0 s after standing from 1.0 s:
+    # taken in 4.0-5.0 s, the mark 0.6 / 0.7 of the way (the old linear split put it at 4.43 s)
+    assert math.isclose(ev[0].t_s, 4.0 + 0.6 / 0.7)

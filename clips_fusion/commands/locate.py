@@ -31,9 +31,10 @@ members and the paper's beyond (its memory grows with the number of pairs of mem
 
 Outputs in DIR (written to a temporary folder and moved into place only when the job succeeded):
   positions.csv      t_s, member, x_m, y_m, n_candidates, converged (x_m, y_m empty without estimate):
-                     the online estimate, what the team knew at each moment (a row at each beacon
-                     round and displacement event; between two events the member is moved along
-                     its own dead reckoning to where it is at that moment)
+                     the online estimate, what the team knew at each moment (a row at each of the
+                     member's displacement events and at each beacon round it heard or was heard
+                     in; between two events it is moved along its own dead reckoning to where it is
+                     at that moment)
   smoothed.csv/.png  joint engine: t_s, member, x_m, y_m, spread_m at every beacon round, each track
                      given the whole mission (later walls and beacons place the start of a walk
                      too, long before the member converged): where the analyst should look first

@@ -34,6 +34,8 @@ Encodings
 
 from __future__ import annotations
 
+import codecs
+
 import io
 import re
 import zipfile
@@ -135,8 +137,17 @@ def read_text(path) -> str:
 def head_text(path, n_bytes: int = 65536) -> str:
     """First bytes of a file as text (for sniffing); checks empty/binary."""
     data = read_bytes(path, n_bytes)
-    if detect_encoding(data)[0] != "utf-8" and len(data) % 2:  # UTF-16 cut mid-character
+    codec = detect_encoding(data)[0]
+    if codec != "utf-8" and len(data) % 2:  # UTF-16 cut mid-character
         data = data[:-1]
+    elif codec == "utf-8" and n_bytes is not None and len(data) == n_bytes:
+        # a UTF-8 character cut by the limit must not turn the whole head into Latin-1
+        dec = codecs.getincrementaldecoder("utf-8")()
+        try:
+            dec.decode(data, final=False)
+            data = data[:len(data) - len(dec.getstate()[0])]
+        except UnicodeDecodeError:  # not UTF-8 anyway: decode() reads it as Latin-1
+            pass
     return decode(data, path)
 
 
