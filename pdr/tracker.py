@@ -17,9 +17,10 @@ grid (2 m) is traveled by the user, the path tracking module records the user's 
 movement".  The walked path length is cut at multiples of ``cell_m`` (the crossing step is split
 linearly, in length and in time over the step's last ``τ = min(Δt, 1 s)``: a row more than a second
 after the previous one is a stop and then one step, as :class:`~pdr.displacement.WalkedPath` has
-it, so the event's time is when the walker crossed the mark), and each :class:`~pdr.displacement.Displacement` carries the vector since the previous
-event and the covariance of that segment alone (Σ of its steps' ``Q``, the split step's share
-scaled by its fraction).
+it, so the event's time is when the walker crossed the mark), and each
+:class:`~pdr.displacement.Displacement` carries the vector since the previous event and the
+covariance of that segment alone (Σ of its steps' ``Q``, the split step's share scaled by its
+fraction).
 """
 
 from __future__ import annotations
