@@ -753,12 +753,15 @@ def member_dead_reckoning(scenario: Scenario, cell_m: float | None = None, progr
                 continue
             # consecutive recordings: the events are concatenated on the scenario clock; the member
             # stands still between two files (no event), and each file's dead reckoning starts where the
-            # previous one ended (displacements are relative, so nothing else is needed)
-            # the path in the frame of the events: each file's from where the events so far end (the
-            # part of a cell walked after a file's last event is in no event, nor in the frame)
+            # previous one ended (displacements are relative, so nothing else is needed); the path is
+            # in the frame of the events, each file's from where the events so far end
             at = np.sum([[d.dx_m, d.dy_m] for d in events], axis=0) if events else np.zeros(2)
             part_paths.append(WalkedPath(res.track.t_s + offset_s, res.track.xy_m - res.track.xy_m[0] + at))
             events += [replace(d, t_s=float(d.t_s) + offset_s) for d in res.displacements]
+            if j < len(parts) - 1:  # the part of a cell walked after this file's last event
+                rest = remainder_event(res.track, res.displacements)
+                if rest is not None:
+                    events.append(replace(rest, t_s=float(rest.t_s) + offset_s))
         if failed:
             continue
         out[m.name] = events
@@ -772,6 +775,26 @@ def member_dead_reckoning(scenario: Scenario, cell_m: float | None = None, progr
         raise ScenarioError("dead reckoning failed; nothing was written (each member is listed below)",
                             scenario.spec.toml_path, problems=tuple(problems))
     return out, paths
+
+
+def remainder_event(track, events: Sequence[Displacement]) -> Displacement | None:
+    """The part of a cell walked after a recording's last displacement event, as one short event at
+    the track's last row (None when it is negligible): the member's next recording goes on from
+    there, so its dead reckoning does not lose up to a cell at every change of file.  Its
+    covariance is the last event's scaled by the length ratio (the tracker's per-step model is not
+    kept with the events)."""
+    xy = np.asarray(track.xy_m, dtype=float)
+    done = np.sum([[d.dx_m, d.dy_m] for d in events], axis=0) if len(events) else np.zeros(2)
+    dx, dy = xy[-1] - xy[0] - done
+    ell = math.hypot(dx, dy)
+    if ell < 1e-6:
+        return None
+    cov = np.zeros((2, 2))
+    if len(events) and events[-1].length_m > 0:
+        cov = events[-1].cov * (ell / events[-1].length_m)
+    return Displacement(float(track.t_s[-1]), float(dx), float(dy),
+                        ((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
+                        float(np.mod(np.degrees(np.arctan2(dx, dy)), 360.0)))
 
 
 def build_rssmap(scenario: Scenario, progress=None):

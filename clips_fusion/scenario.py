@@ -31,7 +31,9 @@ A scenario folder holds a ``scenario.toml`` and the files it names (paths relati
     offset_s = [0.0, 75.0]                    # the files must follow each other on the scenario clock
 
 A member's consecutive recordings are dead-reckoned one by one and their displacement events
-concatenated on the scenario clock; between two files the member stands still (no event).
+concatenated on the scenario clock; between two files the member stands still (no event), and the
+part of a cell walked after a file's last event is one short event at that file's end
+(:func:`clips_fusion.locate.remainder_event`), so the next file goes on from where it ended.
 
 Everything is on one scenario clock (seconds).  ``beacons.csv`` logs the peer-to-peer Wi-Fi beacons
 each member heard: beacons weaker than the receiver's sensitivity (about -95 dBm) are absent, and a

@@ -34,16 +34,18 @@ def test_displacements_of_consecutive_recordings_are_concatenated(tmp_path, monk
     monkeypatch.setattr(pdr.pipeline, "run_pdr", fake_pdr)
     d, paths = member_dead_reckoning(sc)
     assert d == member_displacements(sc)
-    assert [e.t_s for e in d["a"]] == [1.0, 99.0]
-    # b: -5..95 shifted by 5, then c: 0..30 shifted by 110 (the member stands still from 100 to 110 s)
-    assert [e.t_s for e in d["b"]] == [1.0, 99.0, 111.0, 139.0]
-    assert sum(e.dx_m for e in d["b"]) == 4.0 and sum(e.dy_m for e in d["b"]) == 4.0
+    assert [e.t_s for e in d["a"]] == [1.0, 99.0]  # a lone (or last) file's rest is in no event: run_pdr's
+    # b: -5..95 shifted by 5, then c: 0..30 shifted by 110 (the member stands still from 100 to 110 s);
+    # the 0.5 m walked after b's last event is one short event at the end of b (99.5 s), so c goes
+    # on from where b's track ended
+    assert [e.t_s for e in d["b"]] == [1.0, 99.0, 99.5, 111.0, 139.0]
+    assert [e.dy_m for e in d["b"]][2] == 0.5 and [e.dx_m for e in d["b"]][2] == 0.0
+    assert sum(e.dx_m for e in d["b"]) == 4.0 and sum(e.dy_m for e in d["b"]) == 4.5
     # the paths are in the events' frame (from (0, 0), whatever the track's origin): at each event
-    # the path is where the events so far put the member; the second file starts where the first
-    # file's events end, not where its track ended 0.5 m later
+    # the path is where the events so far put the member, and it goes on across the change of file
     pb = paths["b"]
     assert np.allclose(pb.at([0.0, 1.0, 99.0, 99.5]), [[0, 0], [2, 0], [2, 2], [2, 2.5]])
-    assert np.allclose(pb.at([105.0, 110.0, 111.0, 139.0]), [[2, 2.5], [2, 2], [4, 2], [4, 4]])
+    assert np.allclose(pb.at([105.0, 110.0, 111.0, 139.0]), [[2, 2.5], [2, 2.5], [4, 2.5], [4, 4.5]])
     # a 98 s "step" is a stop, then one step in its last second: no creeping while standing
     assert np.allclose(paths["a"].at([50.0, 98.0, 98.5]), [[2.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
 
