@@ -734,6 +734,7 @@ def member_dead_reckoning(scenario: Scenario, cell_m: float | None = None, progr
             progress(m.name, k, len(scenario.members))
         parts = scenario.member_recordings(m.name)
         events, part_paths, failed = [], [], False
+        at = np.zeros(2)  # where the member's events so far end (the frame of its path)
         start = m.start_xy_m if mask is not None else None
         if start is not None and not mask.is_walkable(*start):
             start = mask.nearest_walkable_xy(*start)
@@ -755,13 +756,14 @@ def member_dead_reckoning(scenario: Scenario, cell_m: float | None = None, progr
             # stands still between two files (no event), and each file's dead reckoning starts where the
             # previous one ended (displacements are relative, so nothing else is needed); the path is
             # in the frame of the events, each file's from where the events so far end
-            at = np.sum([[d.dx_m, d.dy_m] for d in events], axis=0) if events else np.zeros(2)
             part_paths.append(WalkedPath(res.track.t_s + offset_s, res.track.xy_m - res.track.xy_m[0] + at))
-            events += [replace(d, t_s=float(d.t_s) + offset_s) for d in res.displacements]
+            new = [replace(d, t_s=float(d.t_s) + offset_s) for d in res.displacements]
             if j < len(parts) - 1:  # the part of a cell walked after this file's last event
                 rest = remainder_event(res.track, res.displacements)
                 if rest is not None:
-                    events.append(replace(rest, t_s=float(rest.t_s) + offset_s))
+                    new.append(replace(rest, t_s=float(rest.t_s) + offset_s))
+            events += new
+            at = at + np.sum([[d.dx_m, d.dy_m] for d in new], axis=0) if new else at
         if failed:
             continue
         out[m.name] = events

@@ -134,20 +134,26 @@ def read_text(path) -> str:
     return decode(read_bytes(path), path)
 
 
+def whole_characters(head: bytes) -> bytes:
+    """The first bytes of a file without a character the byte limit cut in two (a UTF-16 byte, or
+    the start of a multi-byte UTF-8 character: it must not turn the whole head into Latin-1)."""
+    if detect_encoding(head)[0] != "utf-8":
+        return head[:-1] if len(head) % 2 else head
+    dec = codecs.getincrementaldecoder("utf-8")()
+    try:
+        dec.decode(head, final=False)
+    except UnicodeDecodeError:  # not UTF-8 anyway: decode() reads it as Latin-1
+        return head
+    return head[:len(head) - len(dec.getstate()[0])]
+
+
 def head_text(path, n_bytes: int = 65536) -> str:
     """First bytes of a file as text (for sniffing); checks empty/binary."""
     data = read_bytes(path, n_bytes)
-    codec = detect_encoding(data)[0]
-    if codec != "utf-8" and len(data) % 2:  # UTF-16 cut mid-character
+    if n_bytes is not None and len(data) == n_bytes:
+        data = whole_characters(data)
+    elif detect_encoding(data)[0] != "utf-8" and len(data) % 2:  # a whole file of odd length
         data = data[:-1]
-    elif codec == "utf-8" and n_bytes is not None and len(data) == n_bytes:
-        # a UTF-8 character cut by the limit must not turn the whole head into Latin-1
-        dec = codecs.getincrementaldecoder("utf-8")()
-        try:
-            dec.decode(data, final=False)
-            data = data[:len(data) - len(dec.getstate()[0])]
-        except UnicodeDecodeError:  # not UTF-8 anyway: decode() reads it as Latin-1
-            pass
     return decode(data, path)
 
 
@@ -305,9 +311,7 @@ class Bundle:
             data = self.read_bytes(member)[:n] if self.is_zip else read_bytes(self.path / member, n)
         except DamagedMemberError:  # (a password or an unknown compression stays an error: the whole archive has it)
             return ""
-        if detect_encoding(data)[0] != "utf-8" and len(data) % 2:
-            data = data[:-1]
-        text = decode_text(data, errors="replace")
+        text = decode_text(whole_characters(data), errors="replace")
         return text if text.strip() else ""
 
     def size(self, member: str) -> int:
