@@ -137,6 +137,7 @@ def smoothed_figure(result, floorplan, truth, path: Path) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 7.0))
     draw_floor(ax, floorplan)
+    drawn = 0
     for m, col in zip(result.members, _colours(len(result.members))):
         if truth is not None:
             tt, txy = truth.track(m)
@@ -150,12 +151,18 @@ def smoothed_figure(result, floorplan, truth, path: Path) -> Path:
         s = result.summaries[m]
         err = "" if s.median_smoothed_error_m is None else f", median error {s.median_smoothed_error_m:.1f} m"
         ax.plot(xy[:, 0], xy[:, 1], color=col, lw=1.6, label=f"{m}{err}")
+        drawn += 1
         fin = np.flatnonzero(np.isfinite(xy[:, 0]))
         ax.plot(xy[fin[0], 0], xy[fin[0], 1], marker="^", color=col, markeredgecolor="k")
         ax.plot(xy[fin[-1], 0], xy[fin[-1], 1], marker="s", color=col, markeredgecolor="k")
     ax.set_title("smoothed tracks, given the whole mission (▲ start, ■ end, shading: spread"
                  + ("; dashed: truth)" if truth is not None else ")"), fontsize=10)
-    ax.legend(loc="best", fontsize=8, framealpha=0.85)
+    if drawn:
+        ax.legend(loc="best", fontsize=8, framealpha=0.85)
+    else:  # no beacon round (--no-rss, or no beacons): the smoothed tracks have no point
+        ax.text(0.5, 0.5, "no smoothed track: it is placed at the beacon rounds, and there are none",
+                transform=ax.transAxes, ha="center", va="center", fontsize=9,
+                bbox=dict(facecolor="white", alpha=0.85, edgecolor="none"))
     fig.tight_layout()
     return _save(fig, path)
 

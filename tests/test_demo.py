@@ -125,3 +125,33 @@ def test_bundled_demo_scenario_is_valid():
     assert 4 <= len(sc.members) <= 6 and sc.truth is not None
     log, problems = parse_beacons_csv((DEMO_DIR / "beacons.csv").read_text())
     assert problems == [] and len(log) > 500
+
+
+def test_no_share_with_the_joint_engine_is_an_error(small_scenario, tmp_path, run_clips):
+    """The joint engine has no sharing to switch off: --no-share must not silently change nothing."""
+    out = tmp_path / "out"
+    code, _, err = run_clips("locate", small_scenario, "--out", out, "--no-share", "--no-figures", "--quiet")
+    assert code == 2 and err.startswith("error: ") and "--engine clips" in err and "Traceback" not in err
+    assert not out.exists()
+    code, _, err = run_clips("locate", small_scenario, "--out", out, "--engine", "clips", "--no-share",
+                             "--no-figures", "--quiet")
+    assert code == 0, err
+
+
+def test_demo_help_examples_and_outputs():
+    from clips_fusion.commands import demo
+
+    text = demo.__doc__ or ""
+    assert "smoothed.csv" in text
+    for line in text.splitlines():
+        if line.strip().startswith("clips locate") and "--no-share" in line:
+            assert "--engine clips" in line, line
+
+
+def test_no_rss_figures_give_no_matplotlib_warning(small_scenario, tmp_path, clips):
+    """Without beacons there is no smoothed track: smoothed.png says so, no 'No artists ... legend' warning."""
+    out = tmp_path / "out"
+    code, _, err = clips("locate", small_scenario, "--out", out, "--no-rss", "--quiet")
+    assert code == 0, err
+    assert (out / "smoothed.png").exists()
+    assert "legend" not in err, err

@@ -12,13 +12,14 @@ location and feasible-set sharing).
 
 It prints where each member is, when each converged and how far it had walked, the error
 against the truth, and where the pictures are.  DIR holds the same files as `clips locate`
-(positions.csv, candidates_*.png, tracks.png, fcr.png, errors.csv/.png, summary.json, run.json).
+(positions.csv, smoothed.csv/.png with the joint engine, candidates_*.png, tracks.png, fcr.png,
+errors.csv/.png, summary.json, run.json).
 
 Examples:
   clips demo
   clips demo --out /tmp/clips-demo --json
   clips demo --engine clips                                  # the paper's engine (about 10 s)
-  clips locate recordings/demo --out out/demo --no-share     # the same scenario without sharing
+  clips locate recordings/demo --out out/demo --engine clips --no-share   # the paper's engine without sharing
 """
 
 from __future__ import annotations

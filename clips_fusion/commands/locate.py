@@ -82,7 +82,8 @@ def add_arguments(parser) -> None:
                         help="a parameter of the joint engine (clips_fusion.joint.JointParams), repeatable; VALUE in "
                              "JSON: start_spacing_m=6, coarse_pairs=true, heading_offsets_deg=[-20,0,20]")
     parser.add_argument("--no-rss", action="store_true", help="ignore the beacons: dead-reckoning-only elimination (baseline)")
-    parser.add_argument("--no-share", action="store_true", help="no location / feasible-set sharing between members (baseline)")
+    parser.add_argument("--no-share", action="store_true", help="no location / feasible-set sharing between members "
+                        "(baseline of the paper's engine: with --engine clips)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (faster)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -234,6 +235,12 @@ def run(args) -> int:
     if joint_options and choose_engine(args.engine, len(scenario.members)) != "joint":
         raise ClipsError(f"--joint-option: the team has {len(scenario.members)} members, so --engine auto runs the "
                          f"paper's engine (joint up to {AUTO_JOINT_MAX_MEMBERS}); add --engine joint to use the joint engine")
+    if args.no_share and choose_engine(args.engine, len(scenario.members)) == "joint":
+        # the joint engine scores the whole team together: it has no location / feasible-set sharing to
+        # switch off, and would silently give the same result as without --no-share
+        raise ClipsError(f"--no-share switches off the sharing of the paper's engine, which the joint engine (what "
+                         f"--engine {args.engine} runs for this team of {len(scenario.members)}) does not have; "
+                         f"add --engine clips for the no-sharing baseline")
     try:
         settings = LocateSettings(
             round_s=args.round_s,
