@@ -165,6 +165,20 @@ def test_save_load_and_bad_files(tmp_path):
         RssMap.load(tmp_path / "other.npz")
 
 
+@pytest.mark.skipif(__import__("os").name != "posix", reason="file modes are POSIX")
+def test_saved_map_has_the_usual_file_mode(tmp_path):
+    """Written through mkstemp (0600), the map must end with 0666 less the umask, like every other output."""
+    import os
+
+    rmap = build_rssmap(rooms_and_corridors(20, 20, seed=2))
+    old = os.umask(0o022)
+    try:
+        path = rmap.save(tmp_path / "m.npz")
+    finally:
+        os.umask(old)
+    assert os.stat(path).st_mode & 0o777 == 0o644
+
+
 def test_cached_rssmap_reuses_the_file(tmp_path, monkeypatch):
     fp = rooms_and_corridors(20, 20, seed=4)
     first = cached_rssmap(fp, cache_dir=tmp_path)
