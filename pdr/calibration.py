@@ -53,7 +53,7 @@ import numpy as np
 
 from .errors import DataError, ProfileError
 from .recording import Recording
-from .stride import StrideProfile, StrideRow
+from .stride import STRIDE_MAX_M, STRIDE_MIN_M, StrideProfile, StrideRow
 
 
 @dataclass(frozen=True)
@@ -286,7 +286,8 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
     Raises
     ------
     DataError
-        A recording has neither waypoints nor a given distance, or no usable segment was found.
+        A recording has neither waypoints nor a given distance, ``distance_m`` in its detected steps is
+        not a plausible stride, or no usable segment was found.
     ProfileError
         A pooled row is implausible (e.g. a stride beyond 2.5 m).
     """
@@ -310,6 +311,13 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
         if distance_m is not None:
             if not (math.isfinite(distance_m) and distance_m > 0):
                 raise ValueError(f"distance_m must be > 0, got {distance_m!r}")
+            stride = float(distance_m) / len(steps.t_s)
+            if not STRIDE_MIN_M <= stride <= STRIDE_MAX_M:
+                # one lap per recording: say which walk does not fit the distance (a pooled row would not)
+                raise DataError(f"{distance_m:g} m in the {len(steps.t_s)} steps detected here is a stride of "
+                                f"{stride:.2f} m, outside the plausible {STRIDE_MIN_M:g}-{STRIDE_MAX_M:g} m; "
+                                f"--distance-m must be the length of each walk given (calibrate walks of other "
+                                f"lengths separately)", src)
             cad = float(np.nanmedian(smooth_cadence(steps.cadence_hz, smooth_steps)))
             all_laps.append(Lap(float(distance_m), len(steps.t_s), cad, rec.source))
             continue

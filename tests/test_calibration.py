@@ -76,6 +76,18 @@ def test_calibrate_known_distance_and_errors():
         calibrate_profile([w.recording], smooth_steps=0)
 
 
+def test_known_distance_that_does_not_fit_a_walk_names_it():
+    """One lap per recording: a --distance-m far from a walk's length names that walk (not a pooled row)."""
+    import dataclasses
+
+    w = synthesize_walk([(0, 0), (0, 50)], 1.3, seed=6, include=("accelerometer",))
+    short = synthesize_walk([(0, 0), (0, 12)], 1.3, seed=7, include=("accelerometer",))
+    other = dataclasses.replace(short.recording, source="short_walk.txt")
+    with pytest.raises(DataError, match=r"stride of \d+\.\d\d m, outside the plausible 0.2-2.5 m") as e:
+        calibrate_profile([w.recording, other], distance_m=50.0)
+    assert str(e.value).startswith("short_walk.txt: ") and "--distance-m" in str(e.value)
+
+
 def test_calibration_cadence_is_the_smoothed_one_the_pipeline_uses():
     from pdr.pipeline import smooth_cadence
     from pdr.steps import detect_steps_in
