@@ -449,6 +449,17 @@ class RssMap:
         if not path.exists():
             raise InputNotFoundError("no such RSS map file", path)
         try:
+            with open(path, "rb") as fh:
+                magic = fh.read(6)
+        except OSError as e:
+            raise FormatError(f"cannot read the RSS map ({e.strerror or e})", path) from None
+        if magic == b"\x93NUMPY":  # one array: a ray tracer's matrix, not an indexed map
+            raise FormatError("is a single .npy array, not an RSS map of `clips rssmap`; if it is a ray tracer's "
+                              "path-loss matrix, build the map with `clips rssmap FLOORPLAN --matrix FILE --out MAP.npz`",
+                              path)
+        if not magic.startswith(b"PK"):
+            raise FormatError("cannot read the RSS map (not an .npz archive); rebuild it with `clips rssmap`", path)
+        try:
             with np.load(path, allow_pickle=False) as z:
                 if "sorted_db" not in z.files or "rank" not in z.files:
                     raise FormatError(

@@ -195,6 +195,42 @@ def test_cached_rssmap_reuses_the_file(tmp_path, monkeypatch):
         cached_rssmap(fp, PathLossModel(wall_loss_db=6.0), cache_dir=tmp_path)
 
 
+def test_load_refuses_a_matrix_or_a_text_file_with_one_error(tmp_path):
+    """An .npy (a ray tracer's matrix) or any non-.npz file is a FormatError, never a TypeError traceback."""
+    np.save(tmp_path / "m.npy", np.zeros((3, 3)))
+    with pytest.raises(FormatError, match=r"m.npy: is a single .npy array.*--matrix"):
+        RssMap.load(tmp_path / "m.npy")
+    (tmp_path / "t.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(FormatError, match=r"t.csv: cannot read the RSS map \(not an .npz archive\)"):
+        RssMap.load(tmp_path / "t.csv")
+
+
+def test_scenario_with_a_ray_tracers_npy_matrix(tmp_path, small_scenario):
+    """scenario.toml's rssmap may name a ray tracer's .npy (N, N) matrix: clips locate reads it."""
+    import shutil
+    import warnings
+
+    from clips_fusion.locate import build_rssmap as scenario_rssmap
+    from clips_fusion.scenario import load_scenario
+
+    sc = tmp_path / "sc"
+    shutil.copytree(small_scenario, sc)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fp = load_scenario(sc).floorplan
+    L = model_pathloss_db(fp, dtype=np.float64) + 1.0
+    np.save(sc / "rt.npy", L)
+    toml = (sc / "scenario.toml").read_text()
+    (sc / "scenario.toml").write_text(toml.replace("\n[[members]]", '\nrssmap = "rt.npy"\n\n[[members]]', 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scenario = load_scenario(sc)
+    assert scenario.spec.rssmap is not None
+    m = scenario_rssmap(scenario)
+    assert m.n == fp.n_accessible
+    np.testing.assert_allclose(m.matrix(), L, atol=1e-3)
+
+
 def test_ray_tracer_files(tmp_path):
     fp = parse_text_grid(THREE_ROOMS)
     n = fp.n_accessible
