@@ -143,6 +143,7 @@ def test_demo_help_examples_and_outputs():
 
     text = demo.__doc__ or ""
     assert "smoothed.csv" in text
+    assert "with a --members or --seed" in " ".join(text.split())  # they generate a scenario, not only --regenerate
     for line in text.splitlines():
         if line.strip().startswith("clips locate") and "--no-share" in line:
             assert "--engine clips" in line, line

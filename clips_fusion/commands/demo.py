@@ -4,11 +4,12 @@ A team of five walks room-to-room routes through the bundled 96 m x 96 m test bu
 (recordings/floorplans/building48.txt).  Their phones' sensor signals come from the project's
 own gait synthesizer, their peer-to-peer beacons from the path-loss model plus 4 dB of noise, and
 the scenario carries the exact truth.  The scenario folder is recordings/demo/ (made by
-recordings/make_demo.py); when it is absent (or with --regenerate) it is generated into
-DIR/scenario/ first, in a few seconds.  Then it runs `clips locate` on it: dead reckoning, then,
-in time order, the beacon rounds and the walls scored by the team engine (the joint engine, which
---engine auto picks for a team of this size; --engine clips runs the paper's candidate cells with
-location and feasible-set sharing).
+recordings/make_demo.py); when it is absent, with --regenerate, or with a --members or --seed
+other than the bundled team's (5, 2026), it is generated into DIR/scenario/ first, in a few
+seconds.  Then it runs `clips locate` on it: dead reckoning, then, in time order, the beacon
+rounds and the walls scored by the team engine (the joint engine, which --engine auto picks for
+a team of this size; --engine clips runs the paper's candidate cells with location and
+feasible-set sharing).
 
 It prints where each member is, when each converged and how far it had walked, the error
 against the truth, and where the pictures are.  DIR holds the same files as `clips locate`
@@ -35,8 +36,8 @@ HELP = "run the whole job on the bundled synthetic team (start here)"
 def add_arguments(parser) -> None:
     parser.add_argument("--out", metavar="DIR", default="clips-demo", help="output folder (default: ./clips-demo)")
     parser.add_argument("--regenerate", action="store_true", help="generate the scenario into DIR/scenario/ instead of using recordings/demo/")
-    parser.add_argument("--members", type=int, default=5, metavar="N", help="team size when generating (2-8, default 5)")
-    parser.add_argument("--seed", type=int, default=2026, help="random seed when generating (default 2026)")
+    parser.add_argument("--members", type=int, default=5, metavar="N", help="team size (2-8, default 5); another size generates the scenario")
+    parser.add_argument("--seed", type=int, default=2026, help="random seed (default 2026); another seed generates the scenario")
     parser.add_argument("--engine", choices=("auto", "clips", "joint"), default="auto",
                         help="team engine, as in clips locate (default auto: joint for teams of up to 8, which the "
                              "demo's are; clips: the paper's candidate cells)")
