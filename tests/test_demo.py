@@ -156,3 +156,6 @@ def test_no_rss_figures_give_no_matplotlib_warning(small_scenario, tmp_path, cli
     assert code == 0, err
     assert (out / "smoothed.png").exists()
     assert "legend" not in err, err
+    code, text, err = clips("locate", small_scenario, "--out", tmp_path / "out2", "--no-rss", "--no-figures")
+    assert code == 0 and "positions:" in text, err
+    assert "smoothed.csv" not in text  # the summary does not point at a header-only file

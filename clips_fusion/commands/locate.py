@@ -183,7 +183,7 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
         lines.append(f"{m}: {where}, {conv}; walked {s.distance_walked_m:.0f} m{err}")
     from clips_fusion.plots_locate import candidates_file
 
-    smoothed = bool(getattr(result, "smoothed", None))
+    smoothed = any(len(tr.t_s) for tr in (getattr(result, "smoothed", None) or {}).values())  # none without beacon rounds
     figs = ([candidates_file(m) for m in result.members] + ["tracks.png"] + (["smoothed.png"] if smoothed else [])
             + ["fcr.png"] + (["errors.png"] if truth else []))
     lines.append(f"positions: {out_dir / 'positions.csv'}" + (f" (online), {out_dir / 'smoothed.csv'} (whole mission)" if smoothed else ""))

@@ -226,7 +226,7 @@ def run(args) -> int:
         tr = res.track
         print(f"{rec.source or rec.format}: {rec.format}, {rec.duration_s:.1f} s")
         print(f"  {summ['steps']} steps at {cad}, {res.distance_m:.1f} m walked ({stride})")
-        print(f"  {summ['turns']} turns, heading from {'none' if res.heading is None else res.heading.source}")
+        print(f"  {summ['turns']} turn{'' if summ['turns'] == 1 else 's'}, heading from {'none' if res.heading is None else res.heading.source}")
         if res.map_matched is not None:
             mt = res.map_matched
             print(f"  map-matched on {args.floorplan}: heading offset {mt.heading_offset_deg[-1]:+.1f}°, stride scale "
