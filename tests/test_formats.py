@@ -605,3 +605,16 @@ def test_unzipped_wrapper_folder_stands_for_its_one_export(tmp_path):
     write_oxford(tmp_path / "ox" / "Pixel_Jamie_Hard_InHand_1")
     rec, _ = _quiet_load(tmp_path / "ox")
     assert rec.format == "oxford" and rec.truth.step_count == 9
+
+
+def test_column_overrides_on_another_loggers_file_name_its_format(tmp_path):
+    """--columns/--units make a file a generic CSV; on an ILC file (whose columns are known) the error
+    names its format and says what to do, instead of a generic CSV's 'more fields than the header'."""
+    p = tmp_path / "walk.txt"
+    write_ilc(p)
+    with pytest.raises(FormatError, match="'ilc' format.*drop --columns/--units.*--format csv"):
+        load_recording(p, columns={"time": "ts"})
+    csv = tmp_path / "log.csv"
+    csv.write_text("ts,ax,ay,az\n" + "".join(f"{k * 0.02:.2f},0,0,9.8\n" for k in range(50)))
+    rec = load_recording(csv, columns={"time": "ts", "x": "ax", "y": "ay", "z": "az"})
+    assert len(rec.sensors["accelerometer"]) == 50

@@ -230,8 +230,17 @@ def load_recording(
         lone = _lone_file(p, forced=format is not None)
         if lone is not None and (format is not None or _detect_bundle(C.Bundle(p)) is None):
             p = lone
+    if format is None and (columns or units) and p.is_file() and not C.looks_like_zip(p):
+        try:  # the overrides make it a generic CSV, unless it is plainly another logger's file
+            seen = detect_format(p)
+        except ClipsError:
+            seen = generic_csv.NAME
+        if seen != generic_csv.NAME:
+            raise FormatError(f"this file is in the {seen!r} format, whose columns are known: drop --columns/--units "
+                              "(they apply to the generic 'csv' format only), or give --format csv to read it as one anyway", p)
+        format = generic_csv.NAME
     if format is None:
-        format = generic_csv.NAME if (columns or units) and p.is_file() and not C.looks_like_zip(p) else detect_format(p)
+        format = detect_format(p)
     if format not in _LOADERS:
         raise FormatError(f"unknown format {format!r}; use one of: {_known()}", p)
     if (columns or units) and format != generic_csv.NAME:
