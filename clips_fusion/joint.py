@@ -94,7 +94,8 @@ LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
 
 __all__ = ["JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
-           "team_bp", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells"]
+           "team_bp", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells",
+           "duplicate_groups", "merge_duplicates", "merge_duplicates_reference"]
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,18 @@ class JointParams:
         walls and beacons (None: one cell; 0: off).
     branch_scales, branch_scale_sigma : the children's stride-scale factors (κ → κ·f; the product
         with the offsets) and the σ of the N(0, σ²) prior on log f.
+    merge_duplicates_m, branch_parents_factor : at each re-anchoring, children that will move alike
+        from then on (the same position to ``merge_duplicates_m``, the same δ to 1° and κ to 0.01:
+        a parent's jitter child lands where its neighbour's δ child stands) are merged into one
+        (:func:`merge_duplicates`: the best one's past, the group's summed probability), and up to
+        ``branch_parents_factor`` × ``max_hypotheses`` / K parents branch before the merge and the
+        cap (None: no merging, ``max_hypotheses`` / K parents).  On ILC after 45 m walked 40-65 %
+        of a member's hypotheses are such copies.  Measured in the tenth session and not the default
+        (README): with stride-scale children (0.95 / 1 / 1.05, σ 0.05; a phone's static stride is
+        10-25 % off for some ILC walkers, and a track 10 % short lags 4-5 m behind after 50 m of
+        corridor) more members keep their truth, but the goals do not move on ILC and fewer members
+        converge on the synthetic floors; merging alone prunes harder (a merged copy's summed
+        probability lifts the best, and ``prune_nats`` counts from it) and loses members.
     wall_likelihood : ε_w, the weight of a step through a wall (soft: plans omit doors).
     sigma_db, outlier : σ and ε of the beacon likelihood.
     max_pathloss_db : m_max (None: beacons not heard are no evidence).
@@ -192,6 +205,8 @@ class JointParams:
     branch_sigma_deg: float = 8.0
     branch_scales: tuple[float, ...] = (1.0,)
     branch_scale_sigma: float = 0.04
+    merge_duplicates_m: float | None = None
+    branch_parents_factor: float = 1.0
     wall_likelihood: float = 0.3
     sigma_db: float = 6.0
     outlier: float = 0.05
@@ -243,6 +258,10 @@ class JointParams:
             raise ValueError(f"branch_jitter_m = {self.branch_jitter_m!r} must be in [0, 10] m or None (one cell)")
         if self.start_spacing_m is not None and not (math.isfinite(self.start_spacing_m) and self.start_spacing_m > 0):
             raise ValueError(f"start_spacing_m = {self.start_spacing_m!r} must be a positive number of metres or None")
+        if self.merge_duplicates_m is not None and not (math.isfinite(self.merge_duplicates_m) and 0 < self.merge_duplicates_m <= 10):
+            raise ValueError(f"merge_duplicates_m = {self.merge_duplicates_m!r} must be in (0, 10] m or None (no merging)")
+        if not (math.isfinite(self.branch_parents_factor) and 1 <= self.branch_parents_factor <= 10):
+            raise ValueError(f"branch_parents_factor = {self.branch_parents_factor!r} must be in [1, 10]")
         if self.bp_edge_weight is not None and not (math.isfinite(self.bp_edge_weight) and 0.05 <= self.bp_edge_weight <= 1.0):
             raise ValueError(f"bp_edge_weight = {self.bp_edge_weight!r} must be in [0.05, 1] or None (2/n)")
         if self.shift_max_m is not None and not (math.isfinite(self.shift_max_m) and self.shift_max_m > 0):
@@ -288,6 +307,68 @@ def _rotate(dxy: np.ndarray, delta_rad: np.ndarray) -> np.ndarray:
     """Rotate vectors (…, 2) clockwise by δ (a heading offset: heading θ → θ + δ)."""
     c, s = np.cos(delta_rad), np.sin(delta_rad)
     return np.stack([c * dxy[..., 0] + s * dxy[..., 1], -s * dxy[..., 0] + c * dxy[..., 1]], axis=-1)
+
+
+def duplicate_groups(xy_m: np.ndarray, delta_rad: np.ndarray, scale: np.ndarray, merge_m: float,
+                     merge_deg: float = 1.0, merge_scale: float = 0.01) -> np.ndarray:
+    """Label hypotheses that will move alike from now on: the same position to ``merge_m``, the
+    same heading offset δ to ``merge_deg`` and the same stride scale κ to ``merge_scale`` (a
+    quantised key; returns one group label per hypothesis, 0 .. G-1)."""
+    xy = np.asarray(xy_m, float).reshape(-1, 2)
+    key = np.stack([np.floor(xy[:, 0] / merge_m), np.floor(xy[:, 1] / merge_m),
+                    np.round(np.degrees(np.asarray(delta_rad, float)) / merge_deg),
+                    np.round(np.asarray(scale, float) / merge_scale)], axis=1)
+    return np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def merge_duplicates(groups: np.ndarray, unary: np.ndarray, belief: np.ndarray | None = None):
+    """Merge each group of hypotheses into one: ``(rep, unary, belief)``.
+
+    ``rep`` is, for each group, its member of the highest score (the belief if given, else the
+    unary; the first on a tie), whose past (histories, pair rows, messages) the merged hypothesis
+    keeps; its unary (and belief) is the group's log-sum-exp, ``log Σ_{h∈g} exp u_h``, so the
+    group's probability mass is kept (its members' futures are one; their pasts, which the pair
+    matrices hold, are the best one's: an approximation where they differ).  ``rep`` sorted, the
+    merged scores in its order."""
+    g = np.asarray(groups).reshape(-1)
+    u = np.asarray(unary, float).reshape(-1)
+    score = u if belief is None else np.asarray(belief, float).reshape(-1)
+    order = np.lexsort((-score, g))  # by group, best first
+    first = order[np.r_[True, g[order][1:] != g[order][:-1]]]
+    rep = np.sort(first)
+    gid = g[rep]
+
+    def lse(v):
+        top = np.full(g.max() + 1, -np.inf)
+        np.maximum.at(top, g, v)
+        tot = np.zeros(g.max() + 1)
+        np.add.at(tot, g, np.exp(v - top[g]))
+        return (top + np.log(tot))[gid]
+
+    return rep, lse(u), None if belief is None else lse(np.asarray(belief, float).reshape(-1))
+
+
+def merge_duplicates_reference(groups, unary, belief=None):
+    """Reference only: :func:`merge_duplicates` as a plain loop over the groups."""
+    g = [int(v) for v in np.asarray(groups).reshape(-1)]
+    u = [float(v) for v in np.asarray(unary).reshape(-1)]
+    b = None if belief is None else [float(v) for v in np.asarray(belief).reshape(-1)]
+    score = u if b is None else b
+    members: dict[int, list[int]] = {}
+    for i, gi in enumerate(g):
+        members.setdefault(gi, []).append(i)
+    reps, uu, bb = [], [], []
+    for idx in members.values():
+        best = idx[0]
+        for i in idx[1:]:
+            if score[i] > score[best]:
+                best = i
+        reps.append(best)
+        uu.append(math.log(sum(math.exp(u[i] - max(u[j] for j in idx)) for i in idx)) + max(u[j] for j in idx))
+        if b is not None:
+            bb.append(math.log(sum(math.exp(b[i] - max(b[j] for j in idx)) for i in idx)) + max(b[j] for j in idx))
+    order = np.argsort(reps, kind="stable")
+    return (np.asarray(reps, int)[order], np.asarray(uu)[order], None if b is None else np.asarray(bb)[order])
 
 
 def segment_hits_wall(floorplan: FloorPlan, a_xy_m: np.ndarray, b_xy_m: np.ndarray, step_m: float | None = None) -> np.ndarray:
@@ -708,7 +789,8 @@ class JointTeamLocalizer:
         K = len(rel)
         score = h.unary if m.belief is None else m.belief
         limit = pr.max_hypotheses * (1 if m.paired else 4)
-        keep = self._cap(m, np.arange(len(score)), score, max(1, limit // K))
+        n_parents = limit // K if pr.merge_duplicates_m is None else int(limit * pr.branch_parents_factor) // K
+        keep = self._cap(m, np.arange(len(score)), score, max(1, n_parents))
         h = h.take(keep)
         parent = np.repeat(np.arange(len(keep)), K)
         delta = np.tile(rel, len(keep)) + (h.delta[parent] if relative else 0.0)
@@ -719,12 +801,20 @@ class JointTeamLocalizer:
         cell = np.where(cell >= 0, cell, h.cell[parent])
         prior = np.tile(log_prior, len(keep))
         parent, delta, scale, xy, cell, prior = parent[ok], delta[ok], scale[ok], xy[ok], cell[ok], prior[ok]
+        unary = h.unary[parent] + prior
+        belief = None if m.belief is None else m.belief[keep][parent] + prior
+        if pr.merge_duplicates_m is not None:
+            groups = duplicate_groups(xy, delta, scale, pr.merge_duplicates_m)
+            rep, unary, belief = merge_duplicates(groups, unary, belief)
+            if len(rep) > limit:  # the best `limit` by the member's score
+                best = np.sort(np.argsort(-(unary if belief is None else belief), kind="stable")[:limit])
+                rep, unary, belief = rep[best], unary[best], None if belief is None else belief[best]
+            parent, delta, scale, xy, cell = parent[rep], delta[rep], scale[rep], xy[rep], cell[rep]
         m.hyps = _Hyps(anchor_xy=xy, anchor_p=np.tile(m.p, (len(parent), 1)), delta=delta, scale=scale,
-                       unary=h.unary[parent] + prior, xy=xy, cell=cell, hist=h.hist[parent], hist_xy=h.hist_xy[parent],
+                       unary=unary, xy=xy, cell=cell, hist=h.hist[parent], hist_xy=h.hist_xy[parent],
                        hist_lead=h.hist_lead[parent])
         self._reindex(m.name, keep[parent])
-        if m.belief is not None:
-            m.belief = m.belief[keep][parent] + prior
+        m.belief = belief
         m.walked_at_branch_m = m.walked_m
 
     def beacon_round(self, t_s: float, pathloss_db: Mapping[str, Mapping[str, float]]) -> dict:

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from clips_fusion.demo_scenario import FLOORPLANS, simulate_beacons, team_routes
 from clips_fusion.floorplan import load_floorplan, parse_text_grid
 from clips_fusion.joint import (JointParams, JointTeamLocalizer, ancestral_mean, ancestral_mean_reference, diverse_top,
+                                duplicate_groups, merge_duplicates, merge_duplicates_reference,
                                 segment_hits_wall, segment_hits_wall_reference, start_cells, team_bp)
 from clips_fusion.locate import EVENT_DISPLACEMENT, merge_events
 from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
@@ -43,6 +44,10 @@ def test_params_are_validated():
         JointParams(bp_edge_weight=0.0)
     with pytest.raises(ValueError, match="cap_block_m"):
         JointParams(cap_block_m=-1.0)
+    with pytest.raises(ValueError, match="merge_duplicates_m"):
+        JointParams(merge_duplicates_m=0.0)
+    with pytest.raises(ValueError, match="branch_parents_factor"):
+        JointParams(branch_parents_factor=0.5)
 
 
 @pytest.mark.parametrize("plan", ["small", "building48", "corridors48"])
@@ -242,7 +247,7 @@ def test_branching_adds_position_children_except_into_walls(cell):
     xy0 = PLAN.cell_xy_m[cell]
     steps = np.array([[2.0, 0.0], [-2.0, 0.0], [0.0, 2.0], [0.0, -2.0]])
     open_ = [s for s in steps if PLAN.cell_index_at_xy((xy0 + s)[None, :])[0] >= 0]
-    n_delta = len(eng.params.branch_offsets_deg)
+    n_delta = len(eng.params.branch_offsets_deg) * len(eng.params.branch_scales)  # δ x κ children
     assert len(m.hyps) == n_delta + len(open_)
     moved = m.hyps.xy - xy0
     assert np.allclose(moved[:n_delta], 0.0)
@@ -253,6 +258,60 @@ def test_branching_adds_position_children_except_into_walls(cell):
     off.set_position("a", cell)
     off._regrid(off.members["a"], relative=True)
     assert len(off.members["a"].hyps) == n_delta
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 5), st.floats(-30, 5), st.floats(-30, 5)), min_size=1, max_size=40),
+       st.booleans())
+def test_merge_duplicates_agrees_with_the_reference(rows, with_belief):
+    g = np.array([r[0] for r in rows])
+    g = np.unique(g, return_inverse=True)[1]  # labels 0 .. G-1, as duplicate_groups gives them
+    u = np.array([r[1] for r in rows])
+    b = np.array([r[2] for r in rows]) if with_belief else None
+    rep, mu, mb = merge_duplicates(g, u, b)
+    r_rep, r_mu, r_mb = merge_duplicates_reference(g, u, b)
+    assert np.array_equal(rep, r_rep)
+    assert np.allclose(mu, r_mu)
+    assert (mb is None) == (r_mb is None) and (mb is None or np.allclose(mb, r_mb))
+    assert sorted(g[rep]) == list(range(g.max() + 1))  # one per group
+
+
+def test_duplicate_groups_key_on_position_offset_and_scale():
+    xy = np.array([[0.1, 0.1], [0.4, 0.2], [0.6, 0.2], [0.1, 0.1], [0.1, 0.1]])
+    delta = np.radians([0.0, 0.0, 0.0, 5.0, 0.0])
+    scale = np.array([1.0, 1.0, 1.0, 1.0, 1.05])
+    g = duplicate_groups(xy, delta, scale, 0.5)
+    assert g[0] == g[1] and len(set(g)) == 4  # 0 and 1 share a 0.5 m square, δ and κ; the others differ in one
+
+
+def test_a_reanchoring_merges_children_that_will_move_alike():
+    """Two hypotheses a cell apart with one δ and κ: the western one's child one cell east stands
+    where the eastern one's unmoved child stands.  The re-anchoring keeps one of them, with the
+    pair's summed probability, so no probability is lost and no two hypotheses are copies."""
+    from scipy.special import logsumexp
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    west = next(c for c in range(PLAN.n_accessible)
+                if PLAN.cell_index_at_xy((PLAN.cell_xy_m[c] + [2.0, 0.0])[None, :])[0] >= 0)
+    east = int(PLAN.cell_index_at_xy((PLAN.cell_xy_m[west] + [2.0, 0.0])[None, :])[0])
+    masses = {}
+    for merge in (0.5, None):
+        eng = JointTeamLocalizer(PLAN, rmap, JointParams(heading_offsets_deg=(0.0,), merge_duplicates_m=merge))
+        eng.join("a")
+        eng.set_position("a", west)
+        m = eng.members["a"]
+        m.hyps = m.hyps.take(np.array([0, 0]))
+        m.hyps.xy = m.hyps.anchor_xy = PLAN.cell_xy_m[[west, east]].astype(float)
+        m.hyps.cell = np.array([west, east])
+        m.hyps.unary = np.log([0.25, 0.75])
+        eng._regrid(m, relative=True)
+        g = duplicate_groups(m.hyps.xy, m.hyps.delta, m.hyps.scale, 0.5)
+        masses[merge] = (len(m.hyps), len(set(g.tolist())), float(logsumexp(m.hyps.unary)))
+    n_merged, n_distinct, mass = masses[0.5]
+    n_plain, n_plain_distinct, plain_mass = masses[None]
+    assert n_merged == n_distinct == n_plain_distinct < n_plain  # the copies are gone, nothing else
+    assert n_plain - n_merged == 2  # west's east child = east's unmoved child, and east's west child = west's
+    assert mass == pytest.approx(plain_mass)  # the probability of the copies is kept
 
 
 @pytest.fixture(scope="module")
