@@ -183,6 +183,13 @@ class JointParams:
         80-85 % within 3 m for tens of metres with an error of about 1 m.
     candidate_mass : the reported candidate cells (``n_candidates``, the FCR) are the fewest cells
         holding this share of the belief (0.9, as the paper's engine reports them).
+    release_on_jump : a converged member is released when its reported centre moves farther than
+        it can have walked since the previous update (1.5 × the distance walked, plus
+        ``release_radius_m`` and a cell): its belief has left the fix for another place (the
+        hypotheses at the fix died at a wall), which must be earned again (hold and shift check).
+        Without it the credible radius alone releases, and a fix that teleports 100 m onto a
+        small, tight set stays "converged" (ILC area team 1, seed 1, member w3: 12.7 m off, then
+        118 m at its last event).
     beacons_at_round : score a round's beacons where each hypothesis is at the round
         (:meth:`JointTeamLocalizer.walked_since`: its last event's position plus the part of a cell
         walked since, a cell in a wall falling back to the event's), and the rigid-shift check's
@@ -231,6 +238,7 @@ class JointParams:
     converge_hold: int = 3
     release_radius_m: float = 5.0
     beacons_at_round: bool = False
+    release_on_jump: bool = True
 
     def __post_init__(self):
         if not self.heading_offsets_deg or not all(math.isfinite(d) and -90 <= d <= 90 for d in self.heading_offsets_deg):
@@ -609,6 +617,8 @@ class _JMember:
     anchored: bool = False  # placed on a known position (set_position)
     shift_failed_at_m: float | None = None  # walked when the rigid-shift check last failed
     distance_at_convergence_m: float | None = None
+    fix_xy: np.ndarray | None = None  # while converged: the reported centre at the last update (release_on_jump)
+    fix_walked_m: float = 0.0  # and the distance walked then
     heard: int = 0
     n_scans: int = 0
 
@@ -1099,10 +1109,15 @@ class JointTeamLocalizer:
 
     def _update_convergence(self, m: _JMember) -> None:
         pr = self.params
-        *_, radius = self._summary_of(m)
+        *_, centre, _, radius = self._summary_of(m)
+        centre = np.asarray(centre, float)
         if m.latched:
-            if radius > pr.release_radius_m:
-                m.latched, m.hold = False, 0
+            jumped = (pr.release_on_jump and m.fix_xy is not None and float(np.hypot(*(centre - m.fix_xy)))
+                      > pr.release_radius_m + self.floorplan.cell_m + 1.5 * (m.walked_m - m.fix_walked_m))
+            if radius > pr.release_radius_m or jumped:
+                m.latched, m.hold, m.fix_xy = False, 0, None
+            else:
+                m.fix_xy, m.fix_walked_m = centre, m.walked_m
             return
         m.hold = m.hold + 1 if radius <= pr.converge_radius_m else 0
         if m.hold >= pr.converge_hold:
@@ -1115,6 +1130,7 @@ class JointTeamLocalizer:
                     m.shift_failed_at_m = m.walked_m
                     return
             m.latched = True
+            m.fix_xy, m.fix_walked_m = centre, m.walked_m
             if m.distance_at_convergence_m is None:
                 m.distance_at_convergence_m = m.walked_m
 

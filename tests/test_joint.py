@@ -628,3 +628,29 @@ def test_smoothed_tracks_place_the_whole_walk_before_the_members_converged(team_
         assert np.median(err[before]) <= 2.5, (n, np.median(err[before]))
         assert np.median(err) <= 2.0, (n, np.median(err))
         assert np.all(np.isfinite(tr.spread_m[inside]))
+
+
+@pytest.mark.parametrize("release_on_jump", [True, False])
+def test_a_fix_that_jumps_farther_than_the_walk_is_released(release_on_jump):
+    """A converged member whose belief leaves the fix for a place it cannot have walked to (its
+    hypotheses there died) is converged no more: the new place has to be earned again."""
+    fp = load_floorplan(FLOORPLANS / "building48.txt")
+    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    eng = JointTeamLocalizer(fp, rmap, JointParams(heading_offsets_deg=(0.0,), shift_check=False,
+                                                   release_on_jump=release_on_jump))
+    eng.join("a")
+    here = fp.n_accessible // 2
+    far = int(np.argmax(np.hypot(*(fp.cell_xy_m - fp.cell_xy_m[here]).T)))
+    eng.set_position("a", here)
+    step = lambda k: eng.displacement("a", Displacement(float(k), 0.0, 0.0, ((0.04, 0.0), (0.0, 0.04))))
+    for k in range(1, 4):
+        st_ = step(k)
+    assert st_.converged
+    m = eng.members["a"]
+    m.hyps.anchor_xy = fp.cell_xy_m[[far]].astype(float)  # the belief now sits 60+ m away, as tight as before
+    m.hyps.cell = np.array([far])
+    st_ = step(4)
+    assert np.hypot(*(np.array(st_.centre_xy_m) - fp.cell_xy_m[far])) < 1.0
+    assert st_.converged is (not release_on_jump)
+    if release_on_jump:  # held there, it converges again after the usual hold
+        assert [step(k).converged for k in range(5, 8)] == [False, False, True]
