@@ -88,7 +88,7 @@ from scipy.special import ndtr
 from pdr.displacement import Displacement
 
 from .floorplan import FloorPlan
-from .team import MemberState
+from .team import MemberState, jumped_from_fix
 
 LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
@@ -617,7 +617,7 @@ class _JMember:
     anchored: bool = False  # placed on a known position (set_position)
     shift_failed_at_m: float | None = None  # walked when the rigid-shift check last failed
     distance_at_convergence_m: float | None = None
-    fix_xy: np.ndarray | None = None  # while converged: the reported centre at the last update (release_on_jump)
+    fix_xy: tuple[float, float] | None = None  # while converged: the reported centre at the last update (release_on_jump)
     fix_walked_m: float = 0.0  # and the distance walked then
     heard: int = 0
     n_scans: int = 0
@@ -1110,10 +1110,9 @@ class JointTeamLocalizer:
     def _update_convergence(self, m: _JMember) -> None:
         pr = self.params
         *_, centre, _, radius = self._summary_of(m)
-        centre = np.asarray(centre, float)
         if m.latched:
-            jumped = (pr.release_on_jump and m.fix_xy is not None and float(np.hypot(*(centre - m.fix_xy)))
-                      > pr.release_radius_m + self.floorplan.cell_m + 1.5 * (m.walked_m - m.fix_walked_m))
+            jumped = pr.release_on_jump and jumped_from_fix(m.fix_xy, m.fix_walked_m, centre, m.walked_m,
+                                                            pr.release_radius_m + self.floorplan.cell_m)
             if radius > pr.release_radius_m or jumped:
                 m.latched, m.hold, m.fix_xy = False, 0, None
             else:

@@ -66,6 +66,7 @@ The path losses come from the model map itself (no noise); cy, who walks, conver
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from collections.abc import Mapping
 
@@ -164,6 +165,20 @@ class _Member:
     dr_xy_m: tuple[float, float] = (0.0, 0.0)  # pairwise mode: dead-reckoned position, own frame
     acc: CandidateState | None = None  # pairwise + anchor_accumulate: walk, map and the known anchors' beacons
     known: bool = False  # placed by set_position and converged ever since: a trusted anchor
+    fix_xy_m: tuple[float, float] | None = None  # while latched: the cluster centre at the last commit
+    fix_walked_m: float = 0.0  # and the distance walked then
+
+
+def jumped_from_fix(fix_xy_m, fix_walked_m: float, centre_xy_m, walked_m: float, slack_m: float,
+                    speed_factor: float = 1.5) -> bool:
+    """A converged member's estimate moved farther than it can have walked: ``|c − c_fix| >
+    slack + speed_factor · (walked − walked_fix)`` (the belief left the fix, e.g. every candidate
+    there died at a wall and the set was re-seeded elsewhere: a new place, which has to be earned
+    again).  False when either centre is unknown."""
+    if fix_xy_m is None or centre_xy_m is None:
+        return False
+    jump = math.hypot(centre_xy_m[0] - fix_xy_m[0], centre_xy_m[1] - fix_xy_m[1])
+    return jump > slack_m + speed_factor * max(0.0, walked_m - fix_walked_m)
 
 
 class TeamLocalizer:
@@ -785,9 +800,14 @@ class TeamLocalizer:
                 latched = bool(cl.radius_m <= self.release_radius_m)
             else:
                 latched = bool(cl.n_components == 1 and cl.spread_m <= self.release_radius_m)
+            if latched and jumped_from_fix(m.fix_xy_m, m.fix_walked_m, cl.centre_xy_m, new.distance_walked_m,
+                                           self.release_radius_m + self.floorplan.cell_m):
+                latched, streak = False, 0  # the candidates left the fix for a place it cannot have walked to
         else:
             latched = streak >= self.converge_hold
-        m = replace(m, streak=streak, latched=latched, known=m.known and latched)
+        fix = cl.centre_xy_m if latched else None
+        m = replace(m, streak=streak, latched=latched, known=m.known and latched, fix_xy_m=fix,
+                    fix_walked_m=new.distance_walked_m)
         self._set(member, m)
         s = self.state(member)
         if s.converged and m.distance_at_convergence_m is None:

@@ -13,7 +13,7 @@ from clips_fusion.candidates import EliminationParams
 from clips_fusion.floorplan import parse_text_grid
 from clips_fusion.metrics import is_hit
 from clips_fusion.rssmap import PathLossModel, RssMap, model_pathloss_db
-from clips_fusion.team import TeamLocalizer
+from clips_fusion.team import TeamLocalizer, jumped_from_fix
 from pdr.displacement import Displacement
 from pdr.errors import ClipsWarning
 
@@ -312,3 +312,12 @@ def test_team_mates_in_one_cell_match_only_with_capacity_2(capacity):
         assert feas["b"].matched == 1 and list(feas["b"].points) == [v]
     with pytest.raises(ValueError, match="cell_capacity = 0 must be an integer >= 1"):
         TeamLocalizer(PLAN, RMAP, cell_capacity=0)
+
+
+def test_a_fix_jumps_only_farther_than_the_member_can_have_walked():
+    """The release rule of both engines: the centre may move with the walk (x 1.5) plus a slack."""
+    assert not jumped_from_fix((0.0, 0.0), 10.0, (6.0, 0.0), 10.0, 7.0)  # within the slack
+    assert jumped_from_fix((0.0, 0.0), 10.0, (8.0, 0.0), 10.0, 7.0)  # beyond it, not walking
+    assert not jumped_from_fix((0.0, 0.0), 10.0, (9.0, 0.0), 12.0, 7.0)  # 2 m walked: 10 m allowed
+    assert jumped_from_fix((0.0, 0.0), 10.0, (100.0, 50.0), 14.0, 7.0)  # a re-seed 110 m away
+    assert not jumped_from_fix(None, 0.0, (100.0, 0.0), 0.0, 7.0) and not jumped_from_fix((0.0, 0.0), 0.0, None, 0.0, 7.0)
