@@ -285,3 +285,13 @@ def test_cli_errors(tmp_path, run_clips):
     assert code == 2 and "wall_loss_db = -2.0 must be >= 0" in err
     code, _, err = run_clips("rssmap", tmp_path / "none.txt", "--out", tmp_path / "m.npz")
     assert code == 2 and "no such floor-plan file" in err
+
+
+def test_cli_progress_into_a_log_has_no_carriage_returns(tmp_path, run_clips):
+    """Progress to a file or pipe (not a terminal) is a few plain lines, not a redrawn bar."""
+    src = tmp_path / "floor.txt"
+    src.write_text(THREE_ROOMS)
+    code, _, err = run_clips("rssmap", src, "--out", tmp_path / "map.npz")
+    assert code == 0
+    assert "\r" not in err and "100%" in err
+    assert len(err.splitlines()) <= 20

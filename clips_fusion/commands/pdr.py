@@ -13,7 +13,9 @@ where the walker goes (hand-held); give --placement-offset-deg for a fixed offse
 Map-aided (--floorplan F --start-xy X,Y): the walk is matched to the walkable area of floor plan F
 (any plan `clips rssmap` reads: text grid, image, ILC geojson_map.json) with a particle filter
 that learns the walk's heading offset and stride scale from the walls it cannot cross (no position
-fixes).  The track then starts at X,Y in the plan's frame (metres; ILC: the waypoints' frame), and
+fixes).  The track then starts at X,Y in the plan's frame (metres; ILC: the waypoints' frame; the
+filter takes the start as known to about 1 m, so the matched track's first row may lie up to
+about a metre from it), and
 trajectory.csv, the displacement events and the distance are the matched ones.  GeoJSON and
 images are rasterised at --map-cell-m (default 0.5 m; cell centres tested); a text grid keeps its
 own cells (--map-cell-m is then its cell size, default 2 m).  Give an image's scale with --pixel-m
@@ -79,7 +81,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--floorplan", metavar="F", default=None,
                         help="map-aided dead reckoning on this floor plan (text grid, image, ILC geojson_map.json); needs --start-xy")
     parser.add_argument("--start-xy", metavar="X,Y", default=None,
-                        help="where the walk starts on the floor plan, metres (x east, y north, the plan's frame)")
+                        help="where the walk starts on the floor plan, metres (x east, y north, the plan's frame; known to about 1 m)")
     parser.add_argument("--map-cell-m", type=float, default=None,
                         help="raster cell of the floor plan for matching (GeoJSON, image: default 0.5 m; text grid: its cell size, default 2 m)")
     parser.add_argument("--pixel-m", type=float, default=None, help="image floor plans: metres per pixel")

@@ -61,14 +61,23 @@ def add_arguments(parser) -> None:
 
 
 class _Progress:
-    """A one-line progress bar on stderr."""
+    """A one-line progress bar on stderr (a terminal); into a file or pipe, a line per quarter of each stage."""
 
     def __init__(self, enabled: bool):
         self.enabled = enabled and sys.stderr is not None
         self.last = 0.0
+        self.tty = bool(self.enabled and getattr(sys.stderr, "isatty", lambda: False)())
+        self.quarters: dict[str, int] = {}
 
     def __call__(self, stage: str, done: int, total: int) -> None:
         if not self.enabled:
+            return
+        if not self.tty:  # a log: no carriage returns
+            q = min(4, int(4 * done / max(total, 1)))
+            if q > self.quarters.get(stage, -1):
+                self.quarters[stage] = q
+                sys.stderr.write(f"{stage:>6} {25 * q:3d}%\n")
+                sys.stderr.flush()
             return
         now = time.monotonic()
         if done < total and now - self.last < 0.2:
