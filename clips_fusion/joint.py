@@ -365,6 +365,11 @@ def merge_duplicates_reference(groups, unary, belief=None):
     members: dict[int, list[int]] = {}
     for i, gi in enumerate(g):
         members.setdefault(gi, []).append(i)
+
+    def lse(v, idx):
+        top = max(v[i] for i in idx)
+        return top + math.log(sum(math.exp(v[i] - top) for i in idx))
+
     reps, uu, bb = [], [], []
     for idx in members.values():
         best = idx[0]
@@ -372,9 +377,9 @@ def merge_duplicates_reference(groups, unary, belief=None):
             if score[i] > score[best]:
                 best = i
         reps.append(best)
-        uu.append(math.log(sum(math.exp(u[i] - max(u[j] for j in idx)) for i in idx)) + max(u[j] for j in idx))
+        uu.append(lse(u, idx))
         if b is not None:
-            bb.append(math.log(sum(math.exp(b[i] - max(b[j] for j in idx)) for i in idx)) + max(b[j] for j in idx))
+            bb.append(lse(b, idx))
     order = np.argsort(reps, kind="stable")
     return (np.asarray(reps, int)[order], np.asarray(uu)[order], None if b is None else np.asarray(bb)[order])
 
