@@ -87,6 +87,7 @@ from scipy.special import ndtr
 
 from pdr.displacement import Displacement
 
+from .bp import team_bp
 from .floorplan import FloorPlan
 from .team import MemberState, jumped_from_fix
 
@@ -282,6 +283,17 @@ class JointParams:
             raise ValueError(f"regrid_gap_s = {self.regrid_gap_s!r} must be a positive number of seconds or None")
 
 
+def _by_pair(obs, pairs) -> dict:
+    """A round's beacons ``(receiver, sender, m_db)`` grouped by the key of ``pairs`` they belong to
+    (either orientation; the path loss is symmetric), in the order first heard."""
+    out: dict = {}
+    for (j, i, m_db) in obs:
+        key = (i, j) if (i, j) in pairs else (j, i)
+        if key in pairs:
+            out.setdefault(key, []).append(m_db)
+    return out
+
+
 # ----------------------------------------------------------------------------- geometry
 
 
@@ -417,15 +429,6 @@ def segment_hits_wall_reference(floorplan: FloorPlan, a_xy_m, b_xy_m, step_m: fl
     return np.array(out, dtype=bool)
 
 
-def _log_marginal_over_rows(F: np.ndarray, inc: np.ndarray) -> np.ndarray:
-    """``log Σ_i exp(F[i, j] + inc[i])`` for every column j (float32; the max is taken out first)."""
-    G = F + inc[:, None]
-    top = G.max(axis=0)
-    safe = np.where(np.isfinite(top), top, 0.0)
-    with np.errstate(divide="ignore"):
-        return np.log(np.exp(G - safe).sum(axis=0)) + safe
-
-
 def diverse_top(score: np.ndarray, block: np.ndarray, cap: int) -> np.ndarray:
     """Indices (sorted) of the ``cap`` entries to keep: the best of every block first (at most
     ``cap // 2`` blocks, the best blocks first), then the rest by score.
@@ -442,59 +445,6 @@ def diverse_top(score: np.ndarray, block: np.ndarray, cap: int) -> np.ndarray:
     rest = np.ones(len(order), bool)
     rest[first] = False
     return np.sort(np.concatenate([order[first], order[rest][: cap - len(first)]]))
-
-
-def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], np.ndarray],
-            msgs: Mapping[tuple[str, str], np.ndarray], *, rho: float = 1.0, damping: float = 0.5,
-            iterations: int = 8, tolerance_nats: float = 1e-3) -> tuple[dict, dict]:
-    """Tree-reweighted (fractional) loopy BP in the log domain over a team graph.
-
-    Parameters
-    ----------
-    unary : member -> (H_a,) log unary ``u_a``
-    factors : (a, b) -> (H_a, H_b) log pair factor ``M_ab``, for every directed edge a → b
-    msgs : (a, b) -> (H_b,) the messages a → b to start from (warm start; zeros if new)
-    rho : ρ, the edge weight (1: plain loopy BP)
-    damping, iterations, tolerance_nats : λ, the sweeps at most, the early stop
-
-    The update (Wainwright, Jaakkola & Willsky 2003, uniform edge weight ρ)::
-
-        m_ab(x_b) ← λ m_ab + (1 − λ) norm log Σ_xa exp(M_ab(x_a, x_b)/ρ + u_a(x_a)
-                                                      + ρ Σ_{c ≠ b} m_ca(x_a) − (1 − ρ) m_ba(x_a))
-        belief_a = u_a + ρ Σ_c m_ca
-
-    (each message normalised to a maximum of 0).  With ρ = 1 it is sum-product BP, exact on a tree;
-    on a loopy graph BP counts the same evidence again round each loop and its beliefs are too sure
-    (one mode of a near-symmetric team takes all the mass); ρ < 1 (ρ = 2/n is the edge appearance
-    probability of a spanning tree of the complete graph on n members) counts each edge as the
-    fraction of spanning trees it lies in.
-
-    Returns
-    -------
-    msgs : dict, the new messages;  incoming : dict, member -> (H_a,) ``ρ Σ_c m_ca``, so that the
-    belief is ``u_a + incoming[a]`` (log, not normalised).
-    """
-    edges = list(factors)
-    msgs = {e: np.asarray(msgs[e]) if e in msgs else np.zeros(factors[e].shape[1]) for e in edges}
-    into = {a: [e for e in edges if e[1] == a] for a in unary}
-    for _ in range(iterations):
-        new, change = {}, 0.0
-        for a, b in edges:
-            inc = unary[a] + rho * sum((msgs[e] for e in into[a] if e[0] != b), 0.0)
-            F = factors[(a, b)]
-            if rho != 1.0:
-                inc = inc - (1.0 - rho) * msgs[(b, a)] if (b, a) in msgs else inc
-                F = F * np.float32(1.0 / rho)
-            mm = _log_marginal_over_rows(F, np.asarray(inc, dtype=np.float32))
-            top = mm.max()
-            mm = mm - top if np.isfinite(top) else np.zeros_like(mm)  # no support at all: no message
-            new[(a, b)] = damping * msgs[(a, b)] + (1 - damping) * mm
-            change = max(change, float(np.max(np.abs(new[(a, b)] - msgs[(a, b)]), initial=0.0)))
-        msgs.update(new)
-        if change < tolerance_nats:  # warm-started messages settle in a few sweeps
-            break
-    incoming = {a: rho * np.asarray(sum((msgs[e] for e in into[a]), np.zeros(len(unary[a]))), float) for a in unary}
-    return msgs, incoming
 
 
 @dataclass(frozen=True)
@@ -863,11 +813,8 @@ class JointTeamLocalizer:
             m.n_scans += m.heard > 0
         self.rounds.append((float(t_s), obs))
         r = len(self.rounds) - 1
-        for (j, i, m_db) in obs:
-            key = (i, j) if (i, j) in self.pair else (j, i)
-            if key in self.pair:
-                a, b = key
-                self.pair[key] += self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], m_db)
+        for (a, b), losses in _by_pair(obs, self.pair).items():
+            self.pair[(a, b)] += self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], *losses)
         self._rounds_since_bp += 1
         self._dirty = self._dirty or bool(obs)
         touched = {n for ob in obs for n in ob[:2]}
@@ -878,11 +825,12 @@ class JointTeamLocalizer:
             self._update_convergence(self.members[name])
         return {}
 
-    def _loglik(self, ca: np.ndarray, cb: np.ndarray, m_db: float | None) -> np.ndarray:
-        """(H_a, H_b) log-likelihood of one beacon between a's and b's hypotheses (cells), float32.
+    def _loglik(self, ca: np.ndarray, cb: np.ndarray, *losses_db: float | None) -> np.ndarray:
+        """(H_a, H_b) log-likelihood of one or more beacons between a's and b's hypotheses (cells),
+        float32: the sum over ``losses_db`` (a round's beacons each way of the pair; None: not heard).
 
         Fast path: the path loss is stored once quantised to ``LOSS_STEP_DB`` (a uint16 matrix over
-        the cells, up to 6,000 cells) and the likelihood of this beacon is tabulated over those
+        the cells, up to 6,000 cells) and the round's likelihood of the pair is tabulated over those
         levels, so a round costs two gathers per pair; :meth:`_loglik_reference` is the formula."""
         if self._Lq is None and self.rssmap.n <= 6000:
             L = np.asarray(self.rssmap.matrix(), dtype=np.float64)
@@ -891,10 +839,11 @@ class JointTeamLocalizer:
             if q.max() < 65535:
                 self._Lq = q.astype(np.uint16)
         if self._Lq is None:
-            return self._loglik_reference(ca, cb, m_db).astype(np.float32)
+            return sum(self._loglik_reference(ca, cb, m_db) for m_db in losses_db).astype(np.float32)
         levels = self._L0 + LOSS_STEP_DB * np.arange(int(self._Lq.max()) + 1)
-        table = self._loglik_of_loss(levels, m_db).astype(np.float32)
-        out = table[self._Lq[np.maximum(ca, 0)[:, None], np.maximum(cb, 0)[None, :]]]
+        table = sum(self._loglik_of_loss(levels, m_db) for m_db in losses_db).astype(np.float32)
+        rows = np.take(self._Lq, np.maximum(ca, 0), axis=0)  # two 1-D gathers: about 2x faster than one 2-D
+        out = np.take(table, np.take(rows, np.maximum(cb, 0), axis=1))
         if (ca < 0).any() or (cb < 0).any():  # rounds before a hypothesis existed (a later entry point)
             out[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
         return out
@@ -953,9 +902,9 @@ class JointTeamLocalizer:
         ha, hb = self._pair_hist(a), self._pair_hist(b)
         M = np.zeros((len(ha), len(hb)), dtype=np.float32)
         for r, (_, obs) in enumerate(self.rounds):
-            for (j, i, m_db) in obs:
-                if {i, j} == {a, b}:
-                    M += self._loglik(ha[:, r], hb[:, r], m_db)
+            losses = [m_db for (j, i, m_db) in obs if {i, j} == {a, b}]
+            if losses:
+                M += self._loglik(ha[:, r], hb[:, r], *losses)
         self.pair[(a, b)] = M
 
     def _prune(self, m: _JMember) -> None:
@@ -1012,14 +961,11 @@ class JointTeamLocalizer:
             return
         self._dirty = False
         names = [n for n, m in self.members.items() if self._in_pairs(m)]
-        edges = [(a, b) for a in names for b in names if a != b and ((a, b) in self.pair or (b, a) in self.pair)]
-        for a, b in edges:
-            if (a, b) not in self.msgs:
-                self.msgs[(a, b)] = np.zeros(len(self._pair_hist(b)))
+        pairs = [(a, b) for (a, b) in self.pair if a in names and b in names]
         rho = self.params.bp_edge_weight
         rho = (2.0 / len(names) if len(names) > 2 else 1.0) if rho is None else float(rho)
         unary = {n: self._pair_unary(self.members[n]) for n in names}
-        factors = {(a, b): self._factor(a, b) for a, b in edges}
+        factors = {(a, b): self._factor(a, b) for a, b in pairs}
         msgs, into = team_bp(unary, factors, self.msgs, rho=rho, damping=self.params.bp_damping,
                              iterations=self.params.bp_iterations, tolerance_nats=self.params.bp_tolerance_nats)
         self.msgs.update(msgs)

@@ -201,18 +201,21 @@ def test_locate_settings_validate_the_engine():
 @settings(max_examples=20, deadline=None)
 @given(st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=12),
        st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=12),
-       st.one_of(st.none(), st.floats(40.0, 130.0)))
-def test_tabulated_beacon_likelihood_agrees_with_the_formula(ca, cb, m_db):
+       st.lists(st.one_of(st.none(), st.floats(40.0, 130.0)), min_size=1, max_size=2))
+def test_tabulated_beacon_likelihood_agrees_with_the_formula(ca, cb, losses_db):
+    """One round's beacons of a pair (one or both ways, heard or not), tabulated and gathered, against
+    the formula summed over them."""
     rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
     eng = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
     ca, cb = np.array(ca), np.array(cb)
-    fast, ref = eng._loglik(ca, cb, m_db), eng._loglik_reference(ca, cb, m_db)
+    fast = eng._loglik(ca, cb, *losses_db)
+    ref = sum(eng._loglik_reference(ca, cb, m_db) for m_db in losses_db)
     assert fast.shape == ref.shape == (len(ca), len(cb))
     # the stored loss is off by at most LOSS_STEP_DB / 2, and |d log-likelihood / dL| stays below
     # 3 / σ (the slope z/σ of the Gaussian, z < 3 before the outlier floor ε takes over)
     from clips_fusion.joint import LOSS_STEP_DB
 
-    assert np.allclose(fast, ref, rtol=0, atol=LOSS_STEP_DB / 2 * 3 / eng.params.sigma_db + 1e-6)
+    assert np.allclose(fast, ref, rtol=0, atol=len(losses_db) * LOSS_STEP_DB / 2 * 3 / eng.params.sigma_db + 1e-5)
 
 
 @settings(max_examples=30, deadline=None)
@@ -220,7 +223,7 @@ def test_tabulated_beacon_likelihood_agrees_with_the_formula(ca, cb, m_db):
 def test_bp_message_sum_agrees_with_scipy_logsumexp(n_rows, n_cols, seed):
     from scipy.special import logsumexp
 
-    from clips_fusion.joint import _log_marginal_over_rows
+    from clips_fusion.bp import log_marginal_over_rows
 
     rng = np.random.default_rng(seed)
     F = rng.normal(0, 20, (n_rows, n_cols)).astype(np.float32)
@@ -228,7 +231,7 @@ def test_bp_message_sum_agrees_with_scipy_logsumexp(n_rows, n_cols, seed):
     F[rng.random(F.shape) < 0.2] = -np.inf  # ruled-out pairs
     with np.errstate(divide="ignore", invalid="ignore"):
         ref = logsumexp(F.astype(float) + inc[:, None].astype(float), axis=0)
-    got = _log_marginal_over_rows(F, inc)
+    got = log_marginal_over_rows(F, inc)
     assert np.array_equal(np.isfinite(got), np.isfinite(ref))
     ok = np.isfinite(ref)
     assert np.allclose(got[ok], ref[ok], rtol=1e-5, atol=1e-3)
@@ -453,12 +456,8 @@ def _brute_marginals(unary, factors):
     return {a: p.sum(axis=tuple(j for j in range(len(names)) if j != k)) for k, a in enumerate(names)}
 
 
-def _directed(pairs):
-    out = {}
-    for (a, b), F in pairs.items():
-        out[(a, b)] = F.astype(np.float32)
-        out[(b, a)] = F.T.astype(np.float32)
-    return out
+def _float32(pairs):
+    return {key: F.astype(np.float32) for key, F in pairs.items()}
 
 
 def _normalised(logb):
@@ -473,7 +472,7 @@ def test_bp_is_exact_on_a_chain(seed):
     rng = np.random.default_rng(seed)
     unary = {a: rng.normal(0, 1, n) for a, n in (("a", 4), ("b", 3), ("c", 5))}
     pairs = {("a", "b"): rng.normal(0, 2, (4, 3)), ("b", "c"): rng.normal(0, 2, (3, 5))}
-    factors = _directed(pairs)
+    factors = _float32(pairs)
     _, into = team_bp(unary, factors, {}, rho=1.0, damping=0.0, iterations=20, tolerance_nats=1e-9)
     exact = _brute_marginals(unary, factors)
     for a in unary:
@@ -487,7 +486,7 @@ def _two_mode_team(n_members=4, coupling=3.0, bias=0.3):
     unary = {a: np.array([bias, 0.0]) for a in names}
     agree = np.array([[coupling, 0.0], [0.0, coupling]])
     pairs = {(a, b): agree for i, a in enumerate(names) for b in names[i + 1:]}
-    return unary, _directed(pairs)
+    return unary, _float32(pairs)
 
 
 def test_tree_reweighted_bp_is_less_sure_than_bp_on_a_near_symmetric_team():
@@ -508,7 +507,7 @@ def test_team_bp_rho_one_is_the_engines_plain_bp_update():
     """ρ = 1 is plain sum-product: one undamped sweep from zero messages is log Σ exp(M + u)."""
     rng = np.random.default_rng(3)
     unary = {"a": rng.normal(0, 1, 3), "b": rng.normal(0, 1, 4)}
-    factors = _directed({("a", "b"): rng.normal(0, 1, (3, 4))})
+    factors = _float32({("a", "b"): rng.normal(0, 1, (3, 4))})
     msgs, _ = team_bp(unary, factors, {}, rho=1.0, damping=0.0, iterations=1)
     ref = np.log(np.exp(factors[("a", "b")] + unary["a"][:, None]).sum(axis=0))
     np.testing.assert_allclose(msgs[("a", "b")], ref - ref.max(), atol=1e-5)

@@ -1,0 +1,151 @@
+"""Belief propagation over a team graph of discrete hypotheses (the joint engine's message passing).
+
+Each member ``a`` has hypotheses ``x_a`` with a log unary ``u_a``; each pair of members that heard
+each other has one log pair factor ``M_ab(x_a, x_b)`` (the summed beacon log-likelihoods of
+:mod:`clips_fusion.joint`).  :func:`team_bp` runs tree-reweighted (fractional) loopy BP on that
+graph in the log domain.
+
+A message is a log-sum-exp over a factor's rows (or columns), ``log Σ_i exp(M_ij/ρ + inc_i)``.
+Done directly that is an ``exp`` of the whole ``H_a × H_b`` matrix per message and sweep.  Here each
+pair's factor is exponentiated once per call, scaled so that nothing overflows,
+
+    exp(M_ij / ρ) = exp(r_i) · E_ij · exp(c_j),   r_i = max_j M_ij/ρ,   c_j = max_i (M_ij/ρ − r_i),
+
+(``0 ≤ E_ij ≤ 1``, a 1 in every row and column; far below, E underflows to 0), and each sweep's messages in both directions are
+matrix-vector products with ``E`` (:func:`factored_message`).  Where a column's sum underflows in
+float32 (its terms all below ~1e-30: a hypothesis far below the others) that column is summed
+directly (:func:`log_marginal_over_rows`, the plain reference the tests compare it with).  On the
+demo team that is ~4x fewer operations per BP update.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+__all__ = ["ExpFactor", "exp_factor", "factored_message", "log_marginal_over_rows", "team_bp"]
+
+_TINY = np.float32(1e-30)  # a column sum below this is recomputed directly (float32 keeps ~1e-38)
+
+
+def log_marginal_over_rows(F: np.ndarray, inc: np.ndarray) -> np.ndarray:
+    """``log Σ_i exp(F[i, j] + inc[i])`` for every column j (float32; the max is taken out first)."""
+    G = F + inc[:, None]
+    top = G.max(axis=0)
+    safe = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        return np.log(np.exp(G - safe).sum(axis=0)) + safe
+
+
+class ExpFactor:
+    """``exp(M / ρ) = diag(exp r) · E · diag(exp c)`` for one (H_a, H_b) pair factor ``M`` (float32).
+
+    Attributes: ``M`` (the factor, kept for the columns that underflow), ``scale`` (1/ρ), ``E``,
+    ``r`` (H_a,), ``c`` (H_b,); rows or columns of ``M`` that are all −inf get ``E = 0`` and an offset 0."""
+
+    __slots__ = ("M", "scale", "E", "r", "c")
+
+    def __init__(self, M, scale, E, r, c):
+        self.M, self.scale, self.E, self.r, self.c = M, scale, E, r, c
+
+    @property
+    def T(self) -> "ExpFactor":
+        """The same factor seen from the other member (``M`` transposed; no copy)."""
+        return ExpFactor(self.M.T, self.scale, self.E.T, self.c, self.r)
+
+
+def exp_factor(M: np.ndarray, rho: float = 1.0) -> ExpFactor:
+    """Exponentiate the pair factor ``M`` (scaled by 1/ρ) once, as :class:`ExpFactor`."""
+    M = np.asarray(M, dtype=np.float32)
+    if M.ndim != 2:
+        raise ValueError(f"a pair factor must be a matrix, got shape {M.shape}")
+    scale = np.float32(1.0 / rho)
+    G = M * scale if rho != 1.0 else M.copy()
+    with np.errstate(invalid="ignore"):
+        r = G.max(axis=1) if G.shape[1] else np.zeros(G.shape[0], np.float32)
+        r = np.where(np.isfinite(r), r, np.float32(0)).astype(np.float32)
+        G -= r[:, None]
+        c = G.max(axis=0) if G.shape[0] else np.zeros(G.shape[1], np.float32)
+        c = np.where(np.isfinite(c), c, np.float32(0)).astype(np.float32)
+        G -= c[None, :]
+    np.exp(G, out=G)
+    return ExpFactor(M, scale, G, r, c)
+
+
+def factored_message(f: ExpFactor, inc: np.ndarray) -> np.ndarray:
+    """``log Σ_i exp(M[i, j]/ρ + inc[i])`` for every column j, from the exponentiated factor ``f``:
+    ``c_j + v* + log Σ_i E_ij exp(r_i + inc_i − v*)`` (``v*`` the largest ``r_i + inc_i``); the
+    columns whose sum underflows are summed directly (:func:`log_marginal_over_rows`)."""
+    inc = np.asarray(inc, dtype=np.float32)
+    v = f.r + inc
+    top = v.max(initial=-np.inf)
+    if not np.isfinite(top):
+        return np.full(f.E.shape[1], -np.inf, dtype=np.float32)
+    s = np.exp(v - top) @ f.E
+    low = s < _TINY
+    with np.errstate(divide="ignore"):
+        out = f.c + top + np.log(np.maximum(s, _TINY))
+    if low.any():
+        cols = np.flatnonzero(low)
+        out[cols] = log_marginal_over_rows(f.M[:, cols] * f.scale, inc)
+    return out
+
+
+def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], np.ndarray],
+            msgs: Mapping[tuple[str, str], np.ndarray], *, rho: float = 1.0, damping: float = 0.5,
+            iterations: int = 8, tolerance_nats: float = 1e-3) -> tuple[dict, dict]:
+    """Tree-reweighted (fractional) loopy BP in the log domain over a team graph.
+
+    Parameters
+    ----------
+    unary : member -> (H_a,) log unary ``u_a``
+    factors : (a, b) -> (H_a, H_b) log pair factor ``M_ab``, once per pair (``M_ba = M_abᵀ``; both
+        directions of the edge carry messages)
+    msgs : (a, b) -> (H_b,) the messages a → b to start from (warm start; zeros if new)
+    rho : ρ, the edge weight (1: plain loopy BP)
+    damping, iterations, tolerance_nats : λ, the sweeps at most, the early stop
+
+    The update (Wainwright, Jaakkola & Willsky 2003, uniform edge weight ρ)::
+
+        m_ab(x_b) ← λ m_ab + (1 − λ) norm log Σ_xa exp(M_ab(x_a, x_b)/ρ + u_a(x_a)
+                                                      + ρ Σ_{c ≠ b} m_ca(x_a) − (1 − ρ) m_ba(x_a))
+        belief_a = u_a + ρ Σ_c m_ca
+
+    (each message normalised to a maximum of 0).  With ρ = 1 it is sum-product BP, exact on a tree;
+    on a loopy graph BP counts the same evidence again round each loop and its beliefs are too sure
+    (one mode of a near-symmetric team takes all the mass); ρ < 1 (ρ = 2/n is the edge appearance
+    probability of a spanning tree of the complete graph on n members) counts each edge as the
+    fraction of spanning trees it lies in.  Each factor is exponentiated once per call
+    (:func:`exp_factor`); the sums of each sweep are :func:`factored_message`.
+
+    Returns
+    -------
+    msgs : dict, the new messages;  incoming : dict, member -> (H_a,) ``ρ Σ_c m_ca``, so that the
+    belief is ``u_a + incoming[a]`` (log, not normalised).
+    """
+    directed = {}
+    for (a, b), M in factors.items():
+        if (b, a) in factors or (a, b) in directed:
+            raise ValueError(f"pair ({a!r}, {b!r}) given twice: give each pair's factor once")
+        f = exp_factor(M, rho)
+        directed[(a, b)], directed[(b, a)] = f, f.T
+    edges = list(directed)
+    msgs = {e: np.asarray(msgs[e]) if e in msgs else np.zeros(directed[e].E.shape[1]) for e in edges}
+    into = {a: [e for e in edges if e[1] == a] for a in unary}
+    for _ in range(iterations):
+        new, change = {}, 0.0
+        for a, b in edges:
+            inc = unary[a] + rho * sum((msgs[e] for e in into[a] if e[0] != b), 0.0)
+            if rho != 1.0:
+                inc = inc - (1.0 - rho) * msgs[(b, a)]
+            mm = factored_message(directed[(a, b)], inc)
+            top = mm.max(initial=-np.inf)
+            mm = mm - top if np.isfinite(top) else np.zeros_like(mm)  # no support at all: no message
+            new[(a, b)] = damping * msgs[(a, b)] + (1 - damping) * mm
+            change = max(change, float(np.max(np.abs(new[(a, b)] - msgs[(a, b)]), initial=0.0)))
+        msgs.update(new)
+        if change < tolerance_nats:  # warm-started messages settle in a few sweeps
+            break
+    incoming = {a: rho * np.asarray(sum((msgs[e] for e in into[a]), np.zeros(len(unary[a]))), float) for a in unary}
+    return msgs, incoming

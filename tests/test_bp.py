@@ -1,0 +1,80 @@
+"""The team graph's message passing (clips_fusion.bp): the factored messages against the plain sums."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.special import logsumexp
+
+from clips_fusion.bp import exp_factor, factored_message, log_marginal_over_rows, team_bp
+
+
+def _reference(M, inc, rho):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return logsumexp(M.astype(float) / rho + inc[:, None].astype(float), axis=0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.sampled_from([1.0, 0.6, 0.25]),
+       st.sampled_from([1.0, 30.0, 300.0]), st.booleans(), st.integers(0, 2**31 - 1))
+def test_factored_message_agrees_with_the_plain_log_sum_exp(n_rows, n_cols, rho, spread, transpose, seed):
+    """Both directions of an exponentiated factor give log Σ_i exp(M_ij/ρ + inc_i), also where the
+    factor and the incoming messages span hundreds of nats (the columns that underflow in float32 are
+    summed directly) and where some entries are ruled out (−inf)."""
+    rng = np.random.default_rng(seed)
+    M = rng.normal(0, spread, (n_rows, n_cols)).astype(np.float32)
+    M[rng.random(M.shape) < 0.15] = -np.inf
+    f = exp_factor(M, rho)
+    if transpose:  # the message the other way: over the columns of M
+        M, f = M.T, f.T
+    inc = rng.normal(0, spread, M.shape[0]).astype(np.float32)
+    ref = _reference(M, inc, rho)
+    got = factored_message(f, inc)
+    assert np.array_equal(np.isfinite(got), np.isfinite(ref))
+    ok = np.isfinite(ref)
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-5, atol=2e-3)
+    plain = log_marginal_over_rows(M * np.float32(1 / rho), inc)
+    np.testing.assert_allclose(plain[ok], ref[ok], rtol=1e-5, atol=2e-3)
+
+
+def test_exp_factor_is_scaled_so_nothing_overflows():
+    """E ≤ 1 with a 1 in every row and every column, whatever the factor's range, and
+    exp(r_i) E_ij exp(c_j) = exp(M_ij/ρ) wherever E_ij has not underflowed."""
+    rng = np.random.default_rng(1)
+    M = rng.normal(-500, 20, (30, 20)).astype(np.float32)
+    f = exp_factor(M, 0.6)
+    assert f.E.max() == 1.0 and np.all(f.E >= 0)
+    assert np.all(f.E.max(axis=0) == 1.0) and np.all(f.E.max(axis=1) == 1.0)
+    seen = f.E > 1e-30
+    assert seen.mean() > 0.1
+    back = np.log(f.E[seen]) + (f.r[:, None] + f.c[None, :])[seen]
+    np.testing.assert_allclose(back, (M / np.float32(0.6))[seen], rtol=1e-5, atol=1e-2)
+
+
+def test_a_message_into_no_support_is_minus_infinity():
+    f = exp_factor(np.zeros((3, 2), np.float32))
+    assert np.all(factored_message(f, np.full(3, -np.inf, np.float32)) == -np.inf)
+
+
+def test_team_bp_refuses_a_pair_given_twice():
+    M = np.zeros((2, 3), np.float32)
+    with pytest.raises(ValueError, match="given twice"):
+        team_bp({"a": np.zeros(2), "b": np.zeros(3)}, {("a", "b"): M, ("b", "a"): M.T}, {})
+
+
+def test_team_bp_agrees_with_a_plain_sweep():
+    """One undamped sweep of fractional BP on a triangle, written out with the plain sums."""
+    rng = np.random.default_rng(5)
+    sizes = {"a": 7, "b": 5, "c": 6}
+    unary = {k: rng.normal(0, 3, n) for k, n in sizes.items()}
+    factors = {("a", "b"): rng.normal(0, 40, (7, 5)), ("a", "c"): rng.normal(0, 40, (7, 6)),
+               ("b", "c"): rng.normal(0, 40, (5, 6))}
+    factors = {k: v.astype(np.float32) for k, v in factors.items()}
+    rho = 0.6
+    msgs0 = {(a, b): rng.normal(0, 2, sizes[b]) for a in sizes for b in sizes if a != b}
+    got, _ = team_bp(unary, factors, msgs0, rho=rho, damping=0.0, iterations=1)
+    for (a, b) in msgs0:
+        M = factors[(a, b)] if (a, b) in factors else factors[(b, a)].T
+        inc = unary[a] + rho * sum(msgs0[(c, a)] for c in sizes if c not in (a, b)) - (1 - rho) * msgs0[(b, a)]
+        ref = _reference(M, inc.astype(np.float32), rho)
+        np.testing.assert_allclose(got[(a, b)], ref - ref.max(), atol=2e-3)
