@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ClipsError, FormatError
+from ..errors import ClipsError, FormatError, warn
 from ..recording import ACCELEROMETER, GroundTruth, Recording
 from . import _common as C
 
@@ -117,11 +117,33 @@ def _stats_total(folder: Path) -> int | None:
     return None
 
 
-def _increments(t_s: np.ndarray, cum: np.ndarray) -> np.ndarray:
-    """Times where a cumulative counter increments, repeated by the size of the increment."""
+#: Fastest a step counter can count (steps per second); see :func:`_increments`.
+MAX_STEP_RATE_HZ = 5.0
+
+
+def _increments(t_s: np.ndarray, cum: np.ndarray, line_no: np.ndarray | None = None, label=None,
+                what: str = "step counter") -> np.ndarray:
+    """Times where a cumulative counter increments, repeated by the size of the increment.
+
+    A counter may report steps in batches (the phone's hardware counter jumps by 6 or 12 after its
+    first seconds), but not faster than :data:`MAX_STEP_RATE_HZ` since it last changed (plus one): a
+    larger jump is a damaged value (a digit too many, 1e308), skipped with a warning naming its line,
+    as is the drop back that follows it.
+    """
     d = np.diff(cum)
-    idx = np.flatnonzero(d > 0) + 1
-    return np.repeat(t_s[idx], d[idx - 1].astype(np.int64))
+    changed = np.flatnonzero(d != 0) + 1
+    since = np.diff(np.concatenate([t_s[:1], t_s[changed]])) if len(changed) else np.zeros(0)
+    inc = d[changed - 1]
+    with np.errstate(invalid="ignore", over="ignore"):
+        impossible = (inc > 0) & ~(inc <= 1.0 + MAX_STEP_RATE_HZ * since)
+    if impossible.any():
+        k = int(np.flatnonzero(impossible)[0])
+        line = int(line_no[changed[k]]) if line_no is not None else None
+        warn(f"skipped {int(impossible.sum())} impossible jump(s) of the {what} count (first: +{inc[k]:.6g} steps in "
+             f"{since[k]:.3g} s, faster than {MAX_STEP_RATE_HZ:g} steps/s); the value is damaged there, those steps are "
+             "not counted", label, line)
+    ok = (inc > 0) & ~impossible
+    return np.repeat(t_s[changed[ok]], inc[ok].astype(np.int64))
 
 
 def _validation(path: Path) -> Recording:
@@ -131,11 +153,11 @@ def _validation(path: Path) -> Recording:
     acc = C.sensor_from_table(table, ACCELEROMETER, t, ["ax", "ay", "az"])
     cum = np.column_stack([table.numeric(c) for c in _VAL_NAMES[4:]])
     good = C.select_good_rows(t, cum, table.line_no, label, "step counter", table.lines, ",", 7)
-    tt, cum = t[good], cum[good]
+    tt, cum, rows = t[good], cum[good], table.line_no[good]
     order = np.argsort(tt, kind="stable")
-    tt, cum = tt[order], cum[order]
-    truth_t = _increments(tt, cum[:, 1])
-    hw_t = _increments(tt, cum[:, 2])
+    tt, cum, rows = tt[order], cum[order], rows[order]
+    truth_t = _increments(tt, cum[:, 1], rows, label, "ground-truth step")
+    hw_t = _increments(tt, cum[:, 2], rows, label, "hardware step counter")
     meta = {
         "kind": "validation",
         "algo_step_count": str(int(cum[-1, 0] - cum[0, 0])) if len(cum) else "0",
