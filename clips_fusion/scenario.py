@@ -65,7 +65,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from pdr.errors import ClipsError, ScenarioError, warn
-from pdr.textfile import decode_text, read_text_file
+from pdr.textfile import decode_text, looks_binary, read_text_file
 
 SCENARIO_FILE = "scenario.toml"
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
@@ -383,6 +383,9 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
         if not isinstance(value, str) or not value.strip():
             problems.add(f"{where}{key} = {value!r} must be a file path (a string, relative to the scenario folder)", path, line)
             return None
+        if "\x00" in value:  # "\u0000" in TOML: no file system takes it
+            problems.add(f"{where}{key} = {value!r} holds a NUL character; write the file's path", path, line)
+            return None
         return (root / value).resolve() if not Path(value).is_absolute() else Path(value)
 
     name = doc.get("name", root.resolve().name)
@@ -541,6 +544,31 @@ def read_scenario_spec(path: str | os.PathLike) -> ScenarioSpec:
 # ----------------------------------------------------------------------------- CSV files
 
 
+class _rows:
+    """A ``csv.reader`` whose :class:`csv.Error` (a field over the module's size limit, a NUL) ends the
+    file with a problem naming the line, instead of a traceback."""
+
+    def __init__(self, reader, path, problems: _Problems):
+        self.reader, self.path, self.problems = reader, path, problems
+        self.failed = False
+
+    @property
+    def line_num(self) -> int:
+        return self.reader.line_num
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        try:
+            return next(self.reader)
+        except csv.Error as e:
+            self.problems.add(f"cannot split the line into fields ({e}); fix the line, or export the file again as CSV",
+                              self.path, self.reader.line_num)
+            self.failed = True
+            raise StopIteration from None
+
+
 def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kinds: Mapping[str, str]):
     """Rows of a CSV with a header naming ``columns`` (any order, extra columns ignored).
 
@@ -549,12 +577,16 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
     """
     out = {c: [] for c in columns}
     text = text[1:] if text.startswith("\ufeff") else text  # a BOM (Excel, Windows editors)
+    if looks_binary(text):  # a zip, a spreadsheet, a gzip'd log: not rows the csv module can split
+        problems.add(f"this is a binary file, not CSV text; export it as CSV with the header {','.join(columns)}", path)
+        return None
+    text = text.replace("\r\n", "\n").replace("\r", "\n")  # Windows and old Mac line ends
     lines = text.splitlines()
     first = next((ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")), "")
     # the delimiter is the header's: ',' (default), ';' or a tab (spreadsheets in decimal-comma locales)
     delimiter = max((",", ";", "\t"), key=lambda d: (first.count(d), d == ","))
     decimal_comma = delimiter != ","
-    reader = csv.reader(io.StringIO(text), delimiter=delimiter)
+    reader = _rows(csv.reader(io.StringIO(text), delimiter=delimiter), path, problems)
     header, header_line = None, 0
     for row in reader:
         header_line = reader.line_num
@@ -563,7 +595,8 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
         header = [h.strip() for h in row]
         break
     if header is None:
-        problems.add(f"empty file: expected a header line {','.join(columns)} and rows", path)
+        if not reader.failed:
+            problems.add(f"empty file: expected a header line {','.join(columns)} and rows", path)
         return None
     folded = [h.lower() for h in header]  # column names in any case: T_S, Receiver, RSSI_dBm
     missing = [c for c in columns if c not in folded]
@@ -718,6 +751,11 @@ def clock_unit_hint(
     return None
 
 
+def _t(t_s: float) -> str:
+    """A time for messages: ``12.3`` (to 0.1 s), ``1e+300`` beyond what .1f can print readably."""
+    return f"{t_s:.1f}" if abs(t_s) < 1e15 else f"{t_s:.6g}"
+
+
 def _span_text(a: float, b: float) -> str:
     return f"{a:.4g}…{b:.4g} s"
 
@@ -764,9 +802,9 @@ def check_clock_overlap(
     for n in names:
         a = member_spans_s[n]
         if len(names) > 1 and all(_overlap(a, member_spans_s[o]) < 0 for o in names if o != n):
-            others = ", ".join(f"{o} [{member_spans_s[o][0]:.1f}, {member_spans_s[o][1]:.1f}]" for o in names if o != n)
+            others = ", ".join(f"{o} [{_t(member_spans_s[o][0])}, {_t(member_spans_s[o][1])}]" for o in names if o != n)
             problems.add(
-                f"member {n!r}: its recording covers scenario time [{a[0]:.1f}, {a[1]:.1f}] s and overlaps no other member ({others}); {hint}",
+                f"member {n!r}: its recording covers scenario time [{_t(a[0])}, {_t(a[1])}] s and overlaps no other member ({others}); {hint}",
                 path,
             )
         if n in apart and factor is None:
@@ -777,8 +815,8 @@ def check_clock_overlap(
             else:
                 value = f"adding {shift:.3f} s to offset_s would start the recording at its first beacon"
             problems.add(
-                f"member {n!r}: its recording covers scenario time [{a[0]:.1f}, {a[1]:.1f}] s but its beacons are at "
-                f"[{b[0]:.1f}, {b[1]:.1f}] s: the clocks do not overlap; {hint}; {value}",
+                f"member {n!r}: its recording covers scenario time [{_t(a[0])}, {_t(a[1])}] s but its beacons are at "
+                f"[{_t(b[0])}, {_t(b[1])}] s: the clocks do not overlap; {hint}; {value}",
                 path,
             )
     return problems.items
@@ -841,12 +879,13 @@ def check_truth_accessible(floorplan, truth: TruthLog, path=None) -> list[str]:
 def round_starts(t_s: np.ndarray, round_s: float) -> np.ndarray:
     """Index of the first beacon of each round: a round opens at the first beacon not yet in a round
     and holds every beacon less than ``round_s`` after it (greedy windows).  A burst of beacons
-    shorter than ``round_s`` is never split, whatever the phase of the clock."""
+    shorter than ``round_s`` is never split, whatever the phase of the clock.  Where ``t + round_s`` rounds
+    to ``t`` itself (times beyond 2**53 * round_s, e.g. 1e300) each beacon is a round of its own."""
     t = np.asarray(t_s, dtype=float)
     starts, k = [], 0
     while k < t.size:
         starts.append(k)
-        k = int(np.searchsorted(t, t[k] + round_s, side="left"))
+        k = max(k + 1, int(np.searchsorted(t, t[k] + round_s, side="left")))
     return np.asarray(starts, dtype=np.int64)
 
 
@@ -1059,8 +1098,8 @@ def load_scenario(
                     start = loaded[k].t_start_s + m.parts[k][1]
                     if start < end:
                         problems.add(
-                            f"member {m.name!r}: recording {k + 1} starts at scenario time {start:.1f} s, before recording {k} "
-                            f"ends ({end:.1f} s); consecutive recordings must follow each other: fix their offset_s",
+                            f"member {m.name!r}: recording {k + 1} starts at scenario time {_t(start)} s, before recording {k} "
+                            f"ends ({_t(end)} s); consecutive recordings must follow each other: fix their offset_s",
                             toml, line,
                         )
         profiles[m.name] = None
@@ -1110,8 +1149,8 @@ def load_scenario(
                 warn(clock_unit_text(spans, bspans, factor, verb="lie far beyond"), spec.beacons)
             for n, b in (beyond.items() if factor is None else ()):
                 warn(
-                    f"member {n!r} has beacons at [{b[0]:.1f}, {b[1]:.1f}] s, beyond its recording "
-                    f"[{spans[n][0]:.1f}, {spans[n][1]:.1f}] s; those beacons are used with its last known state",
+                    f"member {n!r} has beacons at [{_t(b[0])}, {_t(b[1])}] s, beyond its recording "
+                    f"[{_t(spans[n][0])}, {_t(spans[n][1])}] s; those beacons are used with its last known state",
                     spec.beacons,
                 )
         if beacons is not None:

@@ -52,3 +52,93 @@ def test_a_batched_hardware_step_count_is_kept(tmp_path):
         rec = load_recording(f)
     assert rec.truth.step_count == 17
     assert len(rec.meta["hw_step_times_s"].split(",")) == 12
+
+
+def test_beacon_rounds_end_on_times_where_one_round_is_below_float_resolution():
+    """Was: a beacon at t_s = 1e300 (1e300 + 1 == 1e300) looped for ever in round_starts, filling memory;
+    `clips locate` hung.  Run in a child process so that the old behaviour fails by timeout, not by hanging."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from clips_fusion.scenario import round_starts; "
+            "print(round_starts(np.array([5.0, 5.5, 7.0, 1e300, 1e300, 2e300]), 1.0).tolist())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[0, 2, 3, 4, 5]"
+
+
+def test_locate_with_a_beacon_at_an_absurd_time_runs_and_says_so_readably(clips, tmp_path, small_scenario):
+    import shutil
+
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    with open(d / "beacons.csv", "a") as fh:
+        fh.write("1e300,ana,ben,-60\n")
+    code, _, err = clips("locate", d, "--out", tmp_path / "out", "--no-figures", "--quiet")
+    assert code == 0 and "Traceback" not in err, err
+    assert re.search(rf"^warning: {re.escape(str(d / 'beacons.csv'))}: member 'ana' has beacons at \[[\d.]+, 1e\+300\] s, "
+                     r"beyond its recording", err, re.M), err
+    assert (tmp_path / "out" / "positions.csv").is_file()
+
+
+def _locate_problem(clips, tmp_path, d):
+    """`clips locate` on scenario ``d``: exit 2, no traceback, the summary line and one problem (returned)."""
+    out = tmp_path / "out"
+    out.mkdir(exist_ok=True)
+    (out / "positions.csv").write_text("an earlier run's result\n")
+    code, _, err = clips("locate", d, "--out", out, "--no-figures", "--quiet")
+    assert code == 2 and "Traceback" not in err, err
+    errors = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert errors[0].startswith(f"error: {d / 'scenario.toml'}: the scenario has 1 problem"), err
+    assert len(errors) == 2, err
+    assert sorted(p.name for p in out.iterdir()) == ["positions.csv"]
+    assert (out / "positions.csv").read_text() == "an earlier run's result\n"
+    return errors[1]
+
+
+@pytest.mark.parametrize("what", ["zip", "random"])
+def test_a_binary_beacon_log_is_one_problem(clips, tmp_path, small_scenario, what):
+    """Was: _csv.Error 'new-line character seen in unquoted field' traceback (a zip named as beacons, or junk)."""
+    import shutil
+
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    b = d / "beacons.csv"
+    b.write_bytes((d / "members" / "ana.zip").read_bytes() if what == "zip" else bytes(range(256)) * 4)
+    problem = _locate_problem(clips, tmp_path, d)
+    assert problem == (f"error: {b}: this is a binary file, not CSV text; export it as CSV with the header "
+                       "t_s,receiver,sender,rssi_dbm"), problem
+
+
+@pytest.mark.parametrize("name", ["beacons.csv", "truth.csv"])
+def test_a_field_over_the_csv_size_limit_is_one_problem_naming_its_line(clips, tmp_path, small_scenario, name):
+    """Was: _csv.Error 'field larger than field limit (131072)' traceback."""
+    import shutil
+
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    f = d / name
+    n = len(f.read_text().splitlines())
+    with open(f, "a") as fh:
+        fh.write("9.0,ana," + "b" * 200_000 + ",-60\n")
+    problem = _locate_problem(clips, tmp_path, d)
+    assert problem.startswith(f"error: {f}:{n + 1}: cannot split the line into fields (field larger than field limit"), problem
+
+
+def test_a_beacon_log_with_old_mac_line_ends_is_read(tmp_path, small_scenario):
+    from clips_fusion.scenario import parse_beacons_csv
+
+    text = (small_scenario / "beacons.csv").read_text()
+    ref, _ = parse_beacons_csv(text, "b.csv")
+    log, problems = parse_beacons_csv(text.replace("\n", "\r"), "b.csv")
+    assert problems == [] and len(log) == len(ref) > 10
+    np.testing.assert_array_equal(log.rssi_dbm, ref.rssi_dbm)
+
+
+def test_a_nul_character_in_a_scenario_path_is_one_problem(clips, tmp_path, small_scenario):
+    """Was: ValueError 'embedded null byte' traceback from Path.resolve."""
+    import shutil
+
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    toml = d / "scenario.toml"
+    toml.write_text(toml.read_text().replace('floorplan = "floorplan.txt"', 'floorplan = "floor\\u0000plan.txt"'))
+    line = next(i for i, ln in enumerate(toml.read_text().splitlines(), 1) if ln.startswith("floorplan"))
+    problem = _locate_problem(clips, tmp_path, d)
+    assert problem == f"error: {toml}:{line}: floorplan = 'floor\\x00plan.txt' holds a NUL character; write the file's path"
