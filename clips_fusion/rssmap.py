@@ -224,6 +224,29 @@ def _index_dtype(n: int):
     return np.uint16 if n <= np.iinfo(np.uint16).max else np.uint32
 
 
+def map_nbytes(n: int, dtype=np.float32) -> int:
+    """Bytes of the :class:`RssMap` of ``n`` cells: N (N-1) values of ``dtype`` plus N^2 ranks."""
+    return n * max(n - 1, 0) * np.dtype(dtype).itemsize + n * n * np.dtype(_index_dtype(n)).itemsize
+
+
+def physical_memory_bytes() -> int | None:
+    """This computer's physical memory in bytes (None where the system does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def map_memory_problem(n: int, dtype=np.float32) -> str | None:
+    """Why the RSS map of ``n`` accessible cells cannot be built here (it alone would exceed the physical
+    memory), or None; the message says what it needs and has, the caller adds what to change."""
+    need, have = map_nbytes(n, dtype), physical_memory_bytes()
+    if have is None or need <= have:
+        return None
+    return (f"the RSS map of its {n:,} accessible cells needs about {need / 1e9:,.1f} GB of memory ({np.dtype(dtype).name}), "
+            f"more than this computer's {have / 1e9:.1f} GB")
+
+
 class RssMap:
     """Path-loss map with a per-column sorted index (built once; read-only afterwards).
 

@@ -1063,6 +1063,13 @@ def load_scenario(
             problems.add(str(e))
         except (OSError, ValueError) as e:
             problems.add(f"cannot read the floor plan: {e}", spec.floorplan)
+    if floorplan is not None:
+        from clips_fusion.rssmap import map_memory_problem
+
+        why = map_memory_problem(floorplan.n_accessible)
+        if why:
+            problems.add(f"at cell_m = {spec.cell_m:g}, {why}; raise cell_m in scenario.toml (the map shrinks with the "
+                         "fourth power of the cell size) or give a smaller floor plan", spec.floorplan)
     if spec.rssmap is not None and not missing(spec.rssmap, "rssmap", _line_of(text, "rssmap")):
         why = check_rssmap_file(spec.rssmap, floorplan.n_accessible if floorplan is not None else None)
         if why:

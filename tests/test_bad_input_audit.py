@@ -142,3 +142,63 @@ def test_a_nul_character_in_a_scenario_path_is_one_problem(clips, tmp_path, smal
     line = next(i for i, ln in enumerate(toml.read_text().splitlines(), 1) if ln.startswith("floorplan"))
     problem = _locate_problem(clips, tmp_path, d)
     assert problem == f"error: {toml}:{line}: floorplan = 'floor\\x00plan.txt' holds a NUL character; write the file's path"
+
+
+# a floor plan whose RSS map cannot fit in memory: one row of 300,000 accessible cells (720 GB at float32)
+_HUGE_CELLS = 300_000
+
+
+def _huge_plan(tmp_path):
+    from clips_fusion.rssmap import map_nbytes, physical_memory_bytes
+
+    have = physical_memory_bytes()
+    if have is not None and have > map_nbytes(_HUGE_CELLS):
+        pytest.skip("this computer could hold the map; the test needs one that cannot")
+    p = tmp_path / "plan.txt"
+    p.write_text("1" * _HUGE_CELLS + "\n")
+    return p
+
+
+@pytest.mark.parametrize("command", ["rssmap", "simulate"])
+def test_a_floor_plan_whose_rss_map_cannot_fit_in_memory_is_one_error(clips, tmp_path, command):
+    """Was: numpy's _ArrayMemoryError traceback ('Unable to allocate 670 GiB ...') from wall_counts."""
+    p = _huge_plan(tmp_path)
+    out = tmp_path / ("map.npz" if command == "rssmap" else "sim")
+    argv = (["rssmap", p, "--out", out, "--quiet"] if command == "rssmap"
+            else ["simulate", "--floorplan", p, "--team", "3", "--runs", "1", "--out", out, "--quiet", "--no-plots"])
+    code, _, err = clips(*argv)
+    assert code == 2 and "Traceback" not in err, err
+    option = "--cell-m" if command == "rssmap" else "--cell"
+    assert re.fullmatch(rf"error: {re.escape(str(p))}: at {option} 2, the RSS map of its 300,000 accessible cells needs about "
+                        rf"720\.0 GB of memory \(float32\), more than this computer's [\d.]+ GB; give a larger {option} .*\n",
+                        err), err
+    assert not out.exists()
+
+
+def test_a_scenario_floor_plan_whose_rss_map_cannot_fit_is_a_problem(tmp_path, small_scenario):
+    import shutil
+
+    from conftest import scenario_problems
+
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    (d / "floorplan.txt").write_text(_huge_plan(tmp_path).read_text())
+    problems = scenario_problems(d)
+    assert any(re.match(rf"{re.escape(str(d / 'floorplan.txt'))}: at cell_m = 2, the RSS map of its 300,000 accessible cells "
+                        r"needs about 720\.0 GB .*; raise cell_m in scenario\.toml", p) for p in problems), problems
+
+
+def test_rssmap_out_of_memory_while_building_is_one_error(clips, tmp_path, monkeypatch):
+    """The map fits but the build's temporaries do not: MemoryError becomes one error naming the floor plan."""
+    from clips_fusion import rssmap as rm
+
+    def no_memory(*a, **k):
+        raise MemoryError
+
+    monkeypatch.setattr(rm, "build_rssmap", no_memory)
+    p = tmp_path / "plan.txt"
+    p.write_text("WWWW\nW11W\nW11W\nWWWW\n")
+    out = tmp_path / "map.npz"
+    code, _, err = clips("rssmap", p, "--out", out, "--quiet")
+    assert code == 2 and "Traceback" not in err, err
+    assert err.startswith(f"error: {p}: out of memory building the RSS map of its 4 accessible cells"), err
+    assert not out.exists()

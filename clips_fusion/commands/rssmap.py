@@ -134,6 +134,11 @@ def run(args) -> int:
     except ValueError as e:
         raise FormatError(f"bad model parameter: {e}") from None
     dtype = np.dtype(args.dtype)
+    why = rm.map_memory_problem(fp.n_accessible, dtype)
+    if why:
+        raise FloorplanError(f"at --cell-m {args.cell_m:g}, {why}; give a larger --cell-m (the map shrinks with the "
+                             "fourth power of the cell size)" + (", or --dtype float16" if dtype.itemsize > 2 else ""),
+                             src)
     key = rm.cache_key(fp, model, dtype)
     if args.matrix:
         key = hashlib.sha256((key + _file_digest(Path(args.matrix))).encode()).hexdigest()
@@ -149,6 +154,24 @@ def run(args) -> int:
             return 0
     progress = _Progress(not args.quiet)
     t0 = time.perf_counter()
+    try:
+        rmap = _build(args, rm, fp, model, dtype, key, progress)
+    except MemoryError:  # the map fits, its build's (N, N) temporaries did not
+        raise FloorplanError(
+            f"out of memory building the RSS map of its {fp.n_accessible:,} accessible cells (the map alone takes "
+            f"{rm.map_nbytes(fp.n_accessible, dtype) / 1e9:,.1f} GB); give a larger --cell-m"
+            + (", or --dtype float16" if dtype.itemsize > 2 else ""), src) from None
+    rmap.save(out)
+    dt = time.perf_counter() - t0
+    print(
+        f"{out}: {rmap.n} accessible cells, {rmap.dtype.name} dB, {rmap.nbytes / 1e6:.1f} MB in memory, "
+        f"built in {dt:.1f} s ({'ray-tracer matrix ' + str(args.matrix) if args.matrix else 'P.1238 + %g dB/wall' % model.wall_loss_db})"
+    )
+    return 0
+
+
+def _build(args, rm, fp, model, dtype, key, progress):
+    """The map of `run`: from the --matrix file, else from the model."""
     if args.matrix:
         L, cell_rc = rm.load_pathloss_file(args.matrix, fp)
         meta = dict(source="file", matrix=str(args.matrix), cache_key=key, floorplan=fp.name,
@@ -159,10 +182,4 @@ def run(args) -> int:
     else:
         rmap = rm.build_rssmap(fp, model, dtype=dtype, progress=progress)
         rmap.meta["model"] = asdict(model)
-    rmap.save(out)
-    dt = time.perf_counter() - t0
-    print(
-        f"{out}: {rmap.n} accessible cells, {rmap.dtype.name} dB, {rmap.nbytes / 1e6:.1f} MB in memory, "
-        f"built in {dt:.1f} s ({'ray-tracer matrix ' + str(args.matrix) if args.matrix else 'P.1238 + %g dB/wall' % model.wall_loss_db})"
-    )
-    return 0
+    return rmap

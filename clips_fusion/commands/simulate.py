@@ -285,6 +285,13 @@ def run(args) -> int:
             f"nobody can walk on this floor plan at --cell {args.cell:g}: none of its {fp.n_accessible} accessible "
             "cells is connected to a room of two or more cells; give a floor plan with rooms or corridors to walk",
             args.floorplan)
+    if args.rssmap is None and not (args.no_rss and set(kinds) <= {"table"}):
+        from ..rssmap import map_memory_problem
+
+        why = map_memory_problem(fp.n_accessible)
+        if why:
+            raise FloorplanError(f"at --cell {args.cell:g}, {why}; give a larger --cell (the map shrinks with the "
+                                 "fourth power of the cell size) or a smaller floor plan", args.floorplan)
     if args.rssmap is not None:
         from ..rssmap import RssMap
 
