@@ -416,11 +416,21 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supers
     info_path = Path(floor_info) if floor_info is not None else path.with_name("floor_info.json")
     if info_path.is_file():
         text = decode_text(_read_bytes(info_path), info_path, error=FloorplanError, what="expected an ILC floor_info.json")
+        expected = 'expected {"map_info": {"height": H, "width": W}} in metres, as ILC writes it'
         try:
-            info = json.loads(text)["map_info"]
+            info = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise FloorplanError(f"not valid JSON ({e.msg}); {expected}", info_path, e.lineno) from None
+        info = info.get("map_info") if isinstance(info, dict) else None
+        if not isinstance(info, dict):
+            raise FloorplanError(f"no map_info object in the file; {expected}", info_path)
+        try:
             w_info, h_info = float(info["width"]), float(info["height"])
-        except (ValueError, KeyError, TypeError, OSError) as e:
-            raise FloorplanError(f"cannot read map_info width/height ({e})", info_path) from None
+        except KeyError as e:
+            raise FloorplanError(f"map_info has no {e} key; {expected}", info_path) from None
+        except (ValueError, TypeError):
+            raise FloorplanError(f"map_info width = {info['width']!r}, height = {info['height']!r}: not numbers; {expected}",
+                                 info_path) from None
         if not all(math.isfinite(v) and 0 < v <= MAX_FLOOR_SPAN_M for v in (w_info, h_info)):
             warn(f"map_info width = {w_info:g}, height = {h_info:g} ignored: not a floor's size in metres (0 to "
                  f"{MAX_FLOOR_SPAN_M:g}); the outline's {width_m:.1f} x {height_m:.1f} m is used", info_path)

@@ -202,3 +202,26 @@ def test_rssmap_out_of_memory_while_building_is_one_error(clips, tmp_path, monke
     assert code == 2 and "Traceback" not in err, err
     assert err.startswith(f"error: {p}: out of memory building the RSS map of its 4 accessible cells"), err
     assert not out.exists()
+
+
+_BOX = ('{"type": "FeatureCollection", "features": [{"type": "Feature", "geometry": {"type": "Polygon", "coordinates": '
+        '[[[120.0, 30.0], [120.0003, 30.0], [120.0003, 30.0003], [120.0, 30.0003], [120.0, 30.0]]]}}]}')
+
+
+@pytest.mark.parametrize("info, message", [
+    ("{oops", r":1: not valid JSON \(Expecting property name enclosed in double quotes\); expected \{\"map_info\""),
+    ("[1, 2]", r": no map_info object in the file; expected \{\"map_info\": \{\"height\": H, \"width\": W\}\} in metres"),
+    ('{"map_info": "x"}', r": no map_info object in the file; expected"),
+    ('{"map_info": {"height": 3}}', r": map_info has no 'width' key; expected"),
+    ('{"map_info": {"height": "x", "width": null}}', r": map_info width = None, height = 'x': not numbers; expected"),
+])
+def test_a_malformed_floor_info_json_says_what_it_should_hold(clips, tmp_path, info, message):
+    """Was: Python's own words in parentheses ('list indices must be integers or slices, not str', "('map_info')"),
+    no line for a JSON syntax error, nothing on what the file should hold."""
+    (tmp_path / "geojson_map.json").write_text(_BOX)
+    fi = tmp_path / "floor_info.json"
+    fi.write_text(info)
+    code, _, err = clips("rssmap", tmp_path / "geojson_map.json", "--out", tmp_path / "m.npz", "--quiet")
+    assert code == 2 and "Traceback" not in err, err
+    assert re.match(rf"error: {re.escape(str(fi))}{message}", err), err
+    assert "indices must be" not in err and not (tmp_path / "m.npz").exists()
