@@ -12,7 +12,7 @@ pair's factor is exponentiated once per call, scaled so that nothing overflows,
     exp(M_ij / ρ) = exp(r_i) · E_ij · exp(c_j),   r_i = max_j M_ij/ρ,   c_j = max_i (M_ij/ρ − r_i),
 
 (``0 ≤ E_ij ≤ 1``, a 1 in every row and column; far below, E underflows to 0), and each sweep's messages in both directions are
-matrix-vector products with ``E`` (:func:`factored_message`).  Where a column's sum underflows in
+matrix-vector products with ``E``, read once for both (:func:`pair_messages`).  Where a column's sum underflows in
 float32 (its terms all below ~1e-30: a hypothesis far below the others) that column is summed
 directly (:func:`log_marginal_over_rows`, the plain reference the tests compare it with).  On the
 demo team that is ~4x fewer operations per BP update.
@@ -23,10 +23,13 @@ from __future__ import annotations
 from typing import Mapping
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
-__all__ = ["ExpFactor", "exp_factor", "factored_message", "log_marginal_over_rows", "team_bp"]
+__all__ = ["ExpFactor", "exp_factor", "factored_message", "log_marginal_over_rows", "pair_messages", "team_bp"]
 
 _TINY = np.float32(1e-30)  # a column sum below this is recomputed directly (float32 keeps ~1e-38)
+_BLOCK_FLOATS = 1 << 18  # pair_messages: rows of E per block, about 1 MB of float32
+_BLAS = None  # threadpoolctl's controller, made on first use
 
 
 def log_marginal_over_rows(F: np.ndarray, inc: np.ndarray) -> np.ndarray:
@@ -73,23 +76,65 @@ def exp_factor(M: np.ndarray, rho: float = 1.0) -> ExpFactor:
     return ExpFactor(M, scale, G, r, c)
 
 
+def _weights(offset: np.ndarray, inc: np.ndarray) -> tuple[np.ndarray, float]:
+    """``exp(offset + inc − v*)`` and ``v*``, the largest ``offset + inc`` (zeros and −inf: no support)."""
+    v = offset + np.asarray(inc, dtype=np.float32)
+    top = float(v.max(initial=-np.inf))
+    if not np.isfinite(top):
+        return np.zeros_like(v), -np.inf
+    return np.exp(v - np.float32(top)), top
+
+
+def _finish(s: np.ndarray, offset: np.ndarray, top: float, M: np.ndarray, scale, inc: np.ndarray) -> np.ndarray:
+    """``offset + v* + log s``; where ``s`` underflowed, the plain sum over ``M`` (rows: the summed axis)."""
+    if not np.isfinite(top):
+        return np.full(len(s), -np.inf, dtype=np.float32)
+    low = s < _TINY
+    out = offset + np.float32(top) + np.log(np.maximum(s, _TINY))
+    if low.any():
+        cols = np.flatnonzero(low)
+        out[cols] = log_marginal_over_rows(M[:, cols] * scale, np.asarray(inc, dtype=np.float32))
+    return out
+
+
 def factored_message(f: ExpFactor, inc: np.ndarray) -> np.ndarray:
     """``log Σ_i exp(M[i, j]/ρ + inc[i])`` for every column j, from the exponentiated factor ``f``:
     ``c_j + v* + log Σ_i E_ij exp(r_i + inc_i − v*)`` (``v*`` the largest ``r_i + inc_i``); the
     columns whose sum underflows are summed directly (:func:`log_marginal_over_rows`)."""
-    inc = np.asarray(inc, dtype=np.float32)
-    v = f.r + inc
-    top = v.max(initial=-np.inf)
-    if not np.isfinite(top):
-        return np.full(f.E.shape[1], -np.inf, dtype=np.float32)
-    s = np.exp(v - top) @ f.E
-    low = s < _TINY
-    with np.errstate(divide="ignore"):
-        out = f.c + top + np.log(np.maximum(s, _TINY))
-    if low.any():
-        cols = np.flatnonzero(low)
-        out[cols] = log_marginal_over_rows(f.M[:, cols] * f.scale, inc)
-    return out
+    w, top = _weights(f.r, inc)
+    return _finish(w @ f.E, f.c, top, f.M, f.scale, inc)
+
+
+def pair_messages(f: ExpFactor, inc_rows: np.ndarray, inc_cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both messages of a pair in one pass over ``E``: ``factored_message(f, inc_rows)`` (over the
+    rows, to the columns' member) and ``factored_message(f.T, inc_cols)`` (the other way).
+
+    ``E`` is read in blocks of rows of about 1 MB, each block used for both products while it is in
+    the cache, with one BLAS thread: a pair matrix is read from memory once per sweep instead of
+    twice, and OpenBLAS's threads, which spin while another process holds a core, are not woken
+    (a 2,000 x 2,000 product took 5-8 ms instead of 0.6 ms on this 2-core machine while a test
+    suite ran beside it)."""
+    w_r, top_r = _weights(f.r, inc_rows)
+    w_c, top_c = _weights(f.c, inc_cols)
+    n_rows, n_cols = f.E.shape
+    s_cols = np.zeros(n_cols, dtype=np.float32)
+    s_rows = np.empty(n_rows, dtype=np.float32)
+    step = max(16, _BLOCK_FLOATS // max(n_cols, 1))
+    with _one_blas_thread():
+        for k in range(0, n_rows, step):
+            block = f.E[k:k + step]
+            s_cols += w_r[k:k + step] @ block
+            s_rows[k:k + step] = block @ w_c
+    return (_finish(s_cols, f.c, top_r, f.M, f.scale, inc_rows),
+            _finish(s_rows, f.r, top_c, f.M.T, f.scale, inc_cols))
+
+
+def _one_blas_thread():
+    """A context that holds the BLAS libraries to one thread (:mod:`threadpoolctl`)."""
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], np.ndarray],
@@ -117,33 +162,36 @@ def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], n
     (one mode of a near-symmetric team takes all the mass); ρ < 1 (ρ = 2/n is the edge appearance
     probability of a spanning tree of the complete graph on n members) counts each edge as the
     fraction of spanning trees it lies in.  Each factor is exponentiated once per call
-    (:func:`exp_factor`); the sums of each sweep are :func:`factored_message`.
+    (:func:`exp_factor`); each sweep's two messages of a pair are :func:`pair_messages`.
 
     Returns
     -------
     msgs : dict, the new messages;  incoming : dict, member -> (H_a,) ``ρ Σ_c m_ca``, so that the
     belief is ``u_a + incoming[a]`` (log, not normalised).
     """
-    directed = {}
+    pairs = {}
     for (a, b), M in factors.items():
-        if (b, a) in factors or (a, b) in directed:
+        if (b, a) in factors:
             raise ValueError(f"pair ({a!r}, {b!r}) given twice: give each pair's factor once")
-        f = exp_factor(M, rho)
-        directed[(a, b)], directed[(b, a)] = f, f.T
-    edges = list(directed)
-    msgs = {e: np.asarray(msgs[e]) if e in msgs else np.zeros(directed[e].E.shape[1]) for e in edges}
+        pairs[(a, b)] = exp_factor(M, rho)
+    edges = [e for a, b in pairs for e in ((a, b), (b, a))]
+    size = {a: n for (a, b), f in pairs.items() for a, n in ((a, f.E.shape[0]), (b, f.E.shape[1]))}
+    msgs = {e: np.asarray(msgs[e]) if e in msgs else np.zeros(size[e[1]]) for e in edges}
     into = {a: [e for e in edges if e[1] == a] for a in unary}
+
+    def incoming_but(a, b):  # what a sends b: its unary and every message into a but b's
+        inc = unary[a] + rho * sum((msgs[e] for e in into[a] if e[0] != b), 0.0)
+        return inc - (1.0 - rho) * msgs[(b, a)] if rho != 1.0 else inc
+
     for _ in range(iterations):
         new, change = {}, 0.0
-        for a, b in edges:
-            inc = unary[a] + rho * sum((msgs[e] for e in into[a] if e[0] != b), 0.0)
-            if rho != 1.0:
-                inc = inc - (1.0 - rho) * msgs[(b, a)]
-            mm = factored_message(directed[(a, b)], inc)
-            top = mm.max(initial=-np.inf)
-            mm = mm - top if np.isfinite(top) else np.zeros_like(mm)  # no support at all: no message
-            new[(a, b)] = damping * msgs[(a, b)] + (1 - damping) * mm
-            change = max(change, float(np.max(np.abs(new[(a, b)] - msgs[(a, b)]), initial=0.0)))
+        for (a, b), f in pairs.items():
+            both = pair_messages(f, incoming_but(a, b), incoming_but(b, a))
+            for e, mm in zip(((a, b), (b, a)), both):
+                top = mm.max(initial=-np.inf)
+                mm = mm - top if np.isfinite(top) else np.zeros_like(mm)  # no support at all: no message
+                new[e] = damping * msgs[e] + (1 - damping) * mm
+                change = max(change, float(np.max(np.abs(new[e] - msgs[e]), initial=0.0)))
         msgs.update(new)
         if change < tolerance_nats:  # warm-started messages settle in a few sweeps
             break

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.special import logsumexp
 
-from clips_fusion.bp import exp_factor, factored_message, log_marginal_over_rows, team_bp
+from clips_fusion.bp import exp_factor, factored_message, log_marginal_over_rows, pair_messages, team_bp
 
 
 def _reference(M, inc, rho):
@@ -35,6 +35,30 @@ def test_factored_message_agrees_with_the_plain_log_sum_exp(n_rows, n_cols, rho,
     np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-5, atol=2e-3)
     plain = log_marginal_over_rows(M * np.float32(1 / rho), inc)
     np.testing.assert_allclose(plain[ok], ref[ok], rtol=1e-5, atol=2e-3)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 300), st.integers(1, 300), st.sampled_from([1.0, 0.6]), st.sampled_from([1.0, 100.0]),
+       st.integers(0, 2**31 - 1))
+def test_pair_messages_are_the_two_factored_messages(n_rows, n_cols, rho, spread, seed):
+    """The blocked pass over E gives both directions' messages (here in blocks of at least 16 rows,
+    many of them and a ragged last one, or a single block)."""
+    import clips_fusion.bp as bp
+
+    rng = np.random.default_rng(seed)
+    M = rng.normal(0, spread, (n_rows, n_cols)).astype(np.float32)
+    f = exp_factor(M, rho)
+    inc_r = rng.normal(0, spread, n_rows).astype(np.float32)
+    inc_c = rng.normal(0, spread, n_cols).astype(np.float32)
+    block = bp._BLOCK_FLOATS
+    try:
+        bp._BLOCK_FLOATS = 16 * 7  # small blocks: many of them, and a ragged last one
+        to_cols, to_rows = pair_messages(f, inc_r, inc_c)
+    finally:
+        bp._BLOCK_FLOATS = block
+    np.testing.assert_allclose(to_cols, factored_message(f, inc_r), rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(to_rows, factored_message(f.T, inc_c), rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(to_rows, _reference(M.T, inc_c, rho), rtol=1e-5, atol=2e-3)
 
 
 def test_exp_factor_is_scaled_so_nothing_overflows():
