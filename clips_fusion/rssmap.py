@@ -471,6 +471,8 @@ class RssMap:
         path = Path(path)
         if not path.exists():
             raise InputNotFoundError("no such RSS map file", path)
+        if path.is_dir():
+            raise FormatError("is a folder; give the RSS map's .npz file (written by `clips rssmap`)", path)
         try:
             with open(path, "rb") as fh:
                 magic = fh.read(6)
@@ -695,6 +697,17 @@ def load_pathloss_file(path, floorplan: FloorPlan | None = None) -> tuple[np.nda
     path = Path(path)
     if not path.exists():
         raise InputNotFoundError("no such path-loss file", path)
+    save_as = "save the (N, N) matrix of dB with numpy.save(FILE.npy, L) or numpy.savez(FILE.npz, pathloss_db=L)"
+    magic = {".npy": b"\x93NUMPY", ".npz": b"PK"}.get(path.suffix.lower())
+    if magic is not None and not path.is_dir():
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(len(magic))
+        except OSError as e:
+            raise FormatError(f"cannot read the path-loss matrix ({e.strerror or e})", path) from None
+        if head != magic:  # numpy would call it pickled data and suggest allow_pickle: never for a user's file
+            kind = "empty" if not head else f"not a NumPy {path.suffix.lower()} file"
+            raise FormatError(f"the file is {kind}; {save_as}", path)
     cell_rc = None
     try:
         if path.suffix.lower() == ".npy":
@@ -702,7 +715,8 @@ def load_pathloss_file(path, floorplan: FloorPlan | None = None) -> tuple[np.nda
         elif path.suffix.lower() == ".npz":
             with np.load(path, allow_pickle=False) as z:
                 if "sorted_db" in z.files:
-                    raise FormatError("this is an indexed RSS map; read it with RssMap.load", path)
+                    raise FormatError("this is already an RSS map of `clips rssmap`, not a ray tracer's matrix: use it as it "
+                                      "is (clips simulate --rssmap, rssmap = in scenario.toml; in Python RssMap.load)", path)
                 names = [n for n in z.files if n != "cell_rc"]
                 if "pathloss_db" in z.files:
                     L = z["pathloss_db"]
@@ -717,7 +731,7 @@ def load_pathloss_file(path, floorplan: FloorPlan | None = None) -> tuple[np.nda
     except (ValueError, OSError, zipfile.BadZipFile, EOFError) as e:
         if isinstance(e, FormatError):
             raise
-        raise FormatError(f"cannot read the path-loss matrix ({e})", path) from None
+        raise FormatError(f"cannot read the path-loss matrix ({e}); {save_as}", path) from None
     if L.ndim != 2 or L.shape[0] != L.shape[1] or L.dtype.kind not in "fiu":
         raise FormatError(f"the path-loss matrix must be a square numeric (N, N) array, got {L.dtype} {L.shape}", path)
     n = L.shape[0]

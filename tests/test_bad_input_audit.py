@@ -225,3 +225,36 @@ def test_a_malformed_floor_info_json_says_what_it_should_hold(clips, tmp_path, i
     assert code == 2 and "Traceback" not in err, err
     assert re.match(rf"error: {re.escape(str(fi))}{message}", err), err
     assert "indices must be" not in err and not (tmp_path / "m.npz").exists()
+
+
+@pytest.mark.parametrize("name, data, message", [
+    ("m.npz", b"\x00\x01garbage" * 20, "the file is not a NumPy .npz file; save the (N, N) matrix of dB with numpy.save"),
+    ("m.npy", b"1,2,3\n4,5,6\n", "the file is not a NumPy .npy file; save the (N, N) matrix of dB with numpy.save"),
+    ("m.npy", b"", "the file is empty; save the (N, N) matrix of dB"),
+])
+def test_rssmap_matrix_that_is_not_numpy_says_how_to_save_one(clips, tmp_path, name, data, message):
+    """Was: numpy's 'This file contains pickled (object) data. If you trust the file you can load it unsafely using
+    the `allow_pickle=` keyword argument' (advice never to follow for a file of unknown origin), or 'No data left in
+    file'."""
+    plan = tmp_path / "plan.txt"
+    plan.write_text("WWWW\nW11W\nW11W\nWWWW\n")
+    m = tmp_path / name
+    m.write_bytes(data)
+    code, _, err = clips("rssmap", plan, "--matrix", m, "--out", tmp_path / "map.npz", "--quiet")
+    assert code == 2 and "Traceback" not in err, err
+    assert err.startswith(f"error: {m}: {message}"), err
+    assert "allow_pickle" not in err and not (tmp_path / "map.npz").exists()
+
+
+def test_an_rss_map_given_as_a_matrix_or_a_folder_as_the_map_says_what_to_give(clips, tmp_path):
+    plan = tmp_path / "plan.txt"
+    plan.write_text("WWWW\nW11W\nW11W\nWWWW\n")
+    code, _, err = clips("rssmap", plan, "--out", tmp_path / "map.npz", "--quiet")
+    assert code == 0, err
+    code, _, err = clips("rssmap", plan, "--matrix", tmp_path / "map.npz", "--out", tmp_path / "again.npz", "--quiet")
+    assert code == 2 and "Traceback" not in err, err
+    assert "already an RSS map of `clips rssmap`, not a ray tracer's matrix: use it as it is" in err, err
+    (tmp_path / "folder").mkdir()
+    code, _, err = clips("simulate", "--floorplan", plan, "--rssmap", tmp_path / "folder", "--team", "2", "--runs", "1",
+                         "--quiet")
+    assert code == 2 and err == f"error: {tmp_path / 'folder'}: is a folder; give the RSS map's .npz file (written by `clips rssmap`)\n", err
