@@ -258,3 +258,46 @@ def test_an_rss_map_given_as_a_matrix_or_a_folder_as_the_map_says_what_to_give(c
     code, _, err = clips("simulate", "--floorplan", plan, "--rssmap", tmp_path / "folder", "--team", "2", "--runs", "1",
                          "--quiet")
     assert code == 2 and err == f"error: {tmp_path / 'folder'}: is a folder; give the RSS map's .npz file (written by `clips rssmap`)\n", err
+
+
+def _generic_csv(path, n=500, long_every=None, long_at=None, extra=50):
+    rows = []
+    for k in range(n):
+        row = f"{k * 0.02:.2f},0.1,0.2,9.8"
+        if (long_every and k % long_every == 5) or k == long_at:
+            row += ",4" * extra
+        rows.append(row)
+    path.write_text("t,ax,ay,az\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_one_line_with_far_more_fields_than_the_header_is_a_warning_naming_it(clips, tmp_path):
+    """Was: 'error: FILE: a line has more fields than the header; check the delimiter', no line, and the whole
+    recording refused for one damaged line (other bad lines are skipped when they are at most 1 %)."""
+    f = _generic_csv(tmp_path / "walk.csv", long_at=300)
+    code, _, err = clips("info", f)
+    assert code == 0 and "Traceback" not in err, err
+    assert (f"warning: {f}:302: skipped 1 line(s) with more fields than the header (54 against 4); check the delimiter"
+            in err), err
+    with pytest.warns(ClipsWarning):
+        rec = load_recording(f)
+    assert len(rec.sensors["accelerometer"]) == 499
+
+
+def test_many_lines_with_far_more_fields_are_an_error_naming_the_first(clips, tmp_path):
+    f = _generic_csv(tmp_path / "walk.csv", long_every=20)
+    code, _, err = clips("info", f)
+    assert code == 2 and "Traceback" not in err, err
+    assert err == (f"error: {f}:7: a line has more fields than the header (54 against 4); check the delimiter, "
+                   "or delete the line\n"), err
+
+
+def test_lines_with_a_few_fields_too_many_are_our_warning_not_pandas(clips, tmp_path):
+    """Was: 'warning: Length of header or names does not match length of data. This leads to a loss of data with
+    index_col=False.' (pandas' words, no file)."""
+    f = _generic_csv(tmp_path / "walk.csv", long_at=0, extra=4)  # (pandas cuts the lines when the first one is long)
+    code, _, err = clips("info", f)
+    assert code == 0 and "Traceback" not in err, err
+    assert "Length of header" not in err, err
+    assert (f"warning: {f}:2: 1 line(s) with more fields than the header (8 against 4): the extra fields are ignored; "
+            "check the delimiter") in err, err

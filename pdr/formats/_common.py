@@ -478,24 +478,45 @@ def parse_table(
         df = pd.DataFrame({n: pd.Series(dtype=np.float64) for n in clean})
     else:
         try:
-            df = pd.read_csv(
-                io.StringIO(body),
-                sep=sep,
-                decimal=decimal,
-                header=None,
-                names=all_names,
-                index_col=False,
-                skip_blank_lines=False,
-                engine="c",
-                low_memory=False,
-                on_bad_lines="skip",
-                quotechar='"',
-            )
+            df = _read_body(body, sep, decimal, all_names)
         except (pd.errors.ParserError, ValueError) as e:  # a delimiter pandas cannot use (multi-byte)
             raise FormatError(f"cannot parse the table ({e}); check the delimiter", label)
-        if len(df) != len(body_idx):  # pandas dropped rows with too many fields
-            raise FormatError("a line has more fields than the header; check the delimiter", label)
+        long = None
+        if len(df) != len(body_idx) or df.attrs.get("extra_fields"):  # rows with more fields than `width`
+            long = [int(i) + 1 for i in body_idx if lines[i].count(sep) + 1 > width]  # (1-based lines)
+            what = (f"more fields than the header ({lines[long[0] - 1].count(sep) + 1} against {n_fields})"
+                    if long else "more fields than the header")
+        if len(df) != len(body_idx):  # pandas dropped them
+            if long and len(long) <= BAD_ROW_FRACTION * len(body_idx):  # a few: bad rows like any other (module notes)
+                keep = set(long)
+                body_idx = np.asarray([i for i in body_idx if int(i) + 1 not in keep], dtype=np.int64)
+                df = _read_body("\n".join(lines[i] for i in body_idx), sep, decimal, all_names)
+                if len(df) == len(body_idx):
+                    warn(f"skipped {len(long)} line(s) with {what}; check the delimiter", label, long[0])
+                    return Table(df, body_idx.reshape(-1) + 1, str(label), lines, sep, n_fields)
+            raise FormatError(f"a line has {what}; check the delimiter, or delete the line", label,
+                              long[0] if long else None)
+        if long is not None:  # pandas kept them, cut to `width` fields (and said so in its own words)
+            warn(f"{len(long) or 'some'} line(s) with {what}: the extra fields are ignored; check the delimiter", label,
+                 long[0] if long else None)
     return Table(df, np.asarray(body_idx, dtype=np.int64).reshape(-1) + 1, str(label), lines, sep, n_fields)
+
+
+def _read_body(body: str, sep: str, decimal: str, names: list[str]) -> pd.DataFrame:
+    """The rows of ``body`` (data lines only) as a frame of ``names`` (pandas' fast C parser).  Lines with more
+    fields than ``names`` are dropped; pandas' own warning when it cuts them instead becomes
+    ``df.attrs["extra_fields"]`` (the caller warns, naming the file and line)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", pd.errors.ParserWarning)
+        df = pd.read_csv(io.StringIO(body), sep=sep, decimal=decimal, header=None, names=names, index_col=False,
+                         skip_blank_lines=False, engine="c", low_memory=False, on_bad_lines="skip", quotechar='"')
+    for w in caught:
+        if not issubclass(w.category, pd.errors.ParserWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    df.attrs["extra_fields"] = any(issubclass(w.category, pd.errors.ParserWarning) for w in caught)
+    return df
 
 
 def find_column(names, *candidates: str, contains: tuple[str, ...] = ()) -> str | None:
