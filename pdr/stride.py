@@ -273,13 +273,13 @@ def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfi
     if obj.get("format") != PROFILE_FORMAT:
         raise bad(f"not a stride profile (\"format\" must be \"{PROFILE_FORMAT}\", got {obj.get('format')!r})")
     version = obj.get("version")
-    if version != PROFILE_VERSION:
+    if version != PROFILE_VERSION or isinstance(version, bool):  # (true == 1 in Python)
         raise bad(f"unsupported profile version {version!r} (this clips reads version {PROFILE_VERSION})")
     rows_in = obj.get("rows", [])
     if not isinstance(rows_in, list):
         raise bad('"rows" must be a list')
     height = obj.get("height_m")
-    if height is not None and not isinstance(height, (int, float)):
+    if height is not None and (not isinstance(height, (int, float)) or isinstance(height, bool)):
         raise bad(f'"height_m" must be a number of metres or null, got {height!r}')
     name = obj.get("name", "user")
     if not isinstance(name, str):

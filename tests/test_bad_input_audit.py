@@ -301,3 +301,22 @@ def test_lines_with_a_few_fields_too_many_are_our_warning_not_pandas(clips, tmp_
     assert "Length of header" not in err, err
     assert (f"warning: {f}:2: 1 line(s) with more fields than the header (8 against 4): the extra fields are ignored; "
             "check the delimiter") in err, err
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("height_m", True, r'"height_m" must be a number of metres or null, got True'),
+    ("version", True, r"unsupported profile version True \(this clips reads version 1\)"),
+])
+def test_a_profile_with_true_for_a_number_is_refused(clips, tmp_path, key, value, message):
+    """Was: accepted (JSON true is Python's 1): a walker 1 m tall, whose static stride the profile then gave."""
+    import json
+
+    from pdr.stride import fit_profile
+
+    obj = fit_profile([(100.0, 150, 80.0), (100.0, 120, 45.0)], name="ana", height_m=1.7, sex="f").to_json()
+    obj[key] = value
+    p = tmp_path / "ana.json"
+    p.write_text(json.dumps(obj))
+    code, _, err = clips("pdr", _generic_csv(tmp_path / "walk.csv"), "--profile", p)
+    assert code == 2 and "Traceback" not in err, err
+    assert re.match(rf"error: {re.escape(str(p))}: {message}; fix the file or recreate it with `clips profile`", err), err
