@@ -751,9 +751,9 @@ def clock_unit_hint(
     return None
 
 
-def _t(t_s: float) -> str:
-    """A time for messages: ``12.3`` (to 0.1 s), ``1e+300`` beyond what .1f can print readably."""
-    return f"{t_s:.1f}" if abs(t_s) < 1e15 else f"{t_s:.6g}"
+def _t(value: float, fmt: str = ".1f") -> str:
+    """A time or coordinate for messages: ``12.3`` (``fmt``), ``1e+300`` beyond what ``fmt`` prints readably."""
+    return f"{value:{fmt}}" if abs(value) < 1e15 else f"{value:.6g}"
 
 
 def _span_text(a: float, b: float) -> str:
@@ -863,7 +863,7 @@ def check_truth_accessible(floorplan, truth: TruthLog, path=None) -> list[str]:
     for k in far[:MAX_ROW_PROBLEMS]:
         x, y = truth.xy_m[k]
         problems.add(
-            f"truth point of {truth.member[k]!r} at t = {truth.t_s[k]:.2f} s, (x, y) = ({x:.2f}, {y:.2f}) m lies on an "
+            f"truth point of {truth.member[k]!r} at t = {_t(truth.t_s[k], '.2f')} s, (x, y) = ({_t(x, '.2f')}, {_t(y, '.2f')}) m lies on an "
             f"inaccessible cell of the floor plan, farther than {floorplan.cell_m:g} m from any accessible cell; "
             "check the floor plan, cell_m and the truth coordinates (x east, y north, metres)",
             path,

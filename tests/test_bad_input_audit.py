@@ -320,3 +320,17 @@ def test_a_profile_with_true_for_a_number_is_refused(clips, tmp_path, key, value
     code, _, err = clips("pdr", _generic_csv(tmp_path / "walk.csv"), "--profile", p)
     assert code == 2 and "Traceback" not in err, err
     assert re.match(rf"error: {re.escape(str(p))}: {message}; fix the file or recreate it with `clips profile`", err), err
+
+
+def test_a_truth_point_at_an_absurd_place_is_printed_readably(tmp_path, small_scenario):
+    """Was: (x, y) = (1000000000000000052504760255204420248704468581108159154915854115...00.00, 1.00) m."""
+    import shutil
+
+    from conftest import scenario_problems
+
+    d = shutil.copytree(small_scenario, tmp_path / "s")
+    with open(d / "truth.csv", "a") as fh:
+        fh.write("9.0,ana,1e300,1.0\n")
+    problems = scenario_problems(d)
+    assert any(p.startswith(f"{d / 'truth.csv'}: truth point of 'ana' at t = 9.00 s, (x, y) = (1e+300, 1.00) m lies on an "
+                            "inaccessible cell") for p in problems), problems
