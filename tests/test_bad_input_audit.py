@@ -334,3 +334,21 @@ def test_a_truth_point_at_an_absurd_place_is_printed_readably(tmp_path, small_sc
     problems = scenario_problems(d)
     assert any(p.startswith(f"{d / 'truth.csv'}: truth point of 'ana' at t = 9.00 s, (x, y) = (1e+300, 1.00) m lies on an "
                             "inaccessible cell") for p in problems), problems
+
+
+@pytest.mark.parametrize("command", ["pdr", "simulate", "demo"])
+def test_a_negative_seed_is_one_error(clips, tmp_path, command):
+    """Was: ValueError tracebacks from numpy ('expected non-negative integer') or map_match."""
+    from conftest import SMALL_PLAN_TEXT
+
+    plan = tmp_path / "plan.txt"
+    plan.write_text(SMALL_PLAN_TEXT)
+    argv = {
+        "pdr": ["pdr", _generic_csv(tmp_path / "walk.csv"), "--floorplan", plan, "--start-xy", "3,3", "--seed", "-1"],
+        "simulate": ["simulate", "--floorplan", plan, "--team", "2", "--runs", "1", "--seed", "-1", "--quiet"],
+        "demo": ["demo", "--out", tmp_path / "out", "--seed", "-1", "--quiet"],
+    }[command]
+    code, _, err = clips(*argv)
+    assert code == 2 and "Traceback" not in err, err
+    assert err.endswith("error: --seed -1: must be 0 or a positive whole number\n"), err
+    assert not (tmp_path / "out").exists()

@@ -270,6 +270,8 @@ def run(args) -> int:
         raise ClipsError(str(e)) from None
     if args.runs < 1:
         raise ClipsError(f"--runs {args.runs}: must be at least 1")
+    if args.seed < 0:
+        raise ClipsError(f"--seed {args.seed}: must be 0 or a positive whole number")
     check_number(args.cell, "--cell", 0.0, 50.0, lo_open=True, unit="m")
     if args.out:
         check_output_dir(args.out)
