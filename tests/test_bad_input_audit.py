@@ -352,3 +352,15 @@ def test_a_negative_seed_is_one_error(clips, tmp_path, command):
     assert code == 2 and "Traceback" not in err, err
     assert err.endswith("error: --seed -1: must be 0 or a positive whole number\n"), err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_gzip_compressed_recording_is_named_as_such(clips, tmp_path):
+    """Was: 'this is a binary file, not a text sensor log; export the recording as CSV/text' (it is CSV, compressed)."""
+    import gzip
+
+    f = tmp_path / "walk.csv"
+    f.write_bytes(gzip.compress(_generic_csv(tmp_path / "plain.csv").read_bytes()))
+    code, _, err = clips("info", f)
+    assert code == 2 and "Traceback" not in err, err
+    assert err == (f"error: {f}: this is a gzip-compressed file, not a text sensor log; decompress it first (gunzip FILE, "
+                   "or 7-Zip on Windows) and give the file inside\n"), err

@@ -107,6 +107,9 @@ def check_text(text: str, label) -> None:
     if not text.strip():
         raise FormatError("the file is empty; record again or pick the right file", label)
     if looks_binary(text):
+        if text.startswith("\x1f\x8b"):  # gzip's magic bytes (read as Latin-1): a log compressed for mailing
+            raise FormatError("this is a gzip-compressed file, not a text sensor log; decompress it first (gunzip FILE, "
+                              "or 7-Zip on Windows) and give the file inside", label)
         raise FormatError("this is a binary file, not a text sensor log; export the recording as CSV/text", label)
 
 
