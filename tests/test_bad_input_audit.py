@@ -364,3 +364,22 @@ def test_a_gzip_compressed_recording_is_named_as_such(clips, tmp_path):
     assert code == 2 and "Traceback" not in err, err
     assert err == (f"error: {f}: this is a gzip-compressed file, not a text sensor log; decompress it first (gunzip FILE, "
                    "or 7-Zip on Windows) and give the file inside\n"), err
+
+
+@pytest.mark.parametrize("fmt, text, message", [
+    ("androsensor", "sep=;\n\n", r"no header line after 'sep=': the file holds no sensor columns; export the recording "
+                                 r"again from AndroSensor"),
+    ("androsensor", "sep=;\nACCELEROMETER X (m/s²);ACCELEROMETER Y (m/s²);ACCELEROMETER Z (m/s²)\n1;2;3\n",
+     r"no 'Time since start in ms' column \(header: .*\); export the recording again from AndroSensor, or read it as a "
+     r"generic CSV"),
+    ("getsensordata", "% GetSensorData\nWIFI;1.0;2.0;ssid;mac;-60\n",
+     r"no ACCE/GYRO/MAGN/PRES/AHRS records found \(lines like 'ACCE;AppTimestamp;.*\); give the logfile as GetSensorData "
+     r"wrote it"),
+])
+def test_recording_errors_say_what_to_do(clips, tmp_path, fmt, text, message):
+    """Was: the problem alone ('no header line after 'sep='', 'no ACCE/GYRO/MAGN/PRES/AHRS records found')."""
+    f = tmp_path / "log.txt"
+    f.write_text(text, encoding="utf-8")
+    code, _, err = clips("info", f, "--format", fmt)
+    assert code == 2 and "Traceback" not in err, err
+    assert re.match(rf"error: {re.escape(str(f))}(:\d+)?: {message}", err), err

@@ -120,12 +120,14 @@ def load(path, **_opts) -> Recording:
     while i < len(lines) and not lines[i].strip():
         i += 1
     if i >= len(lines):
-        raise FormatError("no header line after 'sep='", p)
+        raise FormatError("no header line after 'sep=': the file holds no sensor columns; export the recording again "
+                          "from AndroSensor (CSV)", p)
     table = C.parse_table(text, p, i, sep=sep)
     names = [str(c) for c in table.df.columns[: table.n_header_fields]]
     tcol = C.find_column(names, contains=("time since start",))
     if tcol is None:
-        raise FormatError(f"no 'Time since start in ms' column (header: {'; '.join(names[:8])}...)", p, i + 1)
+        raise FormatError(f"no 'Time since start in ms' column (header: {'; '.join(names[:8])}...); export the recording "
+                          "again from AndroSensor, or read it as a generic CSV (--format csv --columns ...)", p, i + 1)
     t = table.numeric(tcol) / 1000.0
     C.first_bad_time_line(table, t)
     groups: dict[str, dict] = {}

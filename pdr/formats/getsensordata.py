@@ -101,5 +101,6 @@ def load(path, **_opts) -> Recording:
         if m:
             meta[m.group(1).lower().replace(" ", "_")] = m.group(2).strip()
     if not sensors:
-        raise FormatError("no ACCE/GYRO/MAGN/PRES/AHRS records found", p)
+        raise FormatError("no ACCE/GYRO/MAGN/PRES/AHRS records found (lines like 'ACCE;AppTimestamp;SensorTimestamp;x;y;z;"
+                          "acc', separated by ';'); give the logfile as GetSensorData wrote it", p)
     return Recording(sensors, format=NAME, source=label, truth=truth, meta=meta)
