@@ -173,6 +173,11 @@ class JointParams:
         team could be somewhere else.
     shift_max_m : the largest shift the check scores (None: any shift that keeps a cell on the plan).
     bp_iterations, bp_damping : loopy BP sweeps per update (at most) and the damping of the messages.
+        20 since the eleventh session (8 before; a sweep is cheap since :mod:`clips_fusion.bp`): after 8
+        sweeps the warm-started messages had not settled (the largest still moved by 0.6 nats, median over
+        the BP updates of a demo-style team).  On ILC (phones, seeds 1-4, 96 member runs) 36 meet both
+        goals against 33, with 11 wrong fixes against 13; exact dead reckoning 60 against 60; on the
+        synthetic floors the same goals and one wrong fix fewer; about 10-25 % more time.
     bp_tolerance_nats : a BP update stops early once no message moves by more than this.
     bp_every_rounds : run BP after every this many beacon rounds (and on demand).
     converge_radius_m, converge_mass, converge_hold, release_radius_m : the convergence rule: a
@@ -229,7 +234,7 @@ class JointParams:
     shift_max_m: float | None = None
     shift_recheck_m: float = 5.0
     shift_mass: float = 0.9
-    bp_iterations: int = 8
+    bp_iterations: int = 20
     bp_damping: float = 0.5
     bp_every_rounds: int = 3
     bp_tolerance_nats: float = 1e-3
