@@ -39,7 +39,7 @@ from typing import Callable
 
 import numpy as np
 
-from pdr.errors import FloorplanError, FormatError, InputNotFoundError
+from pdr.errors import FloorplanError, FormatError, InputNotFoundError, warn
 
 from .floorplan import WALL, FloorPlan
 
@@ -682,6 +682,26 @@ def cached_rssmap(
     return m
 
 
+def check_pathloss_values(off_db: np.ndarray, L: np.ndarray, path=None, asymmetry_db: float = 1.0) -> None:
+    """Refuse a matrix that holds RSS rather than path loss (its median off-diagonal value below
+    0 dB: received powers in dBm are negative, path losses m = tx_power − rssi are not); warn of
+    negative losses (a gain) and of a matrix that is not symmetric by more than ``asymmetry_db``
+    (the engines take L(i, j) = L(j, i), a reciprocal channel)."""
+    if off_db.size == 0:
+        return
+    med = float(np.median(off_db))
+    if med < 0:
+        raise FormatError(f"the median off-diagonal value is {med:.1f} dB: this looks like RSS in dBm, not path loss; "
+                          "save the path loss L = tx_power_dbm - rssi_dbm (positive dB)", path)
+    if (off_db < 0).any():
+        warn(f"{int((off_db < 0).sum()):,} path losses are negative (down to {float(off_db.min()):.1f} dB, a gain); "
+             "they are used as they are", path)
+    worst = float(np.max(np.abs(L - L.T))) if L.size else 0.0
+    if worst > asymmetry_db:
+        warn(f"the path-loss matrix is not symmetric (L(i, j) and L(j, i) differ by up to {worst:.1f} dB); the engines "
+             "take the channel as reciprocal: average it with its transpose, (L + L.T) / 2, to say which value you mean", path)
+
+
 def load_pathloss_file(path, floorplan: FloorPlan | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """Read a ray tracer's path-loss matrix: ``.npy`` (N, N) or ``.npz`` with it and the cell index.
 
@@ -738,6 +758,7 @@ def load_pathloss_file(path, floorplan: FloorPlan | None = None) -> tuple[np.nda
     off = ~np.eye(n, dtype=bool)
     if not np.isfinite(L[off]).all():
         raise FormatError("the path-loss matrix has non-finite off-diagonal values (NaN/inf); clip unreachable pairs to a large dB value", path)
+    check_pathloss_values(L[off], L, path)
     if cell_rc is not None:
         if cell_rc.shape != (n, 2) or cell_rc.dtype.kind not in "iu":
             raise FormatError(f"cell_rc must be an integer ({n}, 2) array of (row, col), got {cell_rc.dtype} {cell_rc.shape}", path)

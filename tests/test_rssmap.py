@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -255,6 +257,32 @@ def test_ray_tracer_files(tmp_path):
     (tmp_path / "rt.csv").write_text("1,2\n")
     with pytest.raises(FormatError, match="expected .npy or .npz"):
         load_pathloss_file(tmp_path / "rt.csv", fp)
+
+
+def test_ray_tracer_matrix_of_rss_refused_negative_and_asymmetric_losses_warned(tmp_path):
+    """RSS in dBm saved instead of path loss is refused; a few negative losses (a gain) and a
+    matrix that is not reciprocal are warnings naming the file; the model's own matrix is neither."""
+    from pdr.errors import ClipsWarning
+
+    fp = parse_text_grid(THREE_ROOMS)
+    L = model_pathloss_db(fp, dtype=np.float64)
+    np.save(tmp_path / "rss.npy", 20.0 - L)  # received power, dBm
+    with pytest.raises(FormatError, match=r"rss.npy: the median off-diagonal value is -\d.* looks like RSS in dBm"):
+        load_pathloss_file(tmp_path / "rss.npy", fp)
+    neg = L.copy()
+    neg[0, 1] = neg[1, 0] = -3.0
+    np.save(tmp_path / "neg.npy", neg)
+    with pytest.warns(ClipsWarning, match=r"neg.npy: 2 path losses are negative \(down to -3.0 dB"):
+        load_pathloss_file(tmp_path / "neg.npy", fp)
+    asym = L.copy()
+    asym[0, 1] += 4.0
+    np.save(tmp_path / "asym.npy", asym)
+    with pytest.warns(ClipsWarning, match=r"asym.npy: the path-loss matrix is not symmetric .* up to 4.0 dB"):
+        load_pathloss_file(tmp_path / "asym.npy", fp)
+    np.save(tmp_path / "ok.npy", L)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_pathloss_file(tmp_path / "ok.npy", fp)
 
 
 def test_cli_builds_then_reuses(tmp_path, run_clips):
