@@ -177,7 +177,7 @@ class JointParams:
         sweeps the warm-started messages had not settled (the largest still moved by 0.6 nats, median over
         the BP updates of a demo-style team).  On ILC (phones, seeds 1-4, 96 member runs) 36 meet both
         goals against 33, with 11 wrong fixes against 13; exact dead reckoning 60 against 60; on the
-        synthetic floors the same goals and one wrong fix fewer; about 10-25 % more time.
+        synthetic floors the same goals and one wrong fix fewer; about 10-40 % more time (demo ~15 s, ~11 s).
     bp_tolerance_nats : a BP update stops early once no message moves by more than this.
     bp_every_rounds : run BP after every this many beacon rounds (and on demand).
     converge_radius_m, converge_mass, converge_hold, release_radius_m : the convergence rule: a
