@@ -75,3 +75,10 @@ def check_number(value, option: str, lo: float | None = None, hi: float | None =
         rng = f"{'(' if lo_open else '['}{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
         raise ClipsError(f"{option} {value!r} is outside the allowed range {rng}{' ' + unit if unit else ''}")
     return v
+
+
+def check_seed(seed: int, option: str = "--seed") -> int:
+    """``seed`` when it is a seed numpy's generators take (0 or more), else a :class:`ClipsError`."""
+    if seed < 0:
+        raise ClipsError(f"{option} {seed}: must be 0 or a positive whole number")
+    return seed

@@ -53,12 +53,11 @@ def run(args) -> int:
 
     from pdr.atomic import atomic_output_dir
 
-    from . import check_output_dir
+    from . import check_output_dir, check_seed
     from .locate import format_summary, locate_to
 
     out = check_output_dir(args.out)
-    if args.seed < 0:  # (numpy's generators take none)
-        raise ClipsError(f"--seed {args.seed}: must be 0 or a positive whole number")
+    check_seed(args.seed)
     t0 = time.perf_counter()
     bundled = (DEMO_DIR / SCENARIO_FILE).is_file() and not args.regenerate and args.members == 5 and args.seed == 2026
     if bundled:

@@ -59,7 +59,7 @@ from pdr.map_matching import WalkableMask
 from pdr.pipeline import PdrResult, run_pdr
 from pdr.stride import load_profile
 
-from . import check_number, check_output_dir
+from . import check_number, check_output_dir, check_seed
 from .info import add_recording_arguments, load_from_args
 
 HELP = "dead-reckon a recording: steps, stride, heading, turns, trajectory (CSV + PNG)"
@@ -183,8 +183,7 @@ def map_arguments(args):
         raise DataError("map-aided dead reckoning needs both --floorplan F and --start-xy X,Y")
     if not 10 <= args.particles <= 100_000:
         raise DataError(f"--particles {args.particles}: must be between 10 and 100000")
-    if args.seed < 0:
-        raise DataError(f"--seed {args.seed}: must be 0 or a positive whole number")
+    check_seed(args.seed)
     start = parse_xy(args.start_xy)
     mask = load_walkable(args.floorplan, args.map_cell_m, getattr(args, "pixel_m", None), getattr(args, "width_m", None))
     if not mask.is_walkable(*start):

@@ -55,7 +55,7 @@ from pathlib import Path
 from pdr.atomic import atomic_output_dir, atomic_write_bytes, atomic_write_text
 from pdr.errors import ClipsError, FloorplanError, InputNotFoundError
 
-from . import check_number, check_output_dir
+from . import check_number, check_output_dir, check_seed
 
 HELP = "Monte-Carlo of a team walking a floor plan: the paper's Figs. 15-18 and Table III"
 
@@ -270,8 +270,7 @@ def run(args) -> int:
         raise ClipsError(str(e)) from None
     if args.runs < 1:
         raise ClipsError(f"--runs {args.runs}: must be at least 1")
-    if args.seed < 0:
-        raise ClipsError(f"--seed {args.seed}: must be 0 or a positive whole number")
+    check_seed(args.seed)
     check_number(args.cell, "--cell", 0.0, 50.0, lo_open=True, unit="m")
     if args.out:
         check_output_dir(args.out)
