@@ -189,6 +189,10 @@ class JointParams:
         80-85 % within 3 m for tens of metres with an error of about 1 m.
     candidate_mass : the reported candidate cells (``n_candidates``, the FCR) are the fewest cells
         holding this share of the belief (0.9, as the paper's engine reports them).
+    release_hold : a converged member is released once its credible radius exceeds
+        ``release_radius_m`` at this many events in a row (1: at the first).  Measured in the twelfth
+        session and not the default (ILC, phones, seeds 1-4, 96 member runs; README): 3 meets both goals
+        for 39 members against 36 but makes 14 wrong fixes against 10 (a release radius of 8 m: 40 and 20).
     release_on_jump : a converged member is released when its reported centre moves farther than
         it can have walked since the previous update (1.5 × the distance walked, plus
         ``release_radius_m`` and a cell): its belief has left the fix for another place (the
@@ -243,6 +247,7 @@ class JointParams:
     candidate_mass: float = 0.9
     converge_hold: int = 3
     release_radius_m: float = 5.0
+    release_hold: int = 1
     beacons_at_round: bool = False
     release_on_jump: bool = True
 
@@ -259,7 +264,8 @@ class JointParams:
             if not (math.isfinite(v) and lo <= v <= hi):
                 raise ValueError(f"{name} = {v!r} must be in [{lo}, {hi}]")
         for name, v, lo in (("max_hypotheses", self.max_hypotheses, 10), ("bp_iterations", self.bp_iterations, 1),
-                            ("bp_every_rounds", self.bp_every_rounds, 1), ("converge_hold", self.converge_hold, 1)):
+                            ("bp_every_rounds", self.bp_every_rounds, 1), ("converge_hold", self.converge_hold, 1),
+                            ("release_hold", self.release_hold, 1)):
             if int(v) != v or v < lo:
                 raise ValueError(f"{name} = {v!r} must be an integer >= {lo}")
         if self.branch_every_m is not None and not (math.isfinite(self.branch_every_m) and self.branch_every_m >= 2.0):
@@ -574,6 +580,7 @@ class _JMember:
     belief: np.ndarray | None = None  # log marginal (H,), from BP (None: unary only)
     hold: int = 0
     latched: bool = False
+    wide: int = 0  # while converged: events in a row with the credible radius above release_radius_m
     anchored: bool = False  # placed on a known position (set_position)
     shift_failed_at_m: float | None = None  # walked when the rigid-shift check last failed
     distance_at_convergence_m: float | None = None
@@ -1069,8 +1076,9 @@ class JointTeamLocalizer:
         if m.latched:
             jumped = pr.release_on_jump and jumped_from_fix(m.fix_xy, m.fix_walked_m, centre, m.walked_m,
                                                             pr.release_radius_m + self.floorplan.cell_m)
-            if radius > pr.release_radius_m or jumped:
-                m.latched, m.hold, m.fix_xy = False, 0, None
+            m.wide = m.wide + 1 if radius > pr.release_radius_m else 0
+            if m.wide >= pr.release_hold or jumped:
+                m.latched, m.hold, m.wide, m.fix_xy = False, 0, 0, None
             else:
                 m.fix_xy, m.fix_walked_m = centre, m.walked_m
             return

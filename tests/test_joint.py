@@ -653,3 +653,29 @@ def test_a_fix_that_jumps_farther_than_the_walk_is_released(release_on_jump):
     assert st_.converged is (not release_on_jump)
     if release_on_jump:  # held there, it converges again after the usual hold
         assert [step(k).converged for k in range(5, 8)] == [False, False, True]
+
+
+@pytest.mark.parametrize("release_hold", [1, 3])
+def test_a_fix_whose_belief_widens_is_released_after_release_hold_events(release_hold):
+    """A converged member whose credible radius grows past ``release_radius_m`` is released at the
+    ``release_hold``-th such event in a row (1: at once), not before."""
+    fp = load_floorplan(FLOORPLANS / "building48.txt")
+    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    eng = JointTeamLocalizer(fp, rmap, JointParams(heading_offsets_deg=(0.0,), shift_check=False,
+                                                   release_hold=release_hold))
+    eng.join("a")
+    here = fp.n_accessible // 2
+    d = np.hypot(*(fp.cell_xy_m - fp.cell_xy_m[here]).T)
+    other = int(np.flatnonzero((d > 9.0) & (d < 12.0))[0])  # a second place 9-12 m away
+    eng.set_position("a", here)
+    step = lambda k: eng.displacement("a", Displacement(float(k), 0.0, 0.0, ((0.04, 0.0), (0.0, 0.04))))
+    assert [step(k).converged for k in range(1, 4)] == [False, False, True]
+    m = eng.members["a"]
+    m.hyps = m.hyps.take(np.array([0, 0]))  # as likely here as there: 80 % of the belief spans ~10 m
+    m.hyps.anchor_xy = m.hyps.anchor_xy.copy()
+    m.hyps.anchor_xy[1] = fp.cell_xy_m[other]
+    m.hyps.cell = np.array([here, other])
+    wide = [step(k) for k in range(4, 8)]
+    assert all(s.radius_m > eng.params.release_radius_m for s in wide)
+    want = [k + 1 < release_hold for k in range(4)]
+    assert [s.converged for s in wide] == want
