@@ -42,7 +42,8 @@ offline, whole-mission version of the same model.
 Tracks are piecewise rigid: every ``branch_every_m`` walked a paired member's hypotheses are
 re-anchored where they stand, with children over small changes of δ (and κ) and, by default, one
 cell east, west, north and south (``branch_jitter_m``): the track's own errors are then corrected
-rather than carried.  On a large floor the walls alone take long to bring a member down to
+rather than carried; a member left with few hypotheses is re-anchored after every cell walked until they fill
+the cap again (``branch_when_few``).  On a large floor the walls alone take long to bring a member down to
 ``max_hypotheses`` (ILC site2/F4: 2,551 cells x 5 offsets, paired after about 45 m walked);
 ``start_spacing_m`` thins the starts to one per block, which pairs members after about 20 m there
 but, on plans of narrow rooms and symmetric wings, lets a mirrored start that happens to sit on the
@@ -128,6 +129,15 @@ class JointParams:
         stand ±j east and ±j north of it (prior −½ nat; a child in a wall is dropped): process noise
         on the position, so a track's accumulated stride and turn errors can be corrected by the
         walls and beacons (None: one cell; 0: off).
+    branch_when_few : also re-anchor (as every ``branch_every_m``) a paired member that holds so few
+        hypotheses that all their children fit under ``max_hypotheses``, once it has walked a cell
+        since its last re-anchoring: the rejuvenation of a particle filter whose particles collapsed.
+        On ILC a member leaving its coarse units (about 25-30 m walked) kept as few as 29-110
+        hypotheses, and the ones near the truth were often among those pruned.  The default since the
+        twelfth session (README): on ILC (phones, seeds 1-4, 96 member runs) 38 meet both goals against
+        36, 62 converge against 58, 59 keep their truth against 54, with 12 wrong fixes against 10;
+        exact dead reckoning 60 against 60; on the synthetic floors (seeds 1, 2) 58 against 54, the
+        same wrong fixes.
     branch_scales, branch_scale_sigma : the children's stride-scale factors (κ → κ·f; the product
         with the offsets) and the σ of the N(0, σ²) prior on log f.
     merge_duplicates_m, branch_parents_factor : at each re-anchoring, children that will move alike
@@ -248,6 +258,7 @@ class JointParams:
     converge_hold: int = 3
     release_radius_m: float = 5.0
     release_hold: int = 1
+    branch_when_few: bool = True
     beacons_at_round: bool = False
     release_on_jump: bool = True
 
@@ -707,7 +718,8 @@ class JointTeamLocalizer:
         pr = self.params
         if pr.regrid_gap_s is not None and float(d.t_s) - m.t_last_s - 2.0 > pr.regrid_gap_s and m.walked_m > 0:
             self._regrid(m)
-        elif pr.branch_every_m is not None and m.paired and m.walked_m - m.walked_at_branch_m >= pr.branch_every_m:
+        elif pr.branch_every_m is not None and m.paired and (m.walked_m - m.walked_at_branch_m >= pr.branch_every_m
+                                                             or self._few(m)):
             self._regrid(m, relative=True)
         m.p = m.p + np.array([d.dx_m, d.dy_m], float)
         m.lead = np.zeros(2)
@@ -731,6 +743,15 @@ class JointTeamLocalizer:
         self._after_change(member)
         self._update_convergence(m)
         return self.state(member)
+
+    def _few(self, m: _JMember) -> bool:
+        """``branch_when_few``: the member holds so few hypotheses that all their children fit under the cap,
+        and it has walked a cell since its last re-anchoring."""
+        pr = self.params
+        if not pr.branch_when_few or m.walked_m - m.walked_at_branch_m < self.floorplan.cell_m:
+            return False
+        k = len(pr.branch_offsets_deg) * len(pr.branch_scales) + (4 if pr.branch_jitter_m != 0 else 0)
+        return len(m.hyps) * k <= pr.max_hypotheses
 
     def _regrid(self, m: _JMember, relative: bool = False) -> None:
         """Re-anchor every hypothesis where it stands, with children over heading offsets.

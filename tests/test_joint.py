@@ -679,3 +679,29 @@ def test_a_fix_whose_belief_widens_is_released_after_release_hold_events(release
     assert all(s.radius_m > eng.params.release_radius_m for s in wide)
     want = [k + 1 < release_hold for k in range(4)]
     assert [s.converged for s in wide] == want
+
+
+@pytest.mark.parametrize("when_few", [False, True])
+def test_a_paired_member_with_few_hypotheses_branches_after_a_cell(when_few):
+    """``branch_when_few``: a paired member whose hypotheses' children all fit under the cap is
+    re-anchored (children over δ and position) once it has walked a cell, not only every
+    ``branch_every_m``; without it, it keeps its few until then."""
+    fp = load_floorplan(FLOORPLANS / "building48.txt")
+    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    eng = JointTeamLocalizer(fp, rmap, JointParams(heading_offsets_deg=(0.0,), shift_check=False,
+                                                   branch_when_few=when_few))
+    eng.join("a")
+    d = np.hypot(*(fp.cell_xy_m - fp.cell_xy_m[0]).T)
+    eng.set_position("a", int(np.argmax(d > 20.0)))  # one hypothesis, paired
+    m = eng.members["a"]
+    assert m.paired and len(m.hyps) == 1
+    cov = ((0.04, 0.0), (0.0, 0.04))
+    eng.displacement("a", Displacement(1.0, 0.5, 0.0, cov))  # half a cell: no branching yet
+    assert len(m.hyps) == 1
+    for k in range(2, 6):
+        eng.displacement("a", Displacement(float(k), 0.5, 0.0, cov))
+    if when_few:  # 3 δ children and up to 4 position children per re-anchoring, a cell apart
+        assert 3 <= len(m.hyps) <= eng.params.max_hypotheses and m.walked_at_branch_m > 0
+        assert len(np.unique(np.round(m.hyps.delta, 6))) == 3
+    else:
+        assert len(m.hyps) == 1 and m.walked_at_branch_m == 0
