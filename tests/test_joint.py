@@ -629,15 +629,20 @@ def test_smoothed_tracks_place_the_whole_walk_before_the_members_converged(team_
         assert np.all(np.isfinite(tr.spread_m[inside]))
 
 
+def _lone_member(**params):
+    """building48, its model RSS map, and an engine with one member "a" joined (one heading offset, no shift check)."""
+    fp = load_floorplan(FLOORPLANS / "building48.txt")
+    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
+    eng = JointTeamLocalizer(fp, rmap, JointParams(heading_offsets_deg=(0.0,), shift_check=False, **params))
+    eng.join("a")
+    return fp, eng
+
+
 @pytest.mark.parametrize("release_on_jump", [True, False])
 def test_a_fix_that_jumps_farther_than_the_walk_is_released(release_on_jump):
     """A converged member whose belief leaves the fix for a place it cannot have walked to (its
     hypotheses there died) is converged no more: the new place has to be earned again."""
-    fp = load_floorplan(FLOORPLANS / "building48.txt")
-    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
-    eng = JointTeamLocalizer(fp, rmap, JointParams(heading_offsets_deg=(0.0,), shift_check=False,
-                                                   release_on_jump=release_on_jump))
-    eng.join("a")
+    fp, eng = _lone_member(release_on_jump=release_on_jump)
     here = fp.n_accessible // 2
     far = int(np.argmax(np.hypot(*(fp.cell_xy_m - fp.cell_xy_m[here]).T)))
     eng.set_position("a", here)
@@ -659,11 +664,7 @@ def test_a_fix_that_jumps_farther_than_the_walk_is_released(release_on_jump):
 def test_a_fix_whose_belief_widens_is_released_after_release_hold_events(release_hold):
     """A converged member whose credible radius grows past ``release_radius_m`` is released at the
     ``release_hold``-th such event in a row (1: at once), not before."""
-    fp = load_floorplan(FLOORPLANS / "building48.txt")
-    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
-    eng = JointTeamLocalizer(fp, rmap, JointParams(heading_offsets_deg=(0.0,), shift_check=False,
-                                                   release_hold=release_hold))
-    eng.join("a")
+    fp, eng = _lone_member(release_hold=release_hold)
     here = fp.n_accessible // 2
     d = np.hypot(*(fp.cell_xy_m - fp.cell_xy_m[here]).T)
     other = int(np.flatnonzero((d > 9.0) & (d < 12.0))[0])  # a second place 9-12 m away
@@ -686,11 +687,7 @@ def test_a_paired_member_with_few_hypotheses_branches_after_a_cell(when_few):
     """``branch_when_few``: a paired member whose hypotheses' children all fit under the cap is
     re-anchored (children over δ and position) once it has walked a cell, not only every
     ``branch_every_m``; without it, it keeps its few until then."""
-    fp = load_floorplan(FLOORPLANS / "building48.txt")
-    rmap = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
-    eng = JointTeamLocalizer(fp, rmap, JointParams(heading_offsets_deg=(0.0,), shift_check=False,
-                                                   branch_when_few=when_few))
-    eng.join("a")
+    fp, eng = _lone_member(branch_when_few=when_few)
     d = np.hypot(*(fp.cell_xy_m - fp.cell_xy_m[0]).T)
     eng.set_position("a", int(np.argmax(d > 20.0)))  # one hypothesis, paired
     m = eng.members["a"]
