@@ -129,9 +129,10 @@ class JointParams:
         stand ±j east and ±j north of it (prior −½ nat; a child in a wall is dropped): process noise
         on the position, so a track's accumulated stride and turn errors can be corrected by the
         walls and beacons (None: one cell; 0: off).
-    branch_when_few : also re-anchor (as every ``branch_every_m``) a paired member that holds so few
-        hypotheses that all their children fit under ``max_hypotheses``, once it has walked a cell
-        since its last re-anchoring: the rejuvenation of a particle filter whose particles collapsed.
+    branch_when_few : with ``branch_every_m`` set, also re-anchor (as every ``branch_every_m``) a
+        paired member that holds so few hypotheses that all their children fit under
+        ``max_hypotheses``, once it has walked a cell since its last re-anchoring: the rejuvenation
+        of a particle filter whose particles collapsed.
         On ILC a member leaving its coarse units (about 25-30 m walked) kept as few as 29-110
         hypotheses, and the ones near the truth were often among those pruned.  The default since the
         twelfth session (README): on ILC (phones, seeds 1-4, 96 member runs) 38 meet both goals against
@@ -719,7 +720,7 @@ class JointTeamLocalizer:
         if pr.regrid_gap_s is not None and float(d.t_s) - m.t_last_s - 2.0 > pr.regrid_gap_s and m.walked_m > 0:
             self._regrid(m)
         elif pr.branch_every_m is not None and m.paired and (m.walked_m - m.walked_at_branch_m >= pr.branch_every_m
-                                                             or self._few(m)):
+                                                             or self._holds_few(m)):
             self._regrid(m, relative=True)
         m.p = m.p + np.array([d.dx_m, d.dy_m], float)
         m.lead = np.zeros(2)
@@ -744,7 +745,7 @@ class JointTeamLocalizer:
         self._update_convergence(m)
         return self.state(member)
 
-    def _few(self, m: _JMember) -> bool:
+    def _holds_few(self, m: _JMember) -> bool:
         """``branch_when_few``: the member holds so few hypotheses that all their children fit under the cap,
         and it has walked a cell since its last re-anchoring."""
         pr = self.params
