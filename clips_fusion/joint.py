@@ -137,8 +137,8 @@ class JointParams:
         hypotheses, and the ones near the truth were often among those pruned.  The default since the
         twelfth session (README): on ILC (phones, seeds 1-4, 96 member runs) 38 meet both goals against
         36, 62 converge against 58, 59 keep their truth against 54, with 12 wrong fixes against 10;
-        exact dead reckoning 60 against 60; on the synthetic floors (seeds 1, 2) 58 against 54, the
-        same wrong fixes.
+        exact dead reckoning 60 against 60; on held-out seeds 5-6 13 against 14 (within the seeds'
+        noise); on the synthetic floors (seeds 1, 2) 58 against 54, the same wrong fixes.
     branch_scales, branch_scale_sigma : the children's stride-scale factors (κ → κ·f; the product
         with the offsets) and the σ of the N(0, σ²) prior on log f.
     merge_duplicates_m, branch_parents_factor : at each re-anchoring, children that will move alike
