@@ -134,11 +134,11 @@ def run(args) -> int:
     except ValueError as e:
         raise FormatError(f"bad model parameter: {e}") from None
     dtype = np.dtype(args.dtype)
+    or_float16 = ", or --dtype float16" if dtype.itemsize > 2 else ""
     why = rm.map_memory_problem(fp.n_accessible, dtype)
     if why:
         raise FloorplanError(f"at --cell-m {args.cell_m:g}, {why}; give a larger --cell-m (the map shrinks with the "
-                             "fourth power of the cell size)" + (", or --dtype float16" if dtype.itemsize > 2 else ""),
-                             src)
+                             f"fourth power of the cell size){or_float16}", src)
     key = rm.cache_key(fp, model, dtype)
     if args.matrix:
         key = hashlib.sha256((key + _file_digest(Path(args.matrix))).encode()).hexdigest()
@@ -159,8 +159,7 @@ def run(args) -> int:
     except MemoryError:  # the map fits, its build's (N, N) temporaries did not
         raise FloorplanError(
             f"out of memory building the RSS map of its {fp.n_accessible:,} accessible cells (the map alone takes "
-            f"{rm.map_nbytes(fp.n_accessible, dtype) / 1e9:,.1f} GB); give a larger --cell-m"
-            + (", or --dtype float16" if dtype.itemsize > 2 else ""), src) from None
+            f"{rm.map_nbytes(fp.n_accessible, dtype) / 1e9:,.1f} GB); give a larger --cell-m{or_float16}", src) from None
     rmap.save(out)
     dt = time.perf_counter() - t0
     print(
