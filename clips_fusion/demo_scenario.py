@@ -47,7 +47,8 @@ from .scenario import BeaconLog, TruthLog, beacons_csv_text, scenario_toml_text,
 ROOT = Path(__file__).resolve().parents[1]
 FLOORPLANS = ROOT / "recordings" / "floorplans"
 DEMO_DIR = ROOT / "recordings" / "demo"
-DEMO_NAMES = ("ana", "ben", "chloe", "dev", "eli", "fay", "gus", "hana")
+DEMO_NAMES = ("ana", "ben", "chloe", "dev", "eli", "fay", "gus", "hana",
+              "ivo", "jun", "kai", "lea", "max", "nia", "oto", "pia")  # teams of up to 16 (the paper simulates 1-15)
 SENSITIVITY_DBM = -95.0
 
 

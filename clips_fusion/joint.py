@@ -167,6 +167,15 @@ class JointParams:
         plain loopy BP, None is ρ = 2/n for the n paired members (the edge appearance probability of
         a spanning tree of the complete team graph).  Messages ``m_ab(x_b) = log Σ_xa exp(M_ab/ρ + u_a + ρ Σ_{c≠b} m_ca −
         (1−ρ) m_ba)``, beliefs ``u_a + ρ Σ_c m_ca`` (Wainwright, Jaakkola & Willsky 2003).
+    bp_max_weighted_degree : the largest total weight ρ·d a member's belief gives its d neighbours'
+        messages (the members it exchanged beacons with, heard or missed): ρ = min(``bp_edge_weight``,
+        3 / d) (:func:`edge_weight`; None: no cap).  With d ≤ 5 (teams of up to 6) it does not bind and
+        ρ = 0.6, as tuned on those teams.  Larger teams count many more messages and loopy BP's
+        overconfidence wins (thirteenth session, ``benchmarks/bench_locate_synth.py --large``, building48,
+        realistic phones, seeds 1-2): a team of 16 with ρ = 0.6 converged 25 of 32 members, 21 of them
+        wrong (27-34 m median final error), 0 meeting both goals; ρ = 0.4 (ρ·d = 6) 13 wrong of 16 (seed
+        1); with the cap (ρ = 0.2) 18 of 32 met both goals, 1 wrong.  Teams of 12: 11 against 14 (ρ =
+        0.6), 2 wrong against 0; teams of 8: 11 and 11, none wrong.
     cap_block_m : when the cap ``max_hypotheses`` bites, first the best hypothesis (by belief) of
         every block of about this side (among those the pruning keeps) is kept, then the rest by
         belief: a second mode keeps a foothold, so the evidence can still bring it back (None: by
@@ -244,6 +253,7 @@ class JointParams:
     prune_on_belief: bool = False
     pair_weight: float = 1.0
     bp_edge_weight: float | None = 0.6
+    bp_max_weighted_degree: float | None = 3.0
     cap_block_m: float | None = None
     shift_check: bool = True
     shift_max_m: float | None = None
@@ -296,6 +306,9 @@ class JointParams:
             raise ValueError(f"branch_parents_factor = {self.branch_parents_factor!r} must be in [1, 10]")
         if self.bp_edge_weight is not None and not (math.isfinite(self.bp_edge_weight) and 0.05 <= self.bp_edge_weight <= 1.0):
             raise ValueError(f"bp_edge_weight = {self.bp_edge_weight!r} must be in [0.05, 1] or None (2/n)")
+        if self.bp_max_weighted_degree is not None and not (math.isfinite(self.bp_max_weighted_degree)
+                                                            and 0.5 <= self.bp_max_weighted_degree <= 100):
+            raise ValueError(f"bp_max_weighted_degree = {self.bp_max_weighted_degree!r} must be in [0.5, 100] or None (no cap)")
         if self.shift_max_m is not None and not (math.isfinite(self.shift_max_m) and self.shift_max_m > 0):
             raise ValueError(f"shift_max_m = {self.shift_max_m!r} must be a positive number of metres or None")
         if not (math.isfinite(self.shift_recheck_m) and self.shift_recheck_m > 0):
@@ -304,6 +317,20 @@ class JointParams:
             raise ValueError(f"cap_block_m = {self.cap_block_m!r} must be a positive number of metres or None")
         if self.regrid_gap_s is not None and not (math.isfinite(self.regrid_gap_s) and self.regrid_gap_s > 0):
             raise ValueError(f"regrid_gap_s = {self.regrid_gap_s!r} must be a positive number of seconds or None")
+
+
+def edge_weight(bp_edge_weight: float | None, n_members: int, max_weighted_degree: float | None = None,
+                degree: int = 0) -> float:
+    """ρ, the edge weight of fractional BP over a team graph of ``n_members`` (:class:`JointParams`).
+
+    ``bp_edge_weight`` (None: 2/n, the edge appearance probability of a spanning tree of the complete
+    graph on n members; 1 for n ≤ 2), then at most ``max_weighted_degree / degree``: a member's belief
+    ``u_a + ρ Σ_c m_ca`` counts its ``degree`` neighbours' messages with a total weight ρ·degree of at
+    most ``max_weighted_degree`` (None: no cap)."""
+    rho = (2.0 / n_members if n_members > 2 else 1.0) if bp_edge_weight is None else float(bp_edge_weight)
+    if max_weighted_degree is not None and degree > 0:
+        rho = min(rho, float(max_weighted_degree) / degree)
+    return rho
 
 
 def _by_pair(obs, pairs) -> dict:
@@ -627,6 +654,8 @@ class JointTeamLocalizer:
         self.pair: dict[tuple[str, str], np.ndarray] = {}
         self.msgs: dict[tuple[str, str], np.ndarray] = {}
         self.rounds: list[tuple[float, list]] = []
+        self._heard_pairs: set[frozenset] = set()  # the pairs with a beacon (heard or missed) in some round
+        self.bp_rho: float | None = None  # ρ of the last BP update (edge_weight)
         self._rounds_since_bp = 0
         self._dirty = False
         self._views: dict[str, MemberState] = {}
@@ -846,6 +875,7 @@ class JointTeamLocalizer:
             m.heard = sum(1 for i in row if i in self.members and i != name)
             m.n_scans += m.heard > 0
         self.rounds.append((float(t_s), obs))
+        self._heard_pairs.update(frozenset((j, i)) for (j, i, _) in obs)
         r = len(self.rounds) - 1
         for (a, b), losses in _by_pair(obs, self.pair).items():
             self.pair[(a, b)] += self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], *losses)
@@ -983,6 +1013,10 @@ class JointTeamLocalizer:
             if key[1] == member:
                 self.msgs[key] = self.msgs[key][idx]
 
+    def _degree(self, member: str, names) -> int:
+        """How many of ``names`` have exchanged a beacon (heard or missed) with ``member``."""
+        return sum(1 for o in names if o != member and frozenset((member, o)) in self._heard_pairs)
+
     def _factor(self, a: str, b: str) -> np.ndarray:
         F = self.pair[(a, b)] if (a, b) in self.pair else self.pair[(b, a)].T
         return F if self.params.pair_weight == 1.0 else self.params.pair_weight * F
@@ -996,8 +1030,9 @@ class JointTeamLocalizer:
         self._dirty = False
         names = [n for n, m in self.members.items() if self._in_pairs(m)]
         pairs = [(a, b) for (a, b) in self.pair if a in names and b in names]
-        rho = self.params.bp_edge_weight
-        rho = (2.0 / len(names) if len(names) > 2 else 1.0) if rho is None else float(rho)
+        rho = edge_weight(self.params.bp_edge_weight, len(names), self.params.bp_max_weighted_degree,
+                          max(self._degree(n, names) for n in names) if names else 0)
+        self.bp_rho = rho
         unary = {n: self._pair_unary(self.members[n]) for n in names}
         factors = {(a, b): self._factor(a, b) for a, b in pairs}
         msgs, into = team_bp(unary, factors, self.msgs, rho=rho, damping=self.params.bp_damping,

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from clips_fusion.demo_scenario import FLOORPLANS, simulate_beacons, team_routes
 from clips_fusion.floorplan import load_floorplan, parse_text_grid
-from clips_fusion.joint import (JointParams, JointTeamLocalizer, ancestral_mean, ancestral_mean_reference, diverse_top,
+from clips_fusion.joint import (JointParams, JointTeamLocalizer, ancestral_mean, ancestral_mean_reference, diverse_top, edge_weight,
                                 duplicate_groups, merge_duplicates, merge_duplicates_reference,
                                 segment_hits_wall, segment_hits_wall_reference, start_cells, team_bp)
 from clips_fusion.locate import EVENT_DISPLACEMENT, merge_events
@@ -152,6 +152,34 @@ def test_incremental_pair_histories_equal_a_replay(team_run):
         kept = M.copy()
         eng._make_pair(a, b)
         assert np.allclose(eng.pair[(a, b)], kept)
+
+
+def test_edge_weight_caps_the_weighted_degree():
+    assert edge_weight(None, 4) == pytest.approx(0.5) and edge_weight(None, 2) == 1.0
+    assert edge_weight(0.6, 16) == 0.6  # no cap: the constant
+    assert edge_weight(0.6, 6, 3.0, 5) == 0.6  # 0.6 x 5 neighbours = 3: the cap does not bind
+    assert edge_weight(0.6, 16, 3.0, 15) == pytest.approx(0.2)
+    assert edge_weight(None, 16, 3.0, 15) == pytest.approx(0.125)  # 2/n is below the cap
+    assert edge_weight(0.6, 16, 3.0, 0) == 0.6  # nobody heard anybody yet
+    with pytest.raises(ValueError, match="bp_max_weighted_degree"):
+        JointParams(bp_max_weighted_degree=0.0)
+
+
+def test_the_degree_counts_the_members_heard_not_the_team():
+    """ρ follows the pairs that exchanged beacons (a member nobody heard adds no neighbour)."""
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(bp_every_rounds=1, bp_max_weighted_degree=0.5))
+    for n in "abc":
+        eng.join(n)
+    eng.beacon_round(1.0, {"a": {"b": 70.0}, "b": {"a": 71.0}})
+    assert eng.bp_rho == pytest.approx(0.5)  # degree 1 (a-b): min(0.6, 0.5 / 1)
+    eng.beacon_round(2.0, {"a": {"b": 70.0, "c": 80.0}, "c": {"a": 79.0}})
+    assert eng.bp_rho == pytest.approx(0.25)  # a now has 2 neighbours: 0.5 / 2
+
+
+def test_the_team_runs_bp_with_the_constant_edge_weight(team_run):
+    _, eng, _, names = team_run
+    assert eng.bp_rho == pytest.approx(0.6)  # 4 members: 0.6 x 3 neighbours is under the cap of 3
 
 
 def test_a_known_start_collapses_the_hypotheses_to_it():
@@ -397,29 +425,34 @@ def test_auto_engine_picks_joint_for_small_teams_only():
 
 
 def test_make_engine_follows_the_choice():
-    from clips_fusion.locate import LocateSettings, make_engine
+    from clips_fusion.locate import AUTO_JOINT_MAX_MEMBERS, LocateSettings, make_engine
     from clips_fusion.team import TeamLocalizer
 
     fp = PLAN
     rm = RssMap.from_matrix(model_pathloss_db(fp, PathLossModel()))
-    names = [f"m{k}" for k in range(9)]
+    names = [f"m{k}" for k in range(AUTO_JOINT_MAX_MEMBERS + 1)]
     assert isinstance(make_engine(fp, rm, 10.0, names[:3], LocateSettings()), JointTeamLocalizer)
     assert isinstance(make_engine(fp, rm, 10.0, names, LocateSettings()), TeamLocalizer)
     assert isinstance(make_engine(fp, rm, 10.0, names[:3], LocateSettings(engine="clips")), TeamLocalizer)
 
 
 def test_joint_options_refused_when_auto_picks_the_paper_engine(tmp_path, capsys):
-    """A team of 9 (the demo's five recordings, four of them twice): auto runs the paper's engine,
-    so --joint-option is an error before any work, and it says how to get the joint engine."""
+    """A team one larger than auto's limit (the demo's five recordings, reused): auto runs the
+    paper's engine, so --joint-option is an error before any work, and it says how to get the joint
+    engine."""
     import shutil
 
     from clips_fusion.cli import main
+    from clips_fusion.locate import AUTO_JOINT_MAX_MEMBERS
 
     folder = tmp_path / "big"
     shutil.copytree(DEMO, folder)
     toml = (folder / "scenario.toml").read_text()
     extra = []
-    for k, block in enumerate(toml.split("[[members]]")[1:5]):
+    blocks = toml.split("[[members]]")[1:]
+    n = AUTO_JOINT_MAX_MEMBERS + 1
+    for k in range(n - len(blocks)):
+        block = blocks[k % len(blocks)]
         first = block.strip().splitlines()[0]
         extra.append("[[members]]\n" + block.replace(first, f'name = "extra{k}"', 1))
     (folder / "scenario.toml").write_text(toml.rstrip() + "\n\n" + "\n".join(extra))
@@ -428,7 +461,7 @@ def test_joint_options_refused_when_auto_picks_the_paper_engine(tmp_path, capsys
     err = capsys.readouterr().err
     # (a warning first: the copies share the demo's recordings)
     line = next(ln for ln in err.splitlines() if ln.startswith("error:"))
-    assert "9 members" in line and "--engine joint" in line
+    assert f"{n} members" in line and "--engine joint" in line
     assert not (tmp_path / "o").exists()
 
 

@@ -278,3 +278,20 @@ def test_members_are_reported_where_they_are_between_their_events(engine):
         med[key] = float(np.median(np.concatenate(errs)))
     # measured: 1.05 m -> 0.00 m (paper's engine), 0.99 m -> 0.13 m (joint engine)
     assert med["events"] >= 0.5 and med["paths"] <= 0.3 * med["events"], med
+
+
+def test_out_of_memory_is_one_error_line_and_nothing_written(tmp_path, capsys, monkeypatch):
+    """A team too large for this machine's memory: the job stops with advice, DIR is not created."""
+    import clips_fusion.locate as locate_mod
+    from clips_fusion.cli import main
+
+    def no_memory(*args, **kwargs):
+        raise MemoryError()
+
+    monkeypatch.setattr(locate_mod, "run_locate", no_memory)
+    demo = Path(__file__).resolve().parents[1] / "recordings" / "demo"
+    assert main(["locate", str(demo), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "scenario.toml: out of memory" in err[0]
+    assert "max_hypotheses=1000" in err[0] and "--engine clips" in err[0]
+    assert not (tmp_path / "o").exists()
