@@ -491,7 +491,7 @@ def _option_case(kind: str, tmp: Path):
         return ["demo", "--out", afile, "--quiet"], afile, None, r"^--out must be a folder"
     if kind == "demo_one_member":
         return (["demo", "--out", tmp / "demo", "--regenerate", "--members", "1", "--quiet"], None, None,
-                r"^--members 1: n_members = 1 must be in \[2, 8\]")
+                r"^--members 1: n_members = 1 must be in \[2, 16\]")
     raise AssertionError(kind)
 
 

@@ -42,7 +42,7 @@ def test_gait_profile_scales_the_synthesizer_stride():
         (dict(heading_offsets_deg=()), "heading_offsets_deg"),
         (dict(stride_errors_frac=(0.7,)), "stride_errors_frac"),
         (dict(entry_members=(5,)), r"entry_members .* \[0, 4\]"),
-        (dict(n_members=9), r"n_members = 9 must be in \[2, 8\]"),
+        (dict(n_members=17), r"n_members = 17 must be in \[2, 16\]"),
     ],
 )
 def test_config_rejects_bad_values(kwargs, match):
