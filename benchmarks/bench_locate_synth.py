@@ -4,8 +4,6 @@
     python benchmarks/bench_locate_synth.py --quick         # a subset (~2 min)
     python benchmarks/bench_locate_synth.py --floors hall,lwing --seeds 1,2 --jobs 2
     python benchmarks/bench_locate_synth.py --quick --members   # + the per-member table
-    python benchmarks/bench_locate_synth.py --floors building48,building100 --large --variants CLIPS,joint
-                                                            # + teams of 12 and 16
     python benchmarks/bench_locate_synth.py --quick --figures /tmp/synth_fail   # PNGs of failing cases
     python benchmarks/bench_locate_synth.py --quick --extra     # + heading σ 30° and exact-DR diagnostics
     python benchmarks/bench_locate_synth.py --quick --variants joint --joint-options '{"coarse_pairs": true}'
@@ -35,9 +33,7 @@ locate`` places it there and map-matches its dead reckoning); on building48 and 
 sizes 3, 6, 8, σ 3 / 7 dB, and one phone trouble at a time (heading offsets only, placements
 only, stride errors only).  Walk lengths 100-200 m, speeds 0.9-1.6 m/s, drawn per case; the
 routes, speeds and beacons of a case depend on its floor, team size, σ and seed only, so the
-phone variants of one case share them exactly.  ``--large`` adds teams of 12 and 16 with realistic
-phones on building48 and building100 (the paper simulates teams of 1-15; the joint engine's
-fractional BP is tested there at degrees it was not tuned on).
+phone variants of one case share them exactly.
 
 Variants on every case (the same scenario, dead reckoning and beacons): ``CLIPS`` as
 ``clips locate --engine clips`` runs it (:class:`~clips_fusion.locate.LocateSettings`, entry points
@@ -198,18 +194,10 @@ class Case:
                 + (" +entry" if self.entry else "") + f" s{self.seed}")
 
 
-LARGE_TEAMS = (12, 16)  # --large: team sizes beyond the joint engine's first limit (8), as the paper simulates (1-15)
-
-
-def design(floors, seeds, quick: bool, large: bool = False) -> list[Case]:
+def design(floors, seeds, quick: bool) -> list[Case]:
     """The case list (a design, not the product grid; see the module docstring)."""
     cases = []
     for s in seeds:
-        if large:
-            for f in ("building48", "building100"):
-                if f in floors:
-                    for n in LARGE_TEAMS:
-                        cases.append(Case(f, n, 5.0, "realistic", False, s, group="large team"))
         for f in floors:
             cases.append(Case(f, 4, 5.0, "realistic", False, s))
             cases.append(Case(f, 4, 5.0, "ideal", False, s))
@@ -507,8 +495,6 @@ def main(argv=None) -> int:
     ap.add_argument("--floors", default=None, help=f"comma-separated subset of {','.join(ALL_FLOORS)}")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (default 2)")
     ap.add_argument("--members", action="store_true", help="also print the per-member table")
-    ap.add_argument("--large", action="store_true", help="also teams of 12 and 16 (realistic phones) on building48 and "
-                    "building100, when those floors are in --floors (~4 min per team of 16 and variant on one core)")
     ap.add_argument("--extra", action="store_true", help="also the diagnostic variants: CLIPS with the heading σ of the "
                     "dead-reckoning model at 30° (default 12°), CLIPS with step headings snapped to the plan's axes, "
                     "and CLIPS with displacements cut from the truth")
@@ -529,7 +515,7 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="clips-bench-synth-") as tmp:
         generated = write_generated_floors(Path(tmp))
-        cases = design(floors, seeds, args.quick, args.large)
+        cases = design(floors, seeds, args.quick)
         variants = VARIANTS + (EXTRA_VARIANTS if args.extra else ())
         if args.variants:
             keep = [v.strip() for v in args.variants.split(",")]

@@ -75,6 +75,10 @@ with 1 and 8 wrong fixes (6 and 13).  On the synthetic floors of benchmarks/benc
 (teams of four) it converges more members (118 of 144 against 105) but later: 45 within 50 m and
 within 3 m against 49, with 4 wrong fixes against 2 (the README has the tables).
 ``cap_block_m`` (the cap keeps a foothold per block) is an option, measured and not the default.
+Large teams: a member of a team of 16 counts 15 messages, 9 at ρ = 0.6, and on building48 such
+teams converged together on wrong placements; capping ρ at 3 / d (``bp_max_weighted_degree``) fixed
+those and broke a team of 16 on building100, so it is an option, and ``clips locate --engine auto``
+runs the paper's engine for teams beyond ``AUTO_JOINT_MAX_MEMBERS`` (8).
 """
 
 from __future__ import annotations
@@ -167,15 +171,15 @@ class JointParams:
         plain loopy BP, None is ρ = 2/n for the n paired members (the edge appearance probability of
         a spanning tree of the complete team graph).  Messages ``m_ab(x_b) = log Σ_xa exp(M_ab/ρ + u_a + ρ Σ_{c≠b} m_ca −
         (1−ρ) m_ba)``, beliefs ``u_a + ρ Σ_c m_ca`` (Wainwright, Jaakkola & Willsky 2003).
-    bp_max_weighted_degree : the largest total weight ρ·d a member's belief gives its d neighbours'
-        messages (the members it exchanged beacons with, heard or missed): ρ = min(``bp_edge_weight``,
-        3 / d) (:func:`edge_weight`; None: no cap).  With d ≤ 5 (teams of up to 6) it does not bind and
-        ρ = 0.6, as tuned on those teams.  Larger teams count many more messages and loopy BP's
-        overconfidence wins (thirteenth session, ``benchmarks/bench_locate_synth.py --large``, building48,
-        realistic phones, seeds 1-2): a team of 16 with ρ = 0.6 converged 25 of 32 members, 21 of them
-        wrong (27-34 m median final error), 0 meeting both goals; ρ = 0.4 (ρ·d = 6) 13 wrong of 16 (seed
-        1); with the cap (ρ = 0.2) 18 of 32 met both goals, 1 wrong.  Teams of 12: 11 against 14 (ρ =
-        0.6), 2 wrong against 0; teams of 8: 11 and 11, none wrong.
+    bp_max_weighted_degree : an option (None, the default: off): cap the total weight ρ·d a member's
+        belief gives its d neighbours' messages (the members it exchanged beacons with, heard or
+        missed), ρ = min(``bp_edge_weight``, cap / d) (:func:`edge_weight`).  Measured in the thirteenth
+        session (``clips locate`` on the teams of ``benchmarks/bench_locate_synth.py --large``, realistic
+        phones, 150 m walks; both goals / wrong fixes): on building48 teams of 16 (seeds 1-2) with ρ = 0.6
+        meet 0 / 21 of 32 (the whole team locks onto placements 27-34 m off), with a cap of 3 (ρ = 0.2)
+        18 / 1, with 4.5 (ρ = 0.3, seed 1) 0 / 8; but on building100 a team of 16 (seed 1) meets 4 / 2
+        with ρ = 0.6 and 0 / 9 with ρ = 0.2, and teams of 12 on building48 14 / 0 with ρ = 0.6 against
+        11 / 2 with the cap.  Not the default: the degree alone does not say when loopy BP fails.
     cap_block_m : when the cap ``max_hypotheses`` bites, first the best hypothesis (by belief) of
         every block of about this side (among those the pruning keeps) is kept, then the rest by
         belief: a second mode keeps a foothold, so the evidence can still bring it back (None: by
@@ -253,7 +257,7 @@ class JointParams:
     prune_on_belief: bool = False
     pair_weight: float = 1.0
     bp_edge_weight: float | None = 0.6
-    bp_max_weighted_degree: float | None = 3.0
+    bp_max_weighted_degree: float | None = None
     cap_block_m: float | None = None
     shift_check: bool = True
     shift_max_m: float | None = None

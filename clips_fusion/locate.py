@@ -46,7 +46,7 @@ EVENT_ROUND = 1
 #: the team engines of ``LocateSettings.engine`` (``"auto"``: :func:`choose_engine`)
 ENGINES = ("auto", "clips", "joint")
 #: ``engine="auto"`` runs the joint engine for teams of at most this many members
-AUTO_JOINT_MAX_MEMBERS = 12
+AUTO_JOINT_MAX_MEMBERS = 8
 #: the final error is taken at the last estimate with truth when it is at most this much older, s
 FINAL_TRUTH_GAP_S = 2.0
 
@@ -330,11 +330,12 @@ def choose_engine(engine: str, n_members: int) -> str:
     member runs: 118 converged against 75, 4 wrong fixes against 11; benchmarks/bench_locate_ilc.py,
     ILC site2/F4, seed 1: 13 of 24 converged against 0), but it keeps a pair matrix of up to
     ``max_hypotheses``² float32 (16 MB) per pair of members: 28 pairs for 8 members, 435 for 30.
-    12 since the thirteenth session (8 before), with ``JointParams.bp_max_weighted_degree``:
-    benchmarks/bench_locate_synth.py --large, building48, realistic phones, seeds 1-2: teams of 12
-    met both goals for 11 of 24 members with the joint engine against 5 with the paper's (2 wrong
-    fixes against 6), in 1.5-2.5 min and 0.9-1.3 GB; teams of 16 18 of 32 against 1 (1 wrong against
-    9), but in 4-7 min at up to 2.3 GB, and on building100 one team of 16 took 25 min and 3.3 GB.
+    Larger teams were measured in the thirteenth session (the teams of
+    benchmarks/bench_locate_synth.py --large, realistic phones): on building48 the joint engine met
+    both goals for 14 of 24 members of two teams of 12 against 5 (0 wrong fixes against 6), but on
+    building100 a team of 12 made 9 wrong fixes (93 m median final error) against the paper's 3, in
+    26 min and 2.1 GB; teams of 16 on building48 locked onto wrong placements (21 wrong of 32), so
+    the limit stays 8 (``JointParams.bp_max_weighted_degree`` has the details).
     """
     if engine not in ENGINES:
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(ENGINES)}")

@@ -41,3 +41,18 @@ def test_locate_benchmarks_build_every_variant():
     synth = _load(BENCH / "bench_locate_synth.py")
     every = synth.variant_settings(tuple(synth.variant_settings.__defaults__[0]) + ("CLIPS, exact DR",))
     assert every["CLIPS"].engine == "clips" and every["joint"].engine == "joint"
+
+
+
+def test_the_large_team_benchmark_counts_goals_and_draws_its_teams_from_seed_and_size():
+    large = _load(BENCH / "bench_large_teams.py")
+    a, b = large.team_config(16, "building48", 1), large.team_config(16, "building48", 1)
+    assert a == b and a.n_members == 16 and len(a.heading_offsets_deg) == 16
+    assert large.team_config(12, "building48", 1).heading_offsets_deg != a.heading_offsets_deg[:12]
+    summary = {"members": [
+        {"distance_to_converge_m": 30.0, "median_error_after_convergence_m": 1.0},  # both goals
+        {"distance_to_converge_m": 80.0, "median_error_after_convergence_m": 2.0},  # converged late
+        {"distance_to_converge_m": 20.0, "median_error_after_convergence_m": 9.0},  # a wrong fix
+        {"distance_to_converge_m": None, "median_error_after_convergence_m": None},
+    ]}
+    assert large.goals(summary) == (3, 1, 1, 4)

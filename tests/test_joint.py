@@ -179,7 +179,7 @@ def test_the_degree_counts_the_members_heard_not_the_team():
 
 def test_the_team_runs_bp_with_the_constant_edge_weight(team_run):
     _, eng, _, names = team_run
-    assert eng.bp_rho == pytest.approx(0.6)  # 4 members: 0.6 x 3 neighbours is under the cap of 3
+    assert eng.bp_rho == pytest.approx(0.6)  # no cap by default: the constant edge weight
 
 
 def test_a_known_start_collapses_the_hypotheses_to_it():
