@@ -333,9 +333,9 @@ def choose_engine(engine: str, n_members: int) -> str:
     Larger teams were measured in the thirteenth session (the teams of
     benchmarks/bench_locate_synth.py --large, realistic phones): on building48 the joint engine met
     both goals for 14 of 24 members of two teams of 12 against 5 (0 wrong fixes against 6), but on
-    building100 a team of 12 made 9 wrong fixes (93 m median final error) against the paper's 3, in
-    26 min and 2.1 GB; teams of 16 on building48 locked onto wrong placements (21 wrong of 32), so
-    the limit stays 8 (``JointParams.bp_max_weighted_degree`` has the details).
+    building100 two teams of 12 made 14 wrong fixes of 24 against the paper's 7, in 16-26 min at
+    2.1 GB; teams of 16 on building48 locked onto wrong placements (21 wrong of 32), so the limit
+    stays 8 (``JointParams.bp_max_weighted_degree`` has the details; README, "Large teams").
     """
     if engine not in ENGINES:
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(ENGINES)}")
