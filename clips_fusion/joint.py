@@ -174,8 +174,8 @@ class JointParams:
     bp_max_weighted_degree : an option (None, the default: off): cap the total weight ρ·d a member's
         belief gives its d neighbours' messages (the members it exchanged beacons with, heard or
         missed), ρ = min(``bp_edge_weight``, cap / d) (:func:`edge_weight`).  Measured in the thirteenth
-        session (``clips locate`` on the teams of ``benchmarks/bench_locate_synth.py --large``, realistic
-        phones, 150 m walks; both goals / wrong fixes): on building48 teams of 16 (seeds 1-2) with ρ = 0.6
+        session (``clips locate`` on the teams of ``benchmarks/bench_large_teams.py``, realistic phones,
+        150 m walks; both goals / wrong fixes): on building48 teams of 16 (seeds 1-2) with ρ = 0.6
         meet 0 / 21 of 32 (the whole team locks onto placements 27-34 m off), with a cap of 3 (ρ = 0.2)
         18 / 1, with 4.5 (ρ = 0.3, seed 1) 0 / 8; but on building100 a team of 16 (seed 1) meets 4 / 2
         with ρ = 0.6 and 0 / 9 with ρ = 0.2, and teams of 12 on building48 14 / 0 with ρ = 0.6 against

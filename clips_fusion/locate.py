@@ -331,7 +331,7 @@ def choose_engine(engine: str, n_members: int) -> str:
     ILC site2/F4, seed 1: 13 of 24 converged against 0), but it keeps a pair matrix of up to
     ``max_hypotheses``² float32 (16 MB) per pair of members: 28 pairs for 8 members, 435 for 30.
     Larger teams were measured in the thirteenth session (the teams of
-    benchmarks/bench_locate_synth.py --large, realistic phones): on building48 the joint engine met
+    benchmarks/bench_large_teams.py, realistic phones): on building48 the joint engine met
     both goals for 14 of 24 members of two teams of 12 against 5 (0 wrong fixes against 6), but on
     building100 two teams of 12 made 14 wrong fixes of 24 against the paper's 7, in 16-26 min at
     2.1 GB; teams of 16 on building48 locked onto wrong placements (21 wrong of 32), so the limit

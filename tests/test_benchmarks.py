@@ -43,7 +43,6 @@ def test_locate_benchmarks_build_every_variant():
     assert every["CLIPS"].engine == "clips" and every["joint"].engine == "joint"
 
 
-
 def test_the_large_team_benchmark_counts_goals_and_draws_its_teams_from_seed_and_size():
     large = _load(BENCH / "bench_large_teams.py")
     a, b = large.team_config(16, "building48", 1), large.team_config(16, "building48", 1)
