@@ -38,8 +38,29 @@ def _load_commands():
     return mods
 
 
+class CommandLineParser(argparse.ArgumentParser):
+    """argparse with the house's error line: ``error: clips CMD: <what is wrong>; see `clips CMD --help```
+    and exit status 2 (argparse's own form is a usage block and a ``clips CMD: error:`` line).
+    The sub-command parsers are of this class too (``add_subparsers`` makes them of the parent's)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.commands: dict[str, argparse.ArgumentParser] = {}  # command name -> its parser (build_parser)
+
+    def error(self, message: str):
+        self.exit(2, f"error: {self.prog}: {message}; see `{self.prog} --help`\n")
+
+    def parse_args(self, args=None, namespace=None):
+        """As argparse's, but arguments left over after a command are that command's error
+        (``clips pdr a b``: "error: clips pdr: unrecognized arguments: b"), not the top parser's."""
+        ns, extra = self.parse_known_args(args, namespace)
+        if extra:
+            self.commands.get(getattr(ns, "command", None), self).error(f"unrecognized arguments: {' '.join(extra)}")
+        return ns
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = CommandLineParser(
         prog="clips",
         description=(
             "Infrastructure-free collaborative indoor positioning (CLIPS). A team's phones dead-reckon "
@@ -60,6 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
+        parser.commands[name] = p
     return parser
 
 

@@ -885,3 +885,26 @@ def test_mutated_scenario_files_run_or_fail_cleanly(clips, small_scenario, targe
         else:
             assert err.startswith("error: ") or re.search(r"^error: ", err, re.M), err
             assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["locate"], r"^clips locate: the following arguments are required: SCENARIO, --out; see `clips locate --help`$"),
+    (["locate", "s", "--out", "o", "--engine", "fast"], r"^clips locate: argument --engine: invalid choice: 'fast'"),
+    (["pdr", "walk.txt", "extra"], r"^clips pdr: unrecognized arguments: extra; see `clips pdr --help`$"),
+    (["rssmap", "plan.txt", "--out", "m.npz", "--bogus"], r"^clips rssmap: unrecognized arguments: --bogus"),
+    (["frobnicate"], r"^clips: argument COMMAND: invalid choice: 'frobnicate'"),
+    (["pdr", "walk.txt", "--cell-m", "two"], r"^clips pdr: argument --cell-m: invalid float value: 'two'"),
+])
+def test_command_line_mistakes_are_one_error_line_naming_the_command(argv, pattern, capsys, tmp_path):
+    """argparse's own errors in the house's form: one ``error:`` line (no usage block), exit status 2,
+    pointing at the command's --help; nothing is read or written."""
+    from clips_fusion.cli import main
+
+    before = snapshot(tmp_path)
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and not err.startswith("usage"), err
+    assert_one_error((2, "", err), None, None, pattern)
+    assert snapshot(tmp_path) == before
