@@ -102,8 +102,7 @@ def main(argv=None) -> int:
     sizes = [int(s) for s in args.sizes.split(",")]
     seeds = [int(s) for s in args.seeds.split(",")]
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
-    merged = variants
-    bad = [v for v in merged if v not in VARIANTS]
+    bad = [v for v in variants if v not in VARIANTS]
     if bad:
         ap.error(f"unknown variants {bad}; choose from {', '.join(VARIANTS)}")
     from clips_fusion.demo_scenario import FLOORPLANS, build_demo_scenario
@@ -120,8 +119,8 @@ def main(argv=None) -> int:
                 for s in seeds:
                     folder = Path(tmp) / f"{f}_{n}_s{s}"
                     build_demo_scenario(folder, team_config(n, f, s))
-                    for v in merged:
-                        jobs.append((folder, v, Path(tmp) / f"out_{f}_{n}_s{s}_{merged.index(v)}"))
+                    for i, v in enumerate(variants):
+                        jobs.append((folder, v, Path(tmp) / f"out_{f}_{n}_s{s}_{i}"))
                         keys.append((f, n, s, v))
         print(f"{len(jobs)} runs: floors {floors}, team sizes {sizes}, seeds {seeds}; {args.jobs} job(s)", flush=True)
         order = sorted(range(len(jobs)), key=lambda k: -keys[k][1])  # the largest teams first
@@ -133,13 +132,13 @@ def main(argv=None) -> int:
                       "converged %d / both %d / wrong %d of %d" % r["goals"]
                       + f"; {r['seconds']:.0f} s, {r['peak_mb']:.0f} MB", file=sys.stderr, flush=True)
     print("\nconverged / both goals (<= 50 m, <= 3 m after) / wrong fixes, summed over the seeds; per run: s, peak MB")
-    head = f"{'floor':<12} {'team':>4} | " + " | ".join(f"{v:^34}" for v in merged)
+    head = f"{'floor':<12} {'team':>4} | " + " | ".join(f"{v:^34}" for v in variants)
     print(head)
     print("-" * len(head))
     for f in floors:
         for n in sizes:
             cells = []
-            for v in merged:
+            for v in variants:
                 rs = [res[(f, n, s, v)] for s in seeds]
                 tot = np.sum([r["goals"] for r in rs], axis=0)
                 cost = ", ".join(f"{r['seconds']:.0f} s {r['peak_mb']:.0f} MB" for r in rs)
