@@ -2,6 +2,7 @@
 
     python benchmarks/diag_joint_convergence.py [--seed 1] [--teams round-robin|area|both]
                                                 [--joint-options JSON] [--every-m 6]
+    python benchmarks/diag_joint_convergence.py --demo building100:12 [--seed 1] ...
 
 The same teams, floor plan, dead reckoning (the phones') and simulated beacons as
 benchmarks/bench_locate_ilc.py's ``joint`` row with the same ``--seed`` and ``--teams``; ``clips locate``'s joint
@@ -19,6 +20,10 @@ Per member it prints a row every ``--every-m`` metres walked, every release (wit
 caused it, or "jump" for :func:`clips_fusion.team.jumped_from_fix`), and every rigid-shift check
 (the unshifted placement's share of the probability, the best other shift, the margin in nats).
 The twelfth session's breakdown of the misses (docs/measurements.md) came from this script.
+
+``--demo FLOOR:N`` diagnoses instead the synthetic team of ``N`` on the bundled plan ``FLOOR`` that
+benchmarks/bench_large_teams.py builds for the same ``--seed`` (realistic phones, 150 m walks,
+σ 5 dB), run as ``clips locate --engine joint`` runs it (needs no ../shared).
 """
 
 from __future__ import annotations
@@ -69,13 +74,72 @@ def truth_error_m(truth, member: str, t_s: float, centre) -> float:
     return float(np.hypot(centre[0] - x, centre[1] - y))
 
 
+def report(label: str, team, sc, res, log: list, eng, every_m: float) -> None:
+    """Print each member's convergence log (rows every ``every_m`` m walked, releases, shift checks)."""
+    for k, name in enumerate(sc.spec.member_names):
+        s = res.summaries[name]
+        conv = "never" if s.distance_to_converge_m is None else f"{s.distance_to_converge_m:.0f} m"
+        length = f"{ilc.mission_length_m(team[k]):.0f} m walked, " if team is not None else ""
+        fin = "" if s.final_error_m is None else f", final error {s.final_error_m:.1f} m"
+        print(f"\n{label} {name}: {length}converged for good: {conv}{fin}")
+        last = -np.inf
+        for (n, walked, t_s, r80, centre, conv_now, n_h, units, paired, released) in log:
+            if n != name:
+                continue
+            err = truth_error_m(sc.truth, name, t_s, centre)
+            if released:
+                why = f"r80 {r80:.1f} m" if r80 > eng.params.release_radius_m else "jump"
+                print(f"  {walked:6.1f} m  released ({why}), err {err:.1f} m")
+            if walked - last >= every_m:
+                last = walked
+                state = " units" if units else ("" if paired else " unpaired")
+                print(f"  {walked:6.1f} m  r80 {r80:6.1f} m  err {err:6.1f} m  H {n_h:5d}{state}"
+                      f"{'  CONV' if conv_now else ''}")
+        for (n, walked, mass, other, margin) in eng.shift_checks:
+            if n == name:
+                print(f"  {walked:6.1f} m  shift check: unshifted {mass:.3f}, best other shift {other}, "
+                      f"margin {margin:.1f} nats")
+
+
+def diagnose_demo(args) -> int:
+    """``--demo FLOOR:N``: bench_large_teams.py's team, ``clips locate --engine joint``'s settings."""
+    import bench_large_teams as large
+
+    import clips_fusion.locate as L
+    from clips_fusion.demo_scenario import build_demo_scenario
+    from clips_fusion.scenario import load_scenario
+
+    floor, _, n = args.demo.partition(":")
+    warnings.simplefilter("ignore")
+    settings = L.LocateSettings(engine="joint")
+    extra = json.loads(args.joint_options)
+    if extra:
+        settings = replace(settings, engine_options={**settings.engine_options, **extra})
+    make_engine = L.make_engine
+    with tempfile.TemporaryDirectory(prefix="clips-diag-conv-") as tmp:
+        folder = build_demo_scenario(Path(tmp) / "team", large.team_config(int(n), floor, args.seed))
+        sc = load_scenario(folder)
+        log: list = []
+        engines: list = []
+        L.make_engine = _logging_engine(make_engine, log, engines)
+        try:
+            res = L.run_locate(sc, settings)
+        finally:
+            L.make_engine = make_engine
+        report(f"{floor} team of {n}, seed {args.seed}", None, sc, res, log, engines[0], args.every_m)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=1, help="beacon seed, as bench_locate_ilc.py's --seed")
     ap.add_argument("--teams", default="both", choices=("round-robin", "area", "both"))
     ap.add_argument("--joint-options", default="{}", help="JSON: JointParams keywords")
     ap.add_argument("--every-m", type=float, default=6.0, help="a row per member every this many metres walked")
+    ap.add_argument("--demo", metavar="FLOOR:N", help="bench_large_teams.py's team of N on bundled plan FLOOR instead")
     args = ap.parse_args(argv)
+    if args.demo:
+        return diagnose_demo(args)
     if not ilc.DATA.exists():
         print(f"skipped: {ilc.DATA} is absent (the real data lives in ../shared/data beside a checkout)")
         return 0
@@ -112,28 +176,7 @@ def main(argv=None) -> int:
                     res = L.run_locate(sc, settings, displacements=disp[0], paths=disp[1], rssmap=rssmap)
                 finally:
                     L.make_engine = make_engine
-                eng = engines[0]
-                for mission, name in zip(team, sc.spec.member_names):
-                    s = res.summaries[name]
-                    conv = "never" if s.distance_to_converge_m is None else f"{s.distance_to_converge_m:.0f} m"
-                    print(f"\n{label} team {ti} {name}: {ilc.mission_length_m(mission):.0f} m walked, converged for good: {conv}")
-                    last = -np.inf
-                    for (n, walked, t_s, r80, centre, conv_now, n_h, units, paired, released) in log:
-                        if n != name:
-                            continue
-                        err = truth_error_m(sc.truth, name, t_s, centre)
-                        if released:
-                            why = f"r80 {r80:.1f} m" if r80 > eng.params.release_radius_m else "jump"
-                            print(f"  {walked:6.1f} m  released ({why}), err {err:.1f} m")
-                        if walked - last >= args.every_m:
-                            last = walked
-                            state = " units" if units else ("" if paired else " unpaired")
-                            print(f"  {walked:6.1f} m  r80 {r80:6.1f} m  err {err:6.1f} m  H {n_h:5d}{state}"
-                                  f"{'  CONV' if conv_now else ''}")
-                    for (n, walked, mass, other, margin) in eng.shift_checks:
-                        if n == name:
-                            print(f"  {walked:6.1f} m  shift check: unshifted {mass:.3f}, best other shift {other}, "
-                                  f"margin {margin:.1f} nats")
+                report(f"{label} team {ti}", team, sc, res, log, engines[0], args.every_m)
     return 0
 
 

@@ -1092,8 +1092,10 @@ def load_scenario(
                     why = _step_problem(rec)
                     if why:
                         problems.add(f"member {m.name!r}: {why}", rpath)
-            except ClipsError as e:
-                problems.add(f"member {m.name!r}: {e}")
+            except ClipsError as e:  # the loaders speak of the command line; here the option is a key
+                problems.add(f"member {m.name!r}: " + str(e).replace(
+                    "pass --format NAME", f"set format = \"NAME\" in its [[members]] table (line {line})"
+                    if line else "set format = \"NAME\" in its [[members]] table"))
             except (OSError, ValueError) as e:
                 problems.add(f"member {m.name!r}: cannot read the recording: {e}", rpath)
         if len(loaded) == len(m.segments):

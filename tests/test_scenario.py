@@ -155,6 +155,18 @@ def test_truncated_last_line_is_a_warning(tmp_path):
     assert len(sc.beacons) == 1
 
 
+def test_undetected_format_names_the_scenario_key_not_the_flag(tmp_path):
+    """A recording whose logger app is not recognised: the advice is the member table's ``format``
+    key (with the table's line), not the command line's ``--format``."""
+    folder = make_folder(tmp_path)
+    (folder / "a.rec").write_bytes(b"PK\x05\x06" + b"\x00" * 18)  # an empty zip archive
+    with pytest.raises(ScenarioError) as ei:
+        load_scenario(folder)
+    text = "\n".join(ei.value.problems)
+    assert 'set format = "NAME" in its [[members]] table (line 9)' in text
+    assert "--format" not in text
+
+
 def test_header_missing_column(tmp_path):
     log, problems = parse_beacons_csv("t,receiver,sender,rssi_dbm\n1,a,b,-50\n", "b.csv")
     assert log is None
