@@ -457,10 +457,11 @@ def print_member_table(cases: list[Case], rows: list[MemberRow], variants=VARIAN
     for c in cases:
         for m in dict.fromkeys(r.member for r in rows if r.case == c):
             by = {r.variant: r for r in rows if r.case == c and r.member == m}
-            r0 = by["CLIPS"]
+            r0 = by.get("CLIPS", by[variants[0]])  # the phone's facts are the same in every variant
+            kept = by["CLIPS"].truth_kept if "CLIPS" in by else None
             cells = [f"{fmt(by[v].conv_m, 0):>5}/{fmt(by[v].med_err_m):>5}/{fmt(by[v].final_err_m):>5}" for v in variants]
             print(f"{c.label:<38} {m:<6} {r0.placement:<8} {r0.heading_offset_deg:>+6.0f} {100 * r0.stride_error_frac:>+6.1f} "
-                  f"{r0.walked_m:>5.0f} | " + " | ".join(cells) + f" | {'-' if r0.truth_kept is None else 'yes' if r0.truth_kept else 'no'}")
+                  f"{r0.walked_m:>5.0f} | " + " | ".join(cells) + f" | {'-' if kept is None else 'yes' if kept else 'no'}")
 
 
 def print_phone_factors(rows: list[MemberRow]) -> None:
