@@ -13,6 +13,9 @@ each member's state after the convergence rule ran (:meth:`JointTeamLocalizer._u
   belief (the rule converges a member at <= ``converge_radius_m`` for ``converge_hold`` events in a
   row and releases it above ``release_radius_m``);
 * ``err``: the distance from the reported centre to the truth (read only to score);
+* ``nearest``: the distance from the truth to the member's nearest hypothesis (did the search
+  keep a hypothesis there?), and ``gap``: how far that hypothesis is below the best, in nats, by
+  the score the pruning reads (the belief, or the walls alone before BP), and by the walls alone;
 * ``H``: how many hypotheses the member holds, ``units`` while it is still on its coarse start
   units, ``unpaired`` before it enters the pair factors, ``CONV`` while converged.
 
@@ -59,7 +62,8 @@ def _logging_engine(make_engine, log: list, engines: list):
             update(m)
             *_, centre, _, radius = eng._summary_of(m)
             log.append((m.name, m.walked_m, m.t_last_s, radius, centre, m.latched, len(m.hyps), m.unit is not None,
-                        eng._in_pairs(m), was and not m.latched))
+                        eng._in_pairs(m), was and not m.latched, np.array(m.hyps.xy, dtype=np.float32),
+                        np.array(m.hyps.unary, dtype=np.float32), None if m.belief is None else np.array(m.belief, np.float32)))
 
         eng._update_convergence = logged
         engines.append(eng)
@@ -83,17 +87,20 @@ def report(label: str, team, sc, res, log: list, eng, every_m: float) -> None:
         fin = "" if s.final_error_m is None else f", final error {s.final_error_m:.1f} m"
         print(f"\n{label} {name}: {length}converged for good: {conv}{fin}")
         last = -np.inf
-        for (n, walked, t_s, r80, centre, conv_now, n_h, units, paired, released) in log:
+        for (n, walked, t_s, r80, centre, conv_now, n_h, units, paired, released, hyps_xy, unary, belief) in log:
             if n != name:
                 continue
             err = truth_error_m(sc.truth, name, t_s, centre)
+            near, k = nearest_hypothesis_m(sc.truth, name, t_s, hyps_xy)
+            score = unary if belief is None else belief
+            gaps = f"  gap {score.max() - score[k]:5.1f} nats (walls {unary.max() - unary[k]:5.1f})"
             if released:
                 why = f"r80 {r80:.1f} m" if r80 > eng.params.release_radius_m else "jump"
                 print(f"  {walked:6.1f} m  released ({why}), err {err:.1f} m")
             if walked - last >= every_m:
                 last = walked
                 state = " units" if units else ("" if paired else " unpaired")
-                print(f"  {walked:6.1f} m  r80 {r80:6.1f} m  err {err:6.1f} m  H {n_h:5d}{state}"
+                print(f"  {walked:6.1f} m  r80 {r80:6.1f} m  err {err:6.1f} m  nearest {near:6.1f} m{gaps}  H {n_h:5d}{state}"
                       f"{'  CONV' if conv_now else ''}")
         for (n, walked, mass, other, margin) in eng.shift_checks:
             if n == name:
@@ -128,6 +135,16 @@ def diagnose_demo(args) -> int:
             L.make_engine = make_engine
         report(f"{floor} team of {n}, seed {args.seed}", None, sc, res, log, engines[0], args.every_m)
     return 0
+
+
+def nearest_hypothesis_m(truth, member: str, t_s: float, hyps_xy: np.ndarray) -> tuple[float, int]:
+    """How far the member's nearest hypothesis is from the truth at ``t_s`` (did the search keep
+    it?), and its index."""
+    tt, txy = truth.track(member)
+    x, y = np.interp(t_s, tt, txy[:, 0]), np.interp(t_s, tt, txy[:, 1])
+    d = np.hypot(hyps_xy[:, 0] - x, hyps_xy[:, 1] - y)
+    k = int(np.argmin(d))
+    return float(d[k]), k
 
 
 def main(argv=None) -> int:
