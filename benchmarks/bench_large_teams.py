@@ -13,16 +13,18 @@ path-loss model + N(0, 5 dB) lost below -95 dBm; the draws depend on (seed, n) o
 Each variant is one ``clips locate SCENARIO --out DIR --json --no-figures`` in a fresh process
 (its wall time and its own peak memory, ``ru_maxrss``, are the table's last columns):
 
-* ``CLIPS``: ``--engine clips``, the paper's engine (what ``--engine auto`` runs beyond 8);
-* ``joint``: ``--engine joint`` with its defaults (fractional BP, ρ = 0.6);
-* ``joint ρ·d≤3``: the same with ``bp_max_weighted_degree=3`` (ρ = min(0.6, 3 / d), d the
+* ``CLIPS``: ``--engine clips``, the paper's engine (what ``--engine auto`` runs beyond 12);
+* ``joint``: ``--engine joint`` with its defaults (fractional BP, ρ = 0.6; every team here has
+  at least seven members, so its start units are refined coarse to fine, ``coarse_refine``);
+* ``joint, coarse units``: the same with ``coarse_refine=false``, the thirteenth session's engine;
+* ``joint ρ·d≤3``: the defaults with ``bp_max_weighted_degree=3`` (ρ = min(0.6, 3 / d), d the
   members a member exchanged beacons with; an option of ``JointParams``).
 
 Per variant: members converged / converged within 50 m and within 3 m (median) after (the issue's
 two goals, "both") / wrong fixes (converged, median error after converging > 3 m), summed over the
 seeds, and per run the wall time and peak memory.  Slow: a team of 16 on building100 takes ~25 min
-and ~3.5 GB with the joint engine (two jobs at a time on this 2-core machine); the whole default
-design ~2.5 h.
+and ~3.5 GB with the joint engine's coarse units (two jobs at a time on this 2-core machine); the
+whole default design ~3.5 h (``--variants`` and ``--floors`` pick a part).
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ PLACEMENTS = ("hand", "pocket", "bag", "swinging")
 VARIANTS = {
     "CLIPS": ["--engine", "clips"],
     "joint": ["--engine", "joint"],
+    "joint, coarse units": ["--engine", "joint", "--joint-option", "coarse_refine=false"],
     "joint ρ·d≤3": ["--engine", "joint", "--joint-option", "bp_max_weighted_degree=3"],
 }
 

@@ -78,7 +78,22 @@ within 3 m against 49, with 4 wrong fixes against 2 (the README has the tables).
 Large teams: a member of a team of 16 counts 15 messages, 9 at ρ = 0.6, and on building48 such
 teams converged together on wrong placements; capping ρ at 3 / d (``bp_max_weighted_degree``) fixed
 those and broke a team of 16 on building100, so it is an option, and ``clips locate --engine auto``
-runs the paper's engine for teams beyond ``AUTO_JOINT_MAX_MEMBERS`` (8).
+runs the paper's engine for teams beyond ``AUTO_JOINT_MAX_MEMBERS`` (8 then, 12 since coarse to fine, below).
+
+Coarse to fine (``coarse_refine``).  A member on units is scored against its team mates on one
+representative track per unit, from the block's central cell; on a large floor the blocks are
+3 x 3 cells and more (building100, 5,655 cells: 4 x 4, 8 m), so each team mate's beacons are
+scored as if the member walked up to ~6 m from where a hypothesis in that block walks.  The
+member's coarse belief takes that error once per team mate.  On a building100 team of 12
+(benchmarks/diag_joint_convergence.py --demo building100:12, which prints the distance from the
+truth to the nearest hypothesis) the truth's units fell 10-12 nats below the best while the walls
+alone put them 1-5 nats below, and were pruned at 15-25 m walked for 10 of 12 members; the team
+then converged on a placement 40-160 m off.  Re-forming the units on finer blocks as the walls
+prune (one representative per 2 x 2 or 3 x 3 block) kept the truth: in the same team all 12
+members converged, none on a wrong fix (final errors 0.3-2.7 m).  It is on from seven members (teams of 8 and 12 on building100: both
+goals for 10 of 16 members against 2, and 8 of 24 against 1); for teams of 4-6 the effect is
+within noise (ILC site2/F4 with the phones: 33 of 96 member runs meet both goals against 38;
+the six synthetic floors: 31 of 72 against 27), so they keep the coarse units.
 """
 
 from __future__ import annotations
@@ -98,8 +113,9 @@ from .team import MemberState, jumped_from_fix
 
 LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
+COARSE_REFINE_MIN_MEMBERS = 7  # JointParams.coarse_refine None: coarse-to-fine units from this team size
 
-__all__ = ["JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
+__all__ = ["COARSE_REFINE_MIN_MEMBERS", "JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
            "team_bp", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells",
            "duplicate_groups", "merge_duplicates", "merge_duplicates_reference"]
 
@@ -119,6 +135,19 @@ class JointParams:
         units' beacons), so it reaches its own hypotheses sooner.  Without it, the units' blurred
         evidence alone pulled the four-member team of tests/test_joint.py into a mirrored mode
         13-36 m off; with it that team converges within 2 m, after 22-38 m instead of 36-52 m.
+    coarse_refine : coarse to fine: whenever the pruning leaves a member on units so few
+        hypotheses that finer start blocks give at most ``max_hypotheses`` units, its units are
+        formed again on the finest such blocks, each represented by its hypothesis that starts
+        nearest the block's central cell, and its pair matrices are rebuilt (every round replayed).
+        None (the default): on for a team of at least :data:`COARSE_REFINE_MIN_MEMBERS` (7)
+        members.  Why (fourteenth session, module notes): the first units are blocks of 3 x 3
+        cells and more (4 x 4 on building100: 8 m), and a track from a block's centre scores a
+        team mate's beacons as if the member walked up to ~6 m off; a member's coarse belief takes
+        that error once per team mate, so the truth fell below the cut while still on units, at
+        15-25 m walked, for 10 of 12 members of a building100 team (every one then fixed 40-160 m
+        off).  With it, teams of 8 and 12 on building100 met both goals for 10 of 16 members
+        against 2 and 8 of 24 against 1; on teams of 4-6 it is within noise (ILC, phones, 96 runs:
+        33 against 38; the synthetic floors, 72 runs: 31 against 27).
     start_spacing_m : None: a walk may start on every accessible cell; else one start per block of
         about this side (:func:`start_cells`), fewer hypotheses on a large floor so members enter the
         pair factors sooner (the start is then only known to the block until ``branch_jitter_m``
@@ -239,6 +268,7 @@ class JointParams:
     branch_jitter_m: float | None = None
     coarse_pairs: bool = True
     coarse_prune_on_belief: bool = True
+    coarse_refine: bool | None = None
     heading_prior_deg: float = 15.0
     regrid_gap_s: float | None = 20.0
     branch_every_m: float | None = 20.0
@@ -317,6 +347,8 @@ class JointParams:
             raise ValueError(f"shift_max_m = {self.shift_max_m!r} must be a positive number of metres or None")
         if not (math.isfinite(self.shift_recheck_m) and self.shift_recheck_m > 0):
             raise ValueError(f"shift_recheck_m = {self.shift_recheck_m!r} must be a positive number of metres")
+        if not (self.coarse_refine is None or isinstance(self.coarse_refine, bool)):
+            raise ValueError(f"coarse_refine = {self.coarse_refine!r} must be true, false or null (from {COARSE_REFINE_MIN_MEMBERS} members)")
         if self.cap_block_m is not None and not (math.isfinite(self.cap_block_m) and self.cap_block_m > 0):
             raise ValueError(f"cap_block_m = {self.cap_block_m!r} must be a positive number of metres or None")
         if self.regrid_gap_s is not None and not (math.isfinite(self.regrid_gap_s) and self.regrid_gap_s > 0):
@@ -620,6 +652,7 @@ class _JMember:
     paired: bool = False  # in the pair factors with its own hypotheses
     unit: np.ndarray | None = None  # coarse: the unit of each hypothesis (H,); None: not coarse
     reps: "_Hyps | None" = None  # coarse: each unit's representative track (U rows)
+    unit_k: int = 0  # coarse: the side of its units' start blocks, cells
     belief: np.ndarray | None = None  # log marginal (H,), from BP (None: unary only)
     hold: int = 0
     latched: bool = False
@@ -669,6 +702,7 @@ class JointTeamLocalizer:
         self._Lq: np.ndarray | None = None  # path loss quantised to LOSS_STEP_DB (uint16), built on first use
         self._L0 = 0.0
         self._deltas = np.radians(np.asarray(self.params.heading_offsets_deg, float))
+        self._blocks: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # coarse_refine: start_blocks by side
         self._log_prior = -0.5 * (np.asarray(self.params.heading_offsets_deg, float) / self.params.heading_prior_deg) ** 2
         self._log_wall = math.log(self.params.wall_likelihood) if self.params.wall_likelihood > 0 else -50.0
 
@@ -707,6 +741,7 @@ class JointTeamLocalizer:
                 break
             k += 1
         used, inv = np.unique(block[cells], return_inverse=True)  # blocks that hold a start
+        m.unit_k = k
         m.unit = inv.reshape(-1).repeat(K) * K + np.tile(np.arange(K), len(cells))  # _fresh's order: start-major
         c = centre[used]
         m.reps = self._fresh(self.floorplan.cell_xy_m[c], np.zeros(2), np.zeros(len(c)),
@@ -995,6 +1030,41 @@ class JointTeamLocalizer:
         if len(alive) < len(m.reps):  # units left without a hypothesis leave the pair matrices
             m.reps = m.reps.take(alive)
             self._reindex(m.name, alive)
+        if self._coarse_refine() and len(m.hyps) > self.params.max_hypotheses:
+            self._refine_units(m)
+
+    def _coarse_refine(self) -> bool:
+        """``coarse_refine``, or (None) whether the team has at least :data:`COARSE_REFINE_MIN_MEMBERS`."""
+        on = self.params.coarse_refine
+        return len(self.members) >= COARSE_REFINE_MIN_MEMBERS if on is None else bool(on)
+
+    def _refine_units(self, m: _JMember) -> None:
+        """``coarse_refine``: form ``m``'s units again on the finest start blocks that give at most
+        ``max_hypotheses`` (block, δ) units over its hypotheses; each unit's representative is its
+        hypothesis that starts nearest the block's central cell.  Its pair matrices are rebuilt."""
+        fp = self.floorplan
+        start = fp.cell_index_at_xy(m.hyps.anchor_xy)  # coarse hypotheses are anchored on cell centres
+        di = np.abs(m.hyps.delta[:, None] - self._deltas[None, :]).argmin(axis=1)
+        K = len(self._deltas)
+        for k in range(2, m.unit_k):  # k = 1 would be the hypotheses themselves
+            if k not in self._blocks:
+                self._blocks[k] = start_blocks(fp, k)
+            block, centre = self._blocks[k]
+            used, unit = np.unique(block[start] * K + di, return_inverse=True)
+            if len(used) <= self.params.max_hypotheses:
+                break
+        else:
+            return
+        unit = unit.reshape(-1)
+        d2 = ((fp.cell_xy_m[start] - fp.cell_xy_m[centre[block[start]]]) ** 2).sum(axis=1)
+        order = np.lexsort((np.arange(len(unit)), d2, unit))  # by unit, then distance to the block's centre
+        rep = order[np.r_[True, unit[order][1:] != unit[order][:-1]]]
+        self._drop_pairs(m.name)
+        m.unit, m.reps, m.unit_k = unit, m.hyps.take(rep), k
+        for other, o in self.members.items():
+            if other != m.name and self._in_pairs(o):
+                self._make_pair(m.name, other)
+        self._dirty = True
 
     def _cap(self, m: _JMember, keep: np.ndarray, belief: np.ndarray, cap: int) -> np.ndarray:
         """The ``cap`` of ``keep`` to keep (sorted): the best by belief, or :func:`diverse_top` over

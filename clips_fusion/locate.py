@@ -46,7 +46,7 @@ EVENT_ROUND = 1
 #: the team engines of ``LocateSettings.engine`` (``"auto"``: :func:`choose_engine`)
 ENGINES = ("auto", "clips", "joint")
 #: ``engine="auto"`` runs the joint engine for teams of at most this many members
-AUTO_JOINT_MAX_MEMBERS = 8
+AUTO_JOINT_MAX_MEMBERS = 12
 #: the final error is taken at the last estimate with truth when it is at most this much older, s
 FINAL_TRUTH_GAP_S = 2.0
 
@@ -330,12 +330,14 @@ def choose_engine(engine: str, n_members: int) -> str:
     member runs: 118 converged against 75, 4 wrong fixes against 11; benchmarks/bench_locate_ilc.py,
     ILC site2/F4, seed 1: 13 of 24 converged against 0), but it keeps a pair matrix of up to
     ``max_hypotheses``² float32 (16 MB) per pair of members: 28 pairs for 8 members, 435 for 30.
-    Larger teams were measured in the thirteenth session (the teams of
-    benchmarks/bench_large_teams.py, realistic phones): on building48 the joint engine met
-    both goals for 14 of 24 members of two teams of 12 against 5 (0 wrong fixes against 6), but on
-    building100 two teams of 12 made 14 wrong fixes of 24 against the paper's 7, in 16-26 min at
-    2.1 GB; teams of 16 on building48 locked onto wrong placements (21 wrong of 32), so the limit
-    stays 8 (``JointParams.bp_max_weighted_degree`` has the details; README, "Large teams").
+    Larger teams (the teams of benchmarks/bench_large_teams.py, realistic phones, seeds 1-2;
+    README, "Large teams"): in the thirteenth session building100's two teams of 12 made 14 wrong
+    fixes of 24 against the paper's 7 and the limit stayed 8.  The cause was the coarse start units
+    (``JointParams.coarse_refine``, on from seven members since the fourteenth session); with it
+    the joint engine meets both goals for 14 of 24 members of building48's teams of 12 against the
+    paper's 5 (0 wrong fixes against 6) and 8 of 24 on building100 against 1 (10 wrong against 7),
+    in 2-12 min at 0.9-2.1 GB, so the limit is 12.  Teams of 16 on building48 still lock onto
+    wrong placements (15 wrong fixes of 32 against the paper's 9: ``JointParams.bp_max_weighted_degree``).
     """
     if engine not in ENGINES:
         raise ValueError(f"engine = {engine!r}; allowed: {', '.join(ENGINES)}")

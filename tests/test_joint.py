@@ -48,6 +48,8 @@ def test_params_are_validated():
         JointParams(merge_duplicates_m=0.0)
     with pytest.raises(ValueError, match="branch_parents_factor"):
         JointParams(branch_parents_factor=0.5)
+    with pytest.raises(ValueError, match="coarse_refine = 1 must be true, false or null"):
+        JointParams(coarse_refine=1)
 
 
 @pytest.mark.parametrize("plan", ["small", "building48", "corridors48"])
@@ -382,6 +384,61 @@ def test_coarse_pair_histories_equal_a_replay(coarse_run):
         eng._make_pair(a, b)
         assert eng.pair[(a, b)].shape == kept.shape
         assert np.allclose(eng.pair[(a, b)], kept)
+
+
+def test_coarse_refine_forms_finer_units_as_the_walls_prune():
+    """``coarse_refine``: with a cap of 1,000 the first units are 4 x 4 blocks; once the pruning
+    leaves few enough hypotheses, the units are formed again on finer blocks (one block and one δ
+    each, represented by a hypothesis of their own), and the pair matrices equal a replay."""
+    from clips_fusion.joint import start_blocks
+
+    seen = []
+
+    def joined(eng):
+        refine = eng._refine_units
+
+        def checked(m):
+            before = m.unit_k
+            refine(m)
+            if m.unit_k == before:
+                return
+            fp = eng.floorplan
+            block = start_blocks(fp, m.unit_k)[0]
+            start, rep_start = fp.cell_index_at_xy(m.hyps.anchor_xy), fp.cell_index_at_xy(m.reps.anchor_xy)
+            pairs_replayed = []
+            for key in [k for k in eng.pair if m.name in k]:
+                kept = eng.pair[key].copy()
+                eng._make_pair(*key)
+                pairs_replayed.append(kept.shape == (len(m.reps), len(eng._pair_hist(key[1])))
+                                      if key[0] == m.name else kept.shape[1] == len(m.reps))
+                pairs_replayed.append(np.allclose(eng.pair[key], kept))
+            seen.append(dict(
+                finer=m.unit_k < before,
+                fits=len(m.reps) <= 1000 and np.array_equal(np.unique(m.unit), np.arange(len(m.reps))),
+                one_block=np.array_equal(block[start], block[rep_start][m.unit]),
+                one_delta=np.allclose(m.hyps.delta, m.reps.delta[m.unit]),
+                pairs=bool(pairs_replayed) and all(pairs_replayed)))
+        eng._refine_units = checked
+
+    _team_engine((0.0, 15.0, -15.0), 60.0, JointParams(max_pathloss_db=115.0, max_hypotheses=1000, coarse_refine=True),
+                 stop_t_s=30.0, check_joined=joined)
+    assert len(seen) >= 3, "the members' units were not refined"
+    for s in seen:
+        assert all(s.values()), s
+
+
+@pytest.mark.parametrize("coarse_refine, n_members, on", [
+    (None, 6, False), (None, 7, True), (None, 12, True), (True, 2, True), (False, 12, False)])
+def test_coarse_refine_by_default_from_the_seventh_member(coarse_refine, n_members, on):
+    from clips_fusion.joint import COARSE_REFINE_MIN_MEMBERS
+
+    assert COARSE_REFINE_MIN_MEMBERS == 7
+    fp = PLAN
+    eng = JointTeamLocalizer(fp, RssMap.from_matrix(model_pathloss_db(fp, PathLossModel())),
+                             JointParams(coarse_refine=coarse_refine))
+    for k in range(n_members):
+        eng.join(f"m{k}", 0.0)
+    assert eng._coarse_refine() is on
 
 
 @pytest.mark.parametrize("options, message", [

@@ -39,7 +39,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--members", type=int, default=5, metavar="N", help="team size (2-16, default 5); another size generates the scenario")
     parser.add_argument("--seed", type=int, default=2026, help="random seed (default 2026); another seed generates the scenario")
     parser.add_argument("--engine", choices=("auto", "clips", "joint"), default="auto",
-                        help="team engine, as in clips locate (default auto: joint for teams of up to 8, which the "
+                        help="team engine, as in clips locate (default auto: joint for teams of up to 12, which the "
                              "demo's are; clips: the paper's candidate cells)")
     parser.add_argument("--json", action="store_true", help="print the per-member summary as JSON on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
