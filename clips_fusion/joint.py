@@ -90,10 +90,11 @@ truth to the nearest hypothesis) the truth's units fell 10-12 nats below the bes
 alone put them 1-5 nats below, and were pruned at 15-25 m walked for 10 of 12 members; the team
 then converged on a placement 40-160 m off.  Re-forming the units on finer blocks as the walls
 prune (one representative per 2 x 2 or 3 x 3 block) kept the truth: in the same team all 12
-members converged, none on a wrong fix (final errors 0.3-2.7 m).  It is on from seven members (teams of 8 and 12 on building100: both
-goals for 10 of 16 members against 2, and 8 of 24 against 1); for teams of 4-6 the effect is
-within noise (ILC site2/F4 with the phones: 33 of 96 member runs meet both goals against 38;
-the six synthetic floors: 31 of 72 against 27), so they keep the coarse units.
+members converged, none on a wrong fix (final errors 0.3-2.7 m).  It is on from seven members
+(teams of 8 and 12 on building100: both goals for 10 of 16 members against 2, and 8 of 24
+against 1); for teams of 4-6 the effect is within noise (ILC site2/F4 with the phones: 33 of 96
+member runs meet both goals against 38; the six synthetic floors: 31 of 72 against 27), so they
+keep the coarse units.
 """
 
 from __future__ import annotations
@@ -1044,6 +1045,8 @@ class JointTeamLocalizer:
         hypothesis that starts nearest the block's central cell.  Its pair matrices are rebuilt."""
         fp = self.floorplan
         start = fp.cell_index_at_xy(m.hyps.anchor_xy)  # coarse hypotheses are anchored on cell centres
+        if (start < 0).any():  # not a start lattice any more: nothing to refine
+            return
         di = np.abs(m.hyps.delta[:, None] - self._deltas[None, :]).argmin(axis=1)
         K = len(self._deltas)
         for k in range(2, m.unit_k):  # k = 1 would be the hypotheses themselves
