@@ -23,7 +23,8 @@ members and the paper's beyond (its memory grows with the number of pairs of mem
          against the walls and every beacon heard or missed so far, jointly for the whole team
          (fractional belief propagation), and reports the belief they give; a member converges only when
          no shift of the whole team fits as well (a floor of equal rooms cannot fake a fix).  A
-         rotated compass does not break it.
+         rotated compass does not break it.  From 7 members it re-forms its coarse start units
+         on finer blocks as the walls prune them (--joint-option coarse_refine=false: not).
   clips  the paper's engine: matches the path losses of each beacon round against the simulated
          RSS map (Algorithm 1; here the pairwise likelihood of each pair's recent beacons, heard or
          not), eliminates grid candidates at each displacement event, and shares converged
