@@ -149,6 +149,15 @@ class JointParams:
         off).  With it, teams of 8 and 12 on building100 met both goals for 10 of 16 members
         against 2 and 8 of 24 against 1; on teams of 4-6 it is within noise (ILC, phones, 96 runs:
         33 against 38; the synthetic floors, 72 runs: 31 against 27).
+    coarse_prune_nats : an option (None, the default: ``prune_nats``): a member on units keeps the
+        hypotheses within this many nats of its best.  The units' beacons are scored on a
+        representative's track, blurred evidence that put the truth 10-11 nats down on
+        building100's second team of 12 while it still held 8,000-10,000 hypotheses on 4 x 4
+        blocks, before finer units fitted.  Measured in the fourteenth session with 20 and
+        coarse to fine (benchmarks/bench_large_teams.py, seeds 1-2; both goals / wrong fixes):
+        building100's teams of 12 12 / 4 of 24 against 8 / 10, but its teams of 8 6 / 1 of 16
+        against 10 / 0 and building48's 9 / 0 against 11 / 0 (teams of 12 there 13 / 0 against
+        14 / 0): fewer wrong fixes, fewer goals, so not the default.
     start_spacing_m : None: a walk may start on every accessible cell; else one start per block of
         about this side (:func:`start_cells`), fewer hypotheses on a large floor so members enter the
         pair factors sooner (the start is then only known to the block until ``branch_jitter_m``
@@ -270,6 +279,7 @@ class JointParams:
     coarse_pairs: bool = True
     coarse_prune_on_belief: bool = True
     coarse_refine: bool | None = None
+    coarse_prune_nats: float | None = None
     heading_prior_deg: float = 15.0
     regrid_gap_s: float | None = 20.0
     branch_every_m: float | None = 20.0
@@ -348,6 +358,8 @@ class JointParams:
             raise ValueError(f"shift_max_m = {self.shift_max_m!r} must be a positive number of metres or None")
         if not (math.isfinite(self.shift_recheck_m) and self.shift_recheck_m > 0):
             raise ValueError(f"shift_recheck_m = {self.shift_recheck_m!r} must be a positive number of metres")
+        if self.coarse_prune_nats is not None and not (math.isfinite(self.coarse_prune_nats) and 1.0 <= self.coarse_prune_nats <= 100):
+            raise ValueError(f"coarse_prune_nats = {self.coarse_prune_nats!r} must be in [1, 100] or None (prune_nats)")
         if not (self.coarse_refine is None or isinstance(self.coarse_refine, bool)):
             raise ValueError(f"coarse_refine = {self.coarse_refine!r} must be true, false or null (from {COARSE_REFINE_MIN_MEMBERS} members)")
         if self.cap_block_m is not None and not (math.isfinite(self.cap_block_m) and self.cap_block_m > 0):
@@ -1015,7 +1027,8 @@ class JointTeamLocalizer:
         belief = m.hyps.unary if m.belief is None else m.belief
         on_belief = self.params.prune_on_belief or (m.unit is not None and self.params.coarse_prune_on_belief)
         score = belief if on_belief else m.hyps.unary
-        keep = np.flatnonzero(score >= score.max() - self.params.prune_nats)
+        cut = self.params.prune_nats if m.unit is None or self.params.coarse_prune_nats is None else self.params.coarse_prune_nats
+        keep = np.flatnonzero(score >= score.max() - cut)
         if m.paired and keep.size > self.params.max_hypotheses:
             keep = self._cap(m, keep, belief, self.params.max_hypotheses)
         if keep.size == len(score):

@@ -427,6 +427,25 @@ def test_coarse_refine_forms_finer_units_as_the_walls_prune():
         assert all(s.values()), s
 
 
+def test_coarse_prune_nats_is_the_cut_on_units():
+    """A member on units keeps every hypothesis within ``coarse_prune_nats`` of its best, so a
+    wider cut keeps more of them; None is ``prune_nats``."""
+    def run(**kw):
+        params = JointParams(max_pathloss_db=115.0, coarse_refine=True, **kw)
+        return _team_engine((0.0, 15.0, -15.0), 60.0, params, stop_t_s=10.0)[1]
+
+    narrow, wide = run(coarse_prune_nats=8.0), run(coarse_prune_nats=30.0)
+    default, same = run(), run(coarse_prune_nats=12.0)
+    on_units = [n for n in narrow.members if narrow.members[n].unit is not None and wide.members[n].unit is not None]
+    assert on_units
+    for n in on_units:
+        assert len(wide.members[n].hyps) > len(narrow.members[n].hyps)
+    for n in default.members:
+        assert np.array_equal(default.members[n].hyps.unary, same.members[n].hyps.unary)
+    with pytest.raises(ValueError, match="coarse_prune_nats"):
+        JointParams(coarse_prune_nats=0.5)
+
+
 @pytest.mark.parametrize("coarse_refine, n_members, on", [
     (None, 6, False), (None, 7, True), (None, 12, True), (True, 2, True), (False, 12, False)])
 def test_coarse_refine_by_default_from_the_seventh_member(coarse_refine, n_members, on):
