@@ -156,6 +156,12 @@ def main(argv=None) -> int:
     ap.add_argument("--demo", metavar="FLOOR:N", help="bench_large_teams.py's team of N on bundled plan FLOOR instead")
     args = ap.parse_args(argv)
     if args.demo:
+        from clips_fusion.demo_scenario import FLOORPLANS
+
+        floor, _, n = args.demo.partition(":")
+        if not (FLOORPLANS / f"{floor}.txt").exists() or not n.isdigit() or not 2 <= int(n) <= 16:
+            ap.error(f"--demo {args.demo}: give FLOOR:N, a bundled plan "
+                     f"({', '.join(q.stem for q in sorted(FLOORPLANS.glob('*.txt')))}) and a team of 2-16")
         return diagnose_demo(args)
     if not ilc.DATA.exists():
         print(f"skipped: {ilc.DATA} is absent (the real data lives in ../shared/data beside a checkout)")
