@@ -759,9 +759,7 @@ class JointTeamLocalizer:
         c = centre[used]
         m.reps = self._fresh(self.floorplan.cell_xy_m[c], np.zeros(2), np.zeros(len(c)),
                              np.full((len(c), len(self.rounds)), -1, np.int32), c)
-        for other, o in self.members.items():
-            if other != m.name and self._in_pairs(o):
-                self._make_pair(m.name, other)
+        self._pair_with_team(m.name)
         self._dirty = True
 
     def set_position(self, member: str, cell: int, *, t_s: float | None = None) -> MemberState:
@@ -988,9 +986,7 @@ class JointTeamLocalizer:
             if m.unit is not None:  # from its units to its own hypotheses: the rounds are replayed
                 self._drop_pairs(member)
             m.paired = True
-            for other, o in self.members.items():
-                if other != member and self._in_pairs(o):
-                    self._make_pair(member, other)
+            self._pair_with_team(member)
             self._dirty = True
 
     @staticmethod
@@ -1012,6 +1008,12 @@ class JointTeamLocalizer:
         tot = np.bincount(m.unit, weights=np.exp(u - top[m.unit]), minlength=len(m.reps))
         with np.errstate(divide="ignore"):
             return top + np.log(tot)
+
+    def _pair_with_team(self, member: str) -> None:
+        """Build ``member``'s pair matrix with every other member in the pair factors (:meth:`_make_pair`)."""
+        for other, o in self.members.items():
+            if other != member and self._in_pairs(o):
+                self._make_pair(member, other)
 
     def _make_pair(self, a: str, b: str) -> None:
         """Build ``M_ab`` by replaying every round so far."""
@@ -1077,9 +1079,7 @@ class JointTeamLocalizer:
         rep = order[np.r_[True, unit[order][1:] != unit[order][:-1]]]
         self._drop_pairs(m.name)
         m.unit, m.reps, m.unit_k = unit, m.hyps.take(rep), k
-        for other, o in self.members.items():
-            if other != m.name and self._in_pairs(o):
-                self._make_pair(m.name, other)
+        self._pair_with_team(m.name)
         self._dirty = True
 
     def _cap(self, m: _JMember, keep: np.ndarray, belief: np.ndarray, cap: int) -> np.ndarray:
