@@ -91,9 +91,9 @@ def report(label: str, team, sc, res, log: list, eng, every_m: float) -> None:
             if n != name:
                 continue
             err = truth_error_m(sc.truth, name, t_s, centre)
-            near, k = nearest_hypothesis_m(sc.truth, name, t_s, hyps_xy)
+            near, i_near = nearest_hypothesis_m(sc.truth, name, t_s, hyps_xy)
             score = unary if belief is None else belief
-            gaps = f"  gap {score.max() - score[k]:5.1f} nats (walls {unary.max() - unary[k]:5.1f})"
+            gaps = f"  gap {score.max() - score[i_near]:5.1f} nats (walls {unary.max() - unary[i_near]:5.1f})"
             if released:
                 why = f"r80 {r80:.1f} m" if r80 > eng.params.release_radius_m else "jump"
                 print(f"  {walked:6.1f} m  released ({why}), err {err:.1f} m")

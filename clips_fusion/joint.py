@@ -1120,8 +1120,9 @@ class JointTeamLocalizer:
         self._dirty = False
         names = [n for n, m in self.members.items() if self._in_pairs(m)]
         pairs = [(a, b) for (a, b) in self.pair if a in names and b in names]
-        rho = edge_weight(self.params.bp_edge_weight, len(names), self.params.bp_max_weighted_degree,
-                          max(self._degree(n, names) for n in names) if names else 0)
+        cap = self.params.bp_max_weighted_degree
+        rho = edge_weight(self.params.bp_edge_weight, len(names), cap,
+                          max(self._degree(n, names) for n in names) if names and cap is not None else 0)
         self.bp_rho = rho
         unary = {n: self._pair_unary(self.members[n]) for n in names}
         factors = {(a, b): self._factor(a, b) for a, b in pairs}
