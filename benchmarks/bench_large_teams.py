@@ -1,8 +1,8 @@
-"""Large teams (the paper simulates teams of 1-15): the joint engine against the paper's, beyond `--engine auto`'s 8.
+"""Large teams (the paper simulates teams of 1-15): the joint engine against the paper's, up to and beyond `--engine auto`'s 12.
 
     python benchmarks/bench_large_teams.py                          # building48 and building100, 8 / 12 / 16, seeds 1-2
     python benchmarks/bench_large_teams.py --floors building48 --sizes 16 --seeds 1
-    python benchmarks/bench_large_teams.py --variants "CLIPS,joint ρ·d≤3" --jobs 2
+    python benchmarks/bench_large_teams.py --variants "CLIPS;joint ρ·d≤3" --jobs 2 [--joint-option KEY=VALUE ...]
 
 Each scenario is made by :func:`clips_fusion.demo_scenario.build_demo_scenario` in a temporary
 folder (nothing from ../shared): a team of n on a bundled floor plan, 150 m room-to-room walks at
@@ -78,14 +78,14 @@ def goals(summary: dict) -> tuple[int, int, int, int]:
 
 def run_one(job) -> dict:
     """One ``clips locate`` in this (fresh) worker process; its wall time and peak memory."""
-    folder, variant, out = job
+    folder, variant, out, extra = job
     from clips_fusion.cli import main
 
     t0 = time.perf_counter()
     with open(os.devnull, "w") as sink:
         stdout, sys.stdout = sys.stdout, sink
         try:
-            main(["locate", str(folder), "--out", str(out), "--json", "--no-figures", "--quiet", *VARIANTS[variant]])
+            main(["locate", str(folder), "--out", str(out), "--json", "--no-figures", "--quiet", *VARIANTS[variant], *extra])
         finally:
             sys.stdout = stdout
     summary = json.loads((Path(out) / "summary.json").read_text())
@@ -98,16 +98,20 @@ def main(argv=None) -> int:
     ap.add_argument("--floors", default="building48,building100", help="bundled floor plans (default building48,building100)")
     ap.add_argument("--sizes", default="8,12,16", help="team sizes, 2-16 (default 8,12,16)")
     ap.add_argument("--seeds", default="1,2", help="comma-separated seeds (default 1,2)")
-    ap.add_argument("--variants", default=",".join(VARIANTS), help=f"comma-separated subset of: {', '.join(VARIANTS)}")
+    ap.add_argument("--variants", default=";".join(VARIANTS),
+                    help=f"semicolon-separated subset of: {'; '.join(VARIANTS)} (default: all)")
+    ap.add_argument("--joint-option", action="append", default=[], metavar="KEY=VALUE",
+                    help="passed to every joint variant's clips locate (repeatable; experiments)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (default 2)")
     args = ap.parse_args(argv)
     floors = [f.strip() for f in args.floors.split(",") if f.strip()]
     sizes = [int(s) for s in args.sizes.split(",")]
     seeds = [int(s) for s in args.seeds.split(",")]
-    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    variants = [v.strip() for v in args.variants.split(";") if v.strip()]
     bad = [v for v in variants if v not in VARIANTS]
     if bad:
-        ap.error(f"unknown variants {bad}; choose from {', '.join(VARIANTS)}")
+        ap.error(f"unknown variants {bad}; choose from (separated by ';'): {'; '.join(VARIANTS)}")
+    extra = [a for kv in args.joint_option for a in ("--joint-option", kv)]
     from clips_fusion.demo_scenario import FLOORPLANS, build_demo_scenario
 
     missing = [f for f in floors if not (FLOORPLANS / f"{f}.txt").exists()]
@@ -123,7 +127,7 @@ def main(argv=None) -> int:
                     folder = Path(tmp) / f"{f}_{n}_s{s}"
                     build_demo_scenario(folder, team_config(n, f, s))
                     for i, v in enumerate(variants):
-                        jobs.append((folder, v, Path(tmp) / f"out_{f}_{n}_s{s}_{i}"))
+                        jobs.append((folder, v, Path(tmp) / f"out_{f}_{n}_s{s}_{i}", extra if "joint" in v else []))
                         keys.append((f, n, s, v))
         print(f"{len(jobs)} runs: floors {floors}, team sizes {sizes}, seeds {seeds}; {args.jobs} job(s)", flush=True)
         order = sorted(range(len(jobs)), key=lambda k: -keys[k][1])  # the largest teams first

@@ -527,6 +527,10 @@ def main(argv=None) -> int:
                     for k, v in variants.items()}
     if args.variants:
         keep = [v.strip() for v in args.variants.split(";")]
+        unknown = [v for v in keep if v not in make_variants(args.mode, True)]
+        if unknown:
+            ap.error(f"--variants: no variant named {', '.join(map(repr, unknown))}; the variants (separated by "
+                     f"';'): {'; '.join(make_variants(args.mode, True))}")
         variants = {k: v for k, v in variants.items() if k in keep}
     args.extra_engine_options = extra
     args.walks = walks
