@@ -1,7 +1,10 @@
 """Real-data check of `clips locate`: teams of real ILC walks on site2/F4 (benchmark, not a unit test).
 
     python benchmarks/bench_locate_ilc.py [--teams round-robin|area|both] [--team-size 6] [--sigma-db 5]
-                                          [--seed 1] [--all-variants] [--diagnose]
+                                          [--seed 1] [--all-variants] [--diagnose] [--data FLOOR_DIR]
+
+``--data`` runs the same check on any ILC 2.0 floor folder (``path_data_files/*.txt`` with
+waypoints, ``geojson_map.json`` and ``floor_info.json``); the default is site2/F4 below.
 
 Scenario (built in a temporary folder; the shared data is only read, never copied):
 
@@ -134,13 +137,36 @@ class Walk:
         return self.path.stem[:8]
 
 
-def load_walks() -> list[Walk]:
-    """Every walk of the floor with at least two waypoints, in file order."""
+def check_floor_folder(data: Path) -> str | None:
+    """What is missing for ``data`` to be an ILC 2.0 floor folder (None: nothing)."""
+    if not data.is_dir():
+        return "not a folder"
+    missing = [n for n in ("path_data_files", "geojson_map.json") if not (data / n).exists()]
+    if missing:
+        return f"not an ILC 2.0 floor folder: no {' and no '.join(missing)} in it"
+    if not any((data / "path_data_files").glob("*.txt")):
+        return "path_data_files/ holds no .txt walk"
+    return None
+
+
+def floor_label(data: Path) -> str:
+    """``site2/F4`` for ``.../site2/F4``."""
+    return f"{data.parent.name}/{data.name}"
+
+
+def load_walks(data: Path = DATA) -> list[Walk]:
+    """Every walk of the floor ``data`` with at least two waypoints, in file order (a walk that
+    cannot be read is skipped with a warning on stderr)."""
+    from pdr.errors import ClipsError
     from pdr.formats import load_recording
 
     out = []
-    for p in sorted((DATA / "path_data_files").glob("*.txt")):
-        rec = load_recording(p)
+    for p in sorted((Path(data) / "path_data_files").glob("*.txt")):
+        try:
+            rec = load_recording(p)
+        except ClipsError as e:
+            print(f"warning: {p}: skipped, it cannot be read ({e})", file=sys.stderr)
+            continue
         t, xy = rec.truth.waypoints_t_s, rec.truth.waypoints_xy_m
         if t is None or len(t) < 2:
             continue
@@ -238,7 +264,7 @@ def mission_name(k: int, mission) -> str:
 
 
 def build_team_scenario(folder: Path, team, sigma_db: float, seed: int, fp, rssmap, alpha_db: float = 10.0,
-                        gap_s: float = 5.0, hold_end_s: float | None = None, profile=None) -> Path:
+                        gap_s: float = 5.0, hold_end_s: float | None = None, profile=None, data: Path = DATA) -> Path:
     """Write scenario.toml, truth.csv and beacons.csv for one team (recordings referenced in place).
 
     ``team`` is a list of missions (tuples of consecutive walks).  A mission's first waypoint is at
@@ -284,7 +310,7 @@ def build_team_scenario(folder: Path, team, sigma_db: float, seed: int, fp, rssm
     (folder / "truth.csv").write_text(truth_csv_text(truth))
     top = {
         "name": folder.name,
-        "floorplan": str(DATA / "geojson_map.json"),
+        "floorplan": str(Path(data) / "geojson_map.json"),
         "cell_m": 2.0,
         "tx_power_dbm": 20.0,
         "alpha_db": float(alpha_db),
@@ -394,13 +420,14 @@ def run_team_set(label: str, teams, variants, args, fp, rssmap, tmp: Path, seed0
     rows = []
     for k, team in enumerate(teams):
         folder = build_team_scenario(tmp / f"{label}{k}", team, args.sigma_db, seed0 + k, fp, rssmap, args.alpha_db,
-                                     hold_end_s=args.hold_end_s)
+                                     hold_end_s=args.hold_end_s, data=args.data)
         sc = load_scenario(folder)
         disp = member_dead_reckoning(sc)
         disp_prof = None
         if JOINT_PROFILE in variants:  # the same beacons (same seed), the members given a stride profile
             folder_p = build_team_scenario(tmp / f"{label}{k}p", team, args.sigma_db, seed0 + k, fp, rssmap, args.alpha_db,
-                                           hold_end_s=args.hold_end_s, profile=team_out_profile(team, args.walks))
+                                           hold_end_s=args.hold_end_s, profile=team_out_profile(team, args.walks),
+                                           data=args.data)
             disp_prof = member_dead_reckoning(load_scenario(folder_p))
         disp_map = member_dead_reckoning(sc, map_entry=True) if {ENTRY_MAP, JOINT_ENTRY} & set(variants) else None
         exact = ({m: truth_displacements(*sc.truth.track(m)) for m in sc.spec.member_names},
@@ -472,6 +499,9 @@ def print_tables(title: str, teams, variants, rows) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=None,
+                    help="an ILC 2.0 floor folder (path_data_files/*.txt, geojson_map.json, floor_info.json): "
+                         "any site and floor (default: ../shared/data/ilc20/data/site2/F4 beside the checkout)")
     ap.add_argument("--teams", default="both", choices=("round-robin", "area", "both"),
                     help="round-robin: the issue's first teams (single walks >= --min-walk-m dealt round-robin); "
                          "area: teams of missions in one area (default: both)")
@@ -493,16 +523,28 @@ def main(argv=None) -> int:
     ap.add_argument("--joint-options", default="{}", help="JSON: JointParams keywords for the joint variants (experiments)")
     ap.add_argument("--variants", default=None, help="semicolon-separated subset of the variants to run")
     args = ap.parse_args(argv)
-    if not DATA.exists():
-        print(f"skipped: {DATA} is absent (the real data lives in ../shared/data beside a checkout)")
-        return 0
+    if args.data is None:
+        if not DATA.exists():
+            print(f"skipped: {DATA} is absent (the real data lives in ../shared/data beside a checkout)")
+            return 0
+        args.data = DATA
+    problem = check_floor_folder(args.data)
+    if problem:
+        print(f"error: {args.data}: {problem}; give --data an ILC 2.0 floor folder such as .../site2/F4", file=sys.stderr)
+        return 2
     warnings.simplefilter("ignore")
     from clips_fusion.floorplan import load_floorplan
     from clips_fusion.rssmap import cached_rssmap
 
     t_start = time.perf_counter()
-    walks = load_walks()
-    fp = load_floorplan(DATA / "geojson_map.json", cell_m=2.0)
+    from pdr.errors import ClipsError
+
+    walks = load_walks(args.data)
+    try:
+        fp = load_floorplan(args.data / "geojson_map.json", cell_m=2.0)
+    except ClipsError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     rssmap = cached_rssmap(fp)
     sets = []
     if args.teams in ("round-robin", "both"):
@@ -514,7 +556,20 @@ def main(argv=None) -> int:
         teams = area_teams(chains, args.area_radius_m, args.min_mission_m, args.team_size)
         sets.append(("area", f"area teams: missions (walks joined within {args.join_m:g} m) >= {args.min_mission_m:g} m whose "
                      f"paths come within {args.area_radius_m:g} m of each other, teams of 4..{args.team_size}", teams))
-    print(f"ILC site2/F4: {len(walks)} walks; floor plan {fp.shape[1]} x {fp.shape[0]} cells, {fp.n_accessible} accessible; "
+    for _, title, teams in sets:  # a team needs two members; a small floor may give fewer
+        small = sum(len(t) < 2 for t in teams)
+        if small or not teams:
+            print(f"note: {title}: " + (f"{small} team(s) of fewer than 2 members dropped" if small else "")
+                  + ("; " if small and small == len(teams) else "")
+                  + ("no team can be formed on this floor" if small == len(teams) else ""), file=sys.stderr)
+    sets = [(label, title, [t for t in teams if len(t) >= 2]) for label, title, teams in sets]
+    sets = [s for s in sets if s[2]]
+    if not sets:
+        print(f"error: {args.data}: too few walks with waypoints for a team of two (round-robin: walks >= "
+              f"{args.min_walk_m:g} m; area: missions >= {args.min_mission_m:g} m); lower --min-walk-m or --min-mission-m",
+              file=sys.stderr)
+        return 2
+    print(f"ILC {floor_label(args.data)}: {len(walks)} walks; floor plan {fp.shape[1]} x {fp.shape[0]} cells, {fp.n_accessible} accessible; "
           f"beacons N(0, {args.sigma_db:g} dB)")
     variants = make_variants(args.mode, args.all_variants)
     extra = json.loads(args.engine_options)
@@ -574,7 +629,7 @@ def diagnose(label, title, teams, args, fp, rssmap, tmp: Path) -> None:
     marks = (10, 20, 30, 50, 75, 100, 150, 200)
     for k, team in enumerate(teams):
         folder = build_team_scenario(tmp / f"diag-{label}{k}", team, args.sigma_db, args.seed + k, fp, rssmap,
-                                     args.alpha_db, hold_end_s=args.hold_end_s)
+                                     args.alpha_db, hold_end_s=args.hold_end_s, data=args.data)
         sc = load_scenario(folder)
         names = sc.spec.member_names
         settings = LocateSettings(engine="clips", mode=args.mode, n_snapshots=1, engine_options=args.extra_engine_options)

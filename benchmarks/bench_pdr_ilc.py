@@ -80,6 +80,7 @@ from scipy import signal
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from pdr.errors import ClipsError  # noqa: E402
 from pdr.calibration import calibrate_profile  # noqa: E402
 from pdr.formats import load_recording  # noqa: E402
 from pdr.heading import estimate_heading, wrap_pi  # noqa: E402
@@ -302,7 +303,8 @@ def print_table(rows):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default=str(DEFAULT_DATA))
+    ap.add_argument("--data", default=None, help="an ILC 2.0 floor's path_data_files folder (or the floor folder holding "
+                    "it and geojson_map.json): any site and floor (default: site2/F4 in ../shared/data beside the checkout)")
     ap.add_argument("--min-segment-m", type=float, default=2.0)
     ap.add_argument("--no-loo", action="store_true", help="skip the leave-one-out split (26 calibrations)")
     ap.add_argument("--no-map", action="store_true", help="skip the map-aided rows")
@@ -311,15 +313,37 @@ def main(argv=None):
     ap.add_argument("--map-runs", type=int, default=MAP_N_RUNS, help="independent particle filters averaged per "
                     f"walk (map_match's n_runs; default {MAP_N_RUNS}, as run_pdr; 1: a single filter)")
     args = ap.parse_args(argv)
+    if args.data is None:
+        if not DEFAULT_DATA.exists():
+            print(f"skipped: {DEFAULT_DATA} is absent (the real data lives in ../shared/data beside a checkout)")
+            return 0
+        args.data = str(DEFAULT_DATA)
+    if (Path(args.data) / "path_data_files").is_dir():
+        args.data = str(Path(args.data) / "path_data_files")
     files = sorted(glob.glob(os.path.join(args.data, "*.txt")))
     if not files:
-        print(f"no ILC path files in {args.data}", file=sys.stderr)
+        print(f"error: {args.data}: no ILC path files (*.txt) in it; give --data a floor's path_data_files folder",
+              file=sys.stderr)
         return 2
+    recs = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        recs = [load_recording(f) for f in files]
+        for f in files:
+            try:
+                r = load_recording(f)
+            except ClipsError as e:
+                print(f"warning: {f}: skipped, it cannot be read ({e})", file=sys.stderr)
+                continue
+            if r.truth is None or r.truth.waypoints_t_s is None or len(r.truth.waypoints_t_s) < 2:
+                print(f"warning: {f}: skipped, fewer than two waypoints", file=sys.stderr)
+                continue
+            recs.append(r)
     n = len(recs)
-    print(f"ILC 2.0 site2/F4: {n} walks, {sum(polyline_m(r.truth.waypoints_xy_m) for r in recs):.0f} m of waypoint "
+    if n < 3:
+        print(f"error: {args.data}: {n} walk(s) with waypoints; the splits need at least 3", file=sys.stderr)
+        return 2
+    floor = Path(args.data).resolve().parent
+    print(f"ILC 2.0 {floor.parent.name}/{floor.name}: {n} walks, {sum(polyline_m(r.truth.waypoints_xy_m) for r in recs):.0f} m of waypoint "
           f"polyline; medians over evaluated walks (distance, end point) and over waypoint segments of "
           f"≥ {args.min_segment_m:g} m (heading; see the module docstring for the definitions)\n")
     mask = None if args.no_map else load_mask(args.data)

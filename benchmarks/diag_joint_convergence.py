@@ -154,6 +154,7 @@ def main(argv=None) -> int:
     ap.add_argument("--joint-options", default="{}", help="JSON: JointParams keywords")
     ap.add_argument("--every-m", type=float, default=6.0, help="a row per member every this many metres walked")
     ap.add_argument("--demo", metavar="FLOOR:N", help="bench_large_teams.py's team of N on bundled plan FLOOR instead")
+    ap.add_argument("--data", type=Path, default=None, help="an ILC 2.0 floor folder, as bench_locate_ilc.py's --data")
     args = ap.parse_args(argv)
     if args.demo:
         from clips_fusion.demo_scenario import FLOORPLANS
@@ -163,17 +164,23 @@ def main(argv=None) -> int:
             ap.error(f"--demo {args.demo}: give FLOOR:N, a bundled plan "
                      f"({', '.join(q.stem for q in sorted(FLOORPLANS.glob('*.txt')))}) and a team of 2-16")
         return diagnose_demo(args)
-    if not ilc.DATA.exists():
-        print(f"skipped: {ilc.DATA} is absent (the real data lives in ../shared/data beside a checkout)")
-        return 0
+    if args.data is None:
+        if not ilc.DATA.exists():
+            print(f"skipped: {ilc.DATA} is absent (the real data lives in ../shared/data beside a checkout)")
+            return 0
+        args.data = ilc.DATA
+    problem = ilc.check_floor_folder(args.data)
+    if problem:
+        print(f"error: {args.data}: {problem}; give --data an ILC 2.0 floor folder such as .../site2/F4", file=sys.stderr)
+        return 2
     warnings.simplefilter("ignore")
     import clips_fusion.locate as L
     from clips_fusion.floorplan import load_floorplan
     from clips_fusion.rssmap import cached_rssmap
     from clips_fusion.scenario import load_scenario
 
-    walks = ilc.load_walks()
-    fp = load_floorplan(ilc.DATA / "geojson_map.json", cell_m=2.0)
+    walks = ilc.load_walks(args.data)
+    fp = load_floorplan(args.data / "geojson_map.json", cell_m=2.0)
     rssmap = cached_rssmap(fp)
     sets = []
     if args.teams in ("round-robin", "both"):
@@ -189,7 +196,7 @@ def main(argv=None) -> int:
         for k, (label, teams) in enumerate(sets):
             for ti, team in enumerate(teams):
                 folder = ilc.build_team_scenario(Path(tmp) / f"{label}{ti}", team, 5.0, args.seed + 100 * k + ti, fp,
-                                                 rssmap, 10.0)
+                                                 rssmap, 10.0, data=args.data)
                 sc = load_scenario(folder)
                 disp = L.member_dead_reckoning(sc)
                 log: list = []

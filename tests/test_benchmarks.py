@@ -55,3 +55,36 @@ def test_the_large_team_benchmark_counts_goals_and_draws_its_teams_from_seed_and
         {"distance_to_converge_m": None, "median_error_after_convergence_m": None},
     ]}
     assert large.goals(summary) == (3, 1, 1, 4)
+
+
+@pytest.mark.parametrize("script", ["bench_locate_ilc.py", "diag_joint_convergence.py", "bench_pdr_ilc.py"])
+def test_the_ilc_benchmarks_take_any_floor_folder_and_refuse_one_that_is_not(script, tmp_path, capsys):
+    """``--data`` points the ILC checks at another site or floor; a folder that is not an ILC floor
+    is one ``error:`` line and exit status 2, before any work."""
+    mod = _load(BENCH / script)
+    (tmp_path / "path_data_files").mkdir()
+    assert mod.main(["--data", str(tmp_path / "absent")]) == 2
+    assert mod.main(["--data", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("error: ") for line in err)
+    assert ("geojson_map.json" if script != "bench_pdr_ilc.py" else "no ILC path files") in err[1]
+
+
+def test_ilc_floor_folder_check_and_label(tmp_path):
+    ilc = _load(BENCH / "bench_locate_ilc.py")
+    floor = tmp_path / "site7" / "B1"
+    (floor / "path_data_files").mkdir(parents=True)
+    (floor / "geojson_map.json").write_text("{}")
+    assert "holds no .txt walk" in ilc.check_floor_folder(floor)
+    (floor / "path_data_files" / "a.txt").write_text("")
+    assert ilc.check_floor_folder(floor) is None and ilc.floor_label(floor) == "site7/B1"
+    assert ilc.load_walks(floor) == []  # an unreadable walk is skipped with a warning, not a traceback
+
+
+def test_the_large_team_benchmark_parses_its_own_default_variants(capsys):
+    """Variant names hold commas ("joint, coarse units"): they are separated by ';'."""
+    large = _load(BENCH / "bench_large_teams.py")
+    with pytest.raises(SystemExit) as e:
+        large.main(["--variants", "joint;no such variant"])
+    assert e.value.code == 2 and "no such variant" in capsys.readouterr().err
+    assert ";".join(large.VARIANTS).split(";") == list(large.VARIANTS)
