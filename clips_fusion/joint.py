@@ -110,10 +110,12 @@ from pdr.displacement import Displacement
 
 from .bp import team_bp
 from .floorplan import FloorPlan
+from .rssmap import physical_memory_bytes
 from .team import MemberState, jumped_from_fix
 
 LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
+LQ_MAX_CELLS = 16_000  # JointTeamLocalizer._quantise_pathloss: at most this many cells (512 MB of uint16)
 COARSE_REFINE_MIN_MEMBERS = 7  # JointParams.coarse_refine None: coarse-to-fine units from this team size
 
 __all__ = ["COARSE_REFINE_MIN_MEMBERS", "JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
@@ -714,6 +716,8 @@ class JointTeamLocalizer:
         self._cap_blocks: tuple | None = None  # (k, block of every accessible cell) for cap_block_m
         self._Lq: np.ndarray | None = None  # path loss quantised to LOSS_STEP_DB (uint16), built on first use
         self._L0 = 0.0
+        self._levels_db: np.ndarray | None = None  # the path loss of each quantisation level
+        self._lq_tried = False
         self._deltas = np.radians(np.asarray(self.params.heading_offsets_deg, float))
         self._blocks: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # coarse_refine: start_blocks by side
         self._log_prior = -0.5 * (np.asarray(self.params.heading_offsets_deg, float) / self.params.heading_prior_deg) ** 2
@@ -943,18 +947,13 @@ class JointTeamLocalizer:
         """(H_a, H_b) log-likelihood of one or more beacons between a's and b's hypotheses (cells),
         float32: the sum over ``losses_db`` (a round's beacons each way of the pair; None: not heard).
 
-        Fast path: the path loss is stored once quantised to ``LOSS_STEP_DB`` (a uint16 matrix over
-        the cells, up to 6,000 cells) and the round's likelihood of the pair is tabulated over those
-        levels, so a round costs two gathers per pair; :meth:`_loglik_reference` is the formula."""
-        if self._Lq is None and self.rssmap.n <= 6000:
-            L = np.asarray(self.rssmap.matrix(), dtype=np.float64)
-            self._L0 = float(L.min())
-            q = np.rint((L - self._L0) / LOSS_STEP_DB)
-            if q.max() < 65535:
-                self._Lq = q.astype(np.uint16)
-        if self._Lq is None:
+        Fast path (:meth:`_quantise_pathloss`): the path loss is stored once quantised to
+        ``LOSS_STEP_DB`` (a uint16 matrix over the cells) and the round's likelihood of the pair is
+        tabulated over those levels, so a round costs two gathers per pair; :meth:`_loglik_reference`
+        is the formula."""
+        if not self._quantise_pathloss():
             return sum(self._loglik_reference(ca, cb, m_db) for m_db in losses_db).astype(np.float32)
-        levels = self._L0 + LOSS_STEP_DB * np.arange(int(self._Lq.max()) + 1)
+        levels = self._levels_db
         table = sum(self._loglik_of_loss(levels, m_db) for m_db in losses_db).astype(np.float32)
         rows = np.take(self._Lq, np.maximum(ca, 0), axis=0)  # two 1-D gathers: about 2x faster than one 2-D
         out = np.take(table, np.take(rows, np.maximum(cb, 0), axis=1))
@@ -1264,12 +1263,44 @@ class JointTeamLocalizer:
 
     def _loglik_pairs(self, ca: np.ndarray, cb: np.ndarray, m_db: float | None) -> np.ndarray:
         """(n,) log-likelihood of one beacon for the cell pairs (ca[k], cb[k]) (cf. :meth:`_loglik`)."""
-        if self._Lq is None:
-            self._loglik(ca[:1], cb[:1], m_db)  # builds the quantised path loss when it fits
-        if self._Lq is None:
+        if not self._quantise_pathloss():
             return self._loglik_of_loss(np.asarray(self.rssmap.pathloss_db(ca, cb), float), m_db)
-        levels = self._L0 + LOSS_STEP_DB * np.arange(int(self._Lq.max()) + 1)
-        return self._loglik_of_loss(levels, m_db)[self._Lq[ca, cb]]
+        return self._loglik_of_loss(self._levels_db, m_db)[self._Lq[ca, cb]]
+
+    def _quantise_pathloss(self) -> bool:
+        """Build, on first use, the path loss between every two cells quantised to ``LOSS_STEP_DB``
+        as an (N, N) uint16 matrix (2 N² bytes: 128 MB at 8,000 cells), if it fits in
+        :data:`LQ_MAX_CELLS` cells and a fifth of this computer's memory; True when it is there.
+        A map of the project's :class:`clips_fusion.rssmap.RssMap` is read one column at a time
+        (no float64 N x N copy); other maps through ``matrix()`` up to 6,000 cells."""
+        if self._Lq is not None or self._lq_tried:
+            return self._Lq is not None
+        self._lq_tried = True
+        n = int(self.rssmap.n)
+        have = physical_memory_bytes()
+        if n > LQ_MAX_CELLS or (have is not None and 2 * n * n > have / 5):
+            return False
+        if all(hasattr(self.rssmap, a) for a in ("column", "sorted_db", "diag_db")):
+            sd = np.asarray(self.rssmap.sorted_db)
+            L0 = float(min(sd.min() if sd.size else np.inf, np.min(self.rssmap.diag_db)))
+            Lq = np.empty((n, n), dtype=np.uint16)
+            for v in range(n):
+                q = np.rint((self.rssmap.column(v) - L0) / LOSS_STEP_DB)
+                if q.max(initial=0) >= 65535:
+                    return False
+                Lq[:, v] = q
+        elif n <= 6000:
+            L = np.asarray(self.rssmap.matrix(), dtype=np.float64)
+            L0 = float(L.min())
+            q = np.rint((L - L0) / LOSS_STEP_DB)
+            if q.max() >= 65535:
+                return False
+            Lq = q.astype(np.uint16)
+        else:
+            return False
+        self._Lq, self._L0 = Lq, L0
+        self._levels_db = L0 + LOSS_STEP_DB * np.arange(int(Lq.max()) + 1)
+        return True
 
     def state(self, member: str) -> MemberState:
         """The current :class:`clips_fusion.team.MemberState` of ``member``."""

@@ -248,6 +248,27 @@ def test_tabulated_beacon_likelihood_agrees_with_the_formula(ca, cb, losses_db):
     assert np.allclose(fast, ref, rtol=0, atol=len(losses_db) * LOSS_STEP_DB / 2 * 3 / eng.params.sigma_db + 1e-5)
 
 
+def test_quantised_path_loss_is_read_by_columns_and_falls_back_to_the_formula(monkeypatch):
+    """The map's columns give the same quantised path loss as its full matrix (floors beyond 6,000
+    cells no longer fall back to the formula, 12x slower per round); a map too large for it, or a
+    map object without columns beyond 6,000 cells, uses the formula."""
+    import clips_fusion.joint as J
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap)
+    assert eng._quantise_pathloss()
+    L = rmap.matrix().astype(np.float64)
+    assert eng._L0 == L.min()
+    assert np.array_equal(eng._Lq, np.rint((L - L.min()) / J.LOSS_STEP_DB).astype(np.uint16))
+    assert eng._levels_db[-1] == pytest.approx(L.max(), abs=J.LOSS_STEP_DB)
+    monkeypatch.setattr(J, "LQ_MAX_CELLS", PLAN.n_accessible - 1)
+    small = JointTeamLocalizer(PLAN, rmap)
+    assert not small._quantise_pathloss() and small._Lq is None
+    ca, cb = np.arange(5), np.arange(3, 9)
+    assert np.allclose(small._loglik(ca, cb, 80.0), small._loglik_reference(ca, cb, 80.0), atol=1e-5)
+    assert np.allclose(small._loglik(ca, cb, 80.0), eng._loglik(ca, cb, 80.0), atol=J.LOSS_STEP_DB / 2 * 3 / 6.0 + 1e-5)
+
+
 @settings(max_examples=30, deadline=None)
 @given(st.integers(1, 6), st.integers(1, 6), st.integers(0, 2**31 - 1))
 def test_bp_message_sum_agrees_with_scipy_logsumexp(n_rows, n_cols, seed):
