@@ -115,7 +115,7 @@ from .team import MemberState, jumped_from_fix
 
 LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
-LQ_MAX_CELLS = 16_000  # JointTeamLocalizer._quantise_pathloss: at most this many cells (512 MB of uint16)
+LQ_MAX_BYTES = 1 << 30  # JointTeamLocalizer._quantise_pathloss: at most 1 GiB of uint16 (23,170 cells)
 COARSE_REFINE_MIN_MEMBERS = 7  # JointParams.coarse_refine None: coarse-to-fine units from this team size
 
 __all__ = ["COARSE_REFINE_MIN_MEMBERS", "JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
@@ -1270,7 +1270,7 @@ class JointTeamLocalizer:
     def _quantise_pathloss(self) -> bool:
         """Build, on first use, the path loss between every two cells quantised to ``LOSS_STEP_DB``
         as an (N, N) uint16 matrix (2 N² bytes: 128 MB at 8,000 cells), if it fits in
-        :data:`LQ_MAX_CELLS` cells and a fifth of this computer's memory; True when it is there.
+        :data:`LQ_MAX_BYTES` and a fifth of this computer's memory; True when it is there.
         A map of the project's :class:`clips_fusion.rssmap.RssMap` is read one column at a time
         (no float64 N x N copy); other maps through ``matrix()`` up to 6,000 cells."""
         if self._Lq is not None or self._lq_tried:
@@ -1278,7 +1278,7 @@ class JointTeamLocalizer:
         self._lq_tried = True
         n = int(self.rssmap.n)
         have = physical_memory_bytes()
-        if n > LQ_MAX_CELLS or (have is not None and 2 * n * n > have / 5):
+        if 2 * n * n > LQ_MAX_BYTES or (have is not None and 2 * n * n > have / 5):
             return False
         if all(hasattr(self.rssmap, a) for a in ("column", "sorted_db", "diag_db")):
             sd = np.asarray(self.rssmap.sorted_db)

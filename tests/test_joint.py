@@ -261,7 +261,7 @@ def test_quantised_path_loss_is_read_by_columns_and_falls_back_to_the_formula(mo
     assert eng._L0 == L.min()
     assert np.array_equal(eng._Lq, np.rint((L - L.min()) / J.LOSS_STEP_DB).astype(np.uint16))
     assert eng._levels_db[-1] == pytest.approx(L.max(), abs=J.LOSS_STEP_DB)
-    monkeypatch.setattr(J, "LQ_MAX_CELLS", PLAN.n_accessible - 1)
+    monkeypatch.setattr(J, "LQ_MAX_BYTES", 2 * PLAN.n_accessible ** 2 - 1)
     small = JointTeamLocalizer(PLAN, rmap)
     assert not small._quantise_pathloss() and small._Lq is None
     ca, cb = np.arange(5), np.arange(3, 9)
