@@ -556,14 +556,16 @@ def main(argv=None) -> int:
         teams = area_teams(chains, args.area_radius_m, args.min_mission_m, args.team_size)
         sets.append(("area", f"area teams: missions (walks joined within {args.join_m:g} m) >= {args.min_mission_m:g} m whose "
                      f"paths come within {args.area_radius_m:g} m of each other, teams of 4..{args.team_size}", teams))
-    for _, title, teams in sets:  # a team needs two members; a small floor may give fewer
-        small = sum(len(t) < 2 for t in teams)
-        if small or not teams:
-            print(f"note: {title}: " + (f"{small} team(s) of fewer than 2 members dropped" if small else "")
-                  + ("; " if small and small == len(teams) else "")
-                  + ("no team can be formed on this floor" if small == len(teams) else ""), file=sys.stderr)
-    sets = [(label, title, [t for t in teams if len(t) >= 2]) for label, title, teams in sets]
-    sets = [s for s in sets if s[2]]
+    kept_sets = []
+    for label, title, teams in sets:  # a team needs two members; a small floor may give fewer
+        kept = [t for t in teams if len(t) >= 2]
+        notes = ([f"{len(teams) - len(kept)} team(s) of fewer than 2 members dropped"] if len(kept) < len(teams) else []) \
+            + (["no team can be formed on this floor"] if not kept else [])
+        if notes:
+            print(f"note: {title}: {'; '.join(notes)}", file=sys.stderr)
+        if kept:
+            kept_sets.append((label, title, kept))
+    sets = kept_sets
     if not sets:
         print(f"error: {args.data}: too few walks with waypoints for a team of two (round-robin: walks >= "
               f"{args.min_walk_m:g} m; area: missions >= {args.min_mission_m:g} m); lower --min-walk-m or --min-mission-m",

@@ -80,8 +80,8 @@ from scipy import signal
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from pdr.errors import ClipsError  # noqa: E402
 from pdr.calibration import calibrate_profile  # noqa: E402
+from pdr.errors import ClipsError  # noqa: E402
 from pdr.formats import load_recording  # noqa: E402
 from pdr.heading import estimate_heading, wrap_pi  # noqa: E402
 from pdr.map_matching import WalkableMask  # noqa: E402

@@ -179,8 +179,14 @@ def main(argv=None) -> int:
     from clips_fusion.rssmap import cached_rssmap
     from clips_fusion.scenario import load_scenario
 
+    from pdr.errors import ClipsError
+
     walks = ilc.load_walks(args.data)
-    fp = load_floorplan(args.data / "geojson_map.json", cell_m=2.0)
+    try:
+        fp = load_floorplan(args.data / "geojson_map.json", cell_m=2.0)
+    except ClipsError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     rssmap = cached_rssmap(fp)
     sets = []
     if args.teams in ("round-robin", "both"):
