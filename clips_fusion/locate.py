@@ -175,10 +175,10 @@ class LocateSettings:
     engine_options: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.round_s is not None and not (math.isfinite(self.round_s) and self.round_s > 0):
-            raise ValueError(f"round_s = {self.round_s!r} must be a positive number of seconds")
-        if self.alpha_db is not None and not (math.isfinite(self.alpha_db) and self.alpha_db > 0):
-            raise ValueError(f"alpha_db = {self.alpha_db!r} must be a positive number of dB")
+        if self.round_s is not None and not (math.isfinite(self.round_s) and 0 < self.round_s <= 600):
+            raise ValueError(f"round_s = {self.round_s!r} must be in (0, 600] seconds (as in scenario.toml)")
+        if self.alpha_db is not None and not (math.isfinite(self.alpha_db) and 0 < self.alpha_db <= 60):
+            raise ValueError(f"alpha_db = {self.alpha_db!r} must be in (0, 60] dB (as in scenario.toml)")
         if self.engine not in ENGINES:
             raise ValueError(f"engine = {self.engine!r}; allowed: {', '.join(ENGINES)}")
         if self.mode not in ("bayes", "hard"):

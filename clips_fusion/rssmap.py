@@ -39,6 +39,7 @@ from typing import Callable
 
 import numpy as np
 
+from pdr.atomic import output_file_target
 from pdr.errors import FloorplanError, FormatError, InputNotFoundError, warn
 
 from .floorplan import WALL, FloorPlan
@@ -50,6 +51,9 @@ _STORAGE_DTYPES = {"float16": np.float16, "float32": np.float32, "float64": np.f
 # --------------------------------------------------------------------------------------------
 # the propagation model
 # --------------------------------------------------------------------------------------------
+MAX_MODEL_DB = 10_000.0  # PathLossModel: no term of a floor's path loss is anywhere near this
+
+
 @dataclass(frozen=True)
 class PathLossModel:
     """ITU-R P.1238 indoor path loss with a multi-wall term.
@@ -79,12 +83,12 @@ class PathLossModel:
     def __post_init__(self):
         for name in ("pl0_db", "exponent_db"):
             v = getattr(self, name)
-            if not math.isfinite(v):
-                raise ValueError(f"{name} = {v!r} must be a finite number of dB")
+            if not (math.isfinite(v) and abs(v) <= MAX_MODEL_DB):
+                raise ValueError(f"{name} = {v!r} must be a finite number of dB within ±{MAX_MODEL_DB:,g}")
         if not (math.isfinite(self.min_distance_m) and self.min_distance_m > 0):
             raise ValueError(f"min_distance_m = {self.min_distance_m!r} must be a positive number of metres")
-        if not (math.isfinite(self.wall_loss_db) and self.wall_loss_db >= 0):
-            raise ValueError(f"wall_loss_db = {self.wall_loss_db!r} must be >= 0 dB")
+        if not (math.isfinite(self.wall_loss_db) and 0 <= self.wall_loss_db <= MAX_MODEL_DB):
+            raise ValueError(f"wall_loss_db = {self.wall_loss_db!r} must be in [0, {MAX_MODEL_DB:,g}] dB")
         if self.max_walls is not None and (int(self.max_walls) != self.max_walls or self.max_walls < 0):
             raise ValueError(f"max_walls = {self.max_walls!r} must be None or an integer >= 0")
 
@@ -324,23 +328,32 @@ class RssMap:
         idt = _index_dtype(n)
         sorted_db = np.empty((n, max(n - 1, 0)), dtype=dtype)
         rank = np.empty((n, n), dtype=idt)
-        diag = np.array(np.diagonal(L), dtype=dtype)
+        with np.errstate(over="ignore"):  # the diagonal (a point to itself) is not used as a path loss
+            diag = np.array(np.diagonal(L), dtype=dtype)
         chunk = max(1, 2_000_000 // n)
         ar = np.arange(n)
         symmetric = True
         for v0 in range(0, n, chunk):
             v1 = min(n, v0 + chunk)
-            block = np.array(L[:, v0:v1].T, dtype=dtype)  # (c, N): row = column v of L
+            with np.errstate(over="ignore"):  # a value too large for dtype is inf, refused just below
+                block = np.array(L[:, v0:v1].T, dtype=dtype)  # (c, N): row = column v of L
             rows = np.arange(v1 - v0)
             off = np.ones_like(block, dtype=bool)
             off[rows, ar[v0:v1]] = False
             if not np.isfinite(block[off]).all():
                 bad = np.argwhere(~np.isfinite(block) & off)[0]
+                was = float(np.asarray(L[bad[1], bad[0] + v0], dtype=np.float64))
+                if math.isfinite(was):  # finite before the cast: too large for the storage dtype
+                    raise ValueError(
+                        f"pathloss_db[{bad[1]}, {bad[0] + v0}] = {was:g} dB does not fit in {np.dtype(dtype).name} "
+                        f"(at most {float(np.finfo(dtype).max):g}); a real floor's path losses are below 1,000 dB: "
+                        f"check the model or the matrix" + (", or store float32" if np.dtype(dtype).itemsize < 4 else ""))
                 raise ValueError(
                     f"pathloss_db[{bad[1]}, {bad[0] + v0}] = {float(block[bad[0], bad[1]])!r}: off-diagonal path losses must be finite"
                 )
             if symmetric:
-                sym_block = np.array(L[v0:v1, :], dtype=dtype)
+                with np.errstate(over="ignore"):
+                    sym_block = np.array(L[v0:v1, :], dtype=dtype)
                 sym_block[rows, ar[v0:v1]] = block[rows, ar[v0:v1]]
                 symmetric = bool(np.array_equal(sym_block, block, equal_nan=True))
             block[rows, ar[v0:v1]] = np.inf  # the diagonal sorts last
@@ -445,6 +458,7 @@ class RssMap:
         )
         if self.cell_rc is not None:
             arrays["cell_rc"] = self.cell_rc
+        path = output_file_target(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.npz", dir=path.parent)
         try:

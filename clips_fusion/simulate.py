@@ -71,6 +71,9 @@ ENGINES = {
 
 
 # --------------------------------------------------------------------------- configuration
+MAX_SIM_MEMBERS = 100  # SimConfig.n_members: at most this many (each round matches every pair)
+
+
 @dataclass(frozen=True)
 class DrNoise:
     """Dead-reckoning error per displacement event (our extension; the paper's DR is exact).
@@ -209,8 +212,8 @@ class SimConfig:
             raise ValueError(f"cell_capacity = {self.cell_capacity!r} must be an integer >= 1")
         if self.elimination not in ELIMINATIONS:
             raise ValueError(f"elimination = {self.elimination!r} must be one of {', '.join(ELIMINATIONS)}")
-        if int(self.n_members) < 1:
-            raise ValueError(f"n_members = {self.n_members!r} must be >= 1")
+        if not 1 <= int(self.n_members) <= MAX_SIM_MEMBERS:
+            raise ValueError(f"n_members = {self.n_members!r} must be in [1, {MAX_SIM_MEMBERS}] (the paper simulates 1-15)")
         if not 0 <= int(self.n_anchors) < int(self.n_members):
             raise ValueError(f"n_anchors = {self.n_anchors!r} must be in [0, n_members - 1 = {int(self.n_members) - 1}]")
         if not (math.isfinite(self.alpha_db) and self.alpha_db >= 0):

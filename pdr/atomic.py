@@ -8,8 +8,10 @@ sibling folder and moved into place at the end with :func:`atomic_output_dir`.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -21,9 +23,31 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+def output_file_target(path: str | os.PathLike) -> Path:
+    """The file an atomic write of ``path`` replaces: ``path`` itself, or the file a symbolic link
+    there points to (the link is kept).  Raises :class:`pdr.errors.OutputError` when something
+    other than a regular file is there (``/dev/null``, a pipe, a socket: a rename would replace
+    the device itself) and IsADirectoryError for a folder."""
     path = Path(path)
+    target = path.resolve() if path.is_symlink() else path
+    try:
+        mode = target.stat().st_mode
+    except FileNotFoundError:
+        return target
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+    if not stat.S_ISREG(mode):
+        from .errors import OutputError
+
+        raise OutputError("is not a regular file (a device, pipe or socket); give the path of a file to write "
+                          "(nothing was written)", path)
+    return target
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename
+    (:func:`output_file_target`: a link's file is replaced, a device is refused)."""
+    path = output_file_target(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

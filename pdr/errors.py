@@ -61,6 +61,10 @@ class FloorplanError(ClipsError, ValueError):
     """A floor plan cannot be read or is unusable."""
 
 
+class OutputError(ClipsError, OSError):
+    """An output path cannot take the result (a device, pipe or socket where a file is to be written)."""
+
+
 class ScenarioError(ClipsError, ValueError):
     """A scenario folder is inconsistent.  ``problems`` lists every problem found at once."""
 

@@ -479,7 +479,7 @@ def _option_case(kind: str, tmp: Path):
                  "--out", afile], afile, None, r"^--out must be a folder")
     if kind == "simulate_zero_team":
         return (["simulate", "--floorplan", fp, "--team", "0", "--runs", "1", "--jobs", "1", "--quiet"], None, None,
-                r"^--team 0: n_members = 0 must be >= 1")
+                r"^--team 0: n_members = 0 must be in \[1, 100\]")
     if kind == "calibrate_out_is_the_input_even_with_force":
         return (["calibrate", rec, "--distance-m", "30", "--out", rec, "--force"], rec, None,
                 r"^--out names one of the input recordings")
@@ -792,8 +792,10 @@ def test_malformed_scenario_lists_the_problem_and_leaves_the_old_output(clips, t
 
 
 @pytest.mark.parametrize("argv, pattern", [
-    (["--round-s", "0"], r"round_s = 0\.0 must be a positive number of seconds"),
-    (["--alpha-db", "-3"], r"alpha_db = -3\.0 must be a positive number of dB"),
+    (["--round-s", "0"], r"^--round-s 0\.0 must be in \(0, 600\] seconds \(as in scenario\.toml\)$"),
+    (["--round-s", "1e9"], r"^--round-s 1000000000\.0 must be in \(0, 600\] seconds"),
+    (["--alpha-db", "-3"], r"^--alpha-db -3\.0 must be in \(0, 60\] dB"),
+    (["--alpha-db", "100"], r"^--alpha-db 100\.0 must be in \(0, 60\] dB"),
 ])
 def test_locate_option_out_of_range(clips, tmp_path, small_scenario, argv, pattern):
     assert_one_error(clips("locate", small_scenario, "--out", tmp_path / "out", "--quiet", *argv), None, None, pattern)

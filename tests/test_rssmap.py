@@ -38,7 +38,9 @@ def test_p1238_values():
     "kwargs, match",
     [
         (dict(min_distance_m=0.0), "min_distance_m = 0.0 must be a positive"),
-        (dict(wall_loss_db=-1.0), "wall_loss_db = -1.0 must be >= 0"),
+        (dict(wall_loss_db=-1.0), r"wall_loss_db = -1.0 must be in \[0, 10,000\] dB"),
+        (dict(wall_loss_db=1e5), r"wall_loss_db = 100000.0 must be in \[0, 10,000\] dB"),
+        (dict(exponent_db=1e308), "exponent_db = 1e\\+308 must be a finite number of dB within ±10,000"),
         (dict(max_walls=-1), "max_walls = -1 must be None or an integer"),
         (dict(pl0_db=float("nan")), "pl0_db = nan must be a finite"),
     ],
@@ -310,7 +312,7 @@ def test_cli_errors(tmp_path, run_clips):
     assert code == 2 and f"error: {src}:1: unexpected character" in err
     src.write_text(THREE_ROOMS)
     code, _, err = run_clips("rssmap", src, "--out", tmp_path / "m.npz", "--wall-db", "-2")
-    assert code == 2 and "wall_loss_db = -2.0 must be >= 0" in err
+    assert code == 2 and "wall_loss_db = -2.0 must be in [0, 10,000] dB" in err
     code, _, err = run_clips("rssmap", tmp_path / "none.txt", "--out", tmp_path / "m.npz")
     assert code == 2 and "no such floor-plan file" in err
 

@@ -322,5 +322,5 @@ def test_cli_errors_name_the_option(run_clips):
     """A bad value is reported with the option the user typed, exit status 2, no traceback."""
     plan = ROOT / "recordings" / "floorplans" / "small20.txt"
     code, out, err = run_clips("simulate", "--floorplan", plan, "--team", "0", "--runs", "1", "--quiet")
-    assert code == 2 and err.startswith("error: --team 0: n_members = 0 must be >= 1")
+    assert code == 2 and err.startswith("error: --team 0: n_members = 0 must be in [1, 100]")
     assert "Traceback" not in err

@@ -12,6 +12,7 @@ import math
 import os
 from pathlib import Path
 
+from pdr.atomic import output_file_target
 from pdr.errors import ClipsError
 
 
@@ -57,6 +58,7 @@ def check_output_file(path, option: str = "--out", example: str = "out.json") ->
     blocker = _blocking_file(out)
     if blocker is not None:
         raise ClipsError(f"{option}: {blocker} is a file, not a folder, so {out} cannot be written; choose another path", out)
+    output_file_target(out)  # a device, pipe or socket is refused before any work
     where = _first_existing(out)
     if not os.access(where, os.W_OK | os.X_OK):
         raise ClipsError(f"{option}: no permission to write in {where}; choose a folder you can write to", out)

@@ -30,7 +30,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 from pdr.calibration import calibrate_profile
-from pdr.errors import ProfileError
+from pdr.errors import ProfileError, warn
 from pdr.formats import FORMAT_NAMES, longest_part
 from pdr.stride import save_profile
 
@@ -70,9 +70,15 @@ def run(args) -> int:
         raise ProfileError(f"--rows {args.rows} must be within 1..20")
     check_number(args.min_segment_m, "--min-segment-m", 0.0, 10_000.0, lo_open=True, unit="m")
     check_number(args.height_m, "--height-m", 0.5, 2.5, unit="m (the walker's height in metres)")
+    paths = []
+    for p in args.recordings:  # the same file twice would count its laps twice
+        if any(Path(p).exists() and Path(q).exists() and Path(p).resolve() == Path(q).resolve() for q in paths):
+            warn("given more than once; calibrated on once", p)
+        else:
+            paths.append(p)
     recs = [longest_part(load_from_args(SimpleNamespace(recording=p, format=args.format, columns=args.columns,
                                                         units=args.units)))
-            for p in args.recordings]
+            for p in paths]
     profile, report = calibrate_profile(recs, distance_m=args.distance_m, name=args.name, height_m=args.height_m,
                                         sex=args.sex, min_segment_m=args.min_segment_m, max_rows=args.rows)
     save_profile(profile, out)

@@ -261,8 +261,9 @@ def run(args) -> int:
             share_locations=not args.no_share,
             share_feasible=not args.no_share,
         )
-    except ValueError as e:
-        raise ClipsError(f"{e}") from None
+    except ValueError as e:  # name the option the user typed
+        text = str(e).replace("round_s = ", "--round-s ", 1).replace("alpha_db = ", "--alpha-db ", 1)
+        raise ClipsError(text) from None
     try:
         result = locate_to(scenario, out, args, settings, "locate", quiet=args.quiet)
     except MemoryError:

@@ -156,6 +156,10 @@ def run(args) -> int:
     t0 = time.perf_counter()
     try:
         rmap = _build(args, rm, fp, model, dtype, key, progress)
+    except ClipsError:  # already says which file and what to do
+        raise
+    except ValueError as e:  # path losses the storage cannot hold (a model or matrix far off any floor)
+        raise FormatError(f"{e}", args.matrix or src) from None
     except MemoryError:  # the map fits, its build's (N, N) temporaries did not
         raise FloorplanError(
             f"out of memory building the RSS map of its {fp.n_accessible:,} accessible cells (the map alone takes "

@@ -336,6 +336,13 @@ def run(args) -> int:
             plan[kind] = cfgs
     except ValueError as e:
         raise ClipsError(_in_flag_terms(str(e))) from None
+    n_walk = walkable_cells(fp, find_rooms(fp)).size
+    crowded = [c for cfgs in plan.values() for c in cfgs if c.n_members > n_walk * c.cell_capacity]
+    if crowded:
+        c = max(crowded, key=lambda c: c.n_members)
+        raise FloorplanError(
+            f"a team of {c.n_members} does not fit on this floor plan at --cell {args.cell:g}: {n_walk} walkable cells "
+            f"x --cell-capacity {c.cell_capacity}; give a smaller --team / --teams or a larger floor plan", args.floorplan)
 
     source = MapSource(fp, None if args.rssmap is None else str(Path(args.rssmap).resolve()))
     results = {}

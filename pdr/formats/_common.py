@@ -589,7 +589,7 @@ def select_good_rows(
     nonfinite = ~np.isfinite(t) | ~np.all(np.isfinite(values), axis=1)
     if extra_bad is not None:
         nonfinite |= extra_bad
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):  # a magnitude beyond 1e154 squares to inf: absurd either way
         absurd = np.zeros(n, dtype=bool)
         if sensor == PRESSURE:
             p = values[:, 0]
@@ -604,7 +604,7 @@ def select_good_rows(
     first = int(np.flatnonzero(bad)[0])
     first_line = int(line_no[first]) if len(line_no) else None
     if absurd[first]:
-        mag = float(np.sqrt(np.sum(values[first] ** 2))) if sensor != PRESSURE else float(values[first, 0])
+        mag = float(np.hypot.reduce(values[first])) if sensor != PRESSURE else float(values[first, 0])  # no overflow
         if sensor == PRESSURE:
             msg = (
                 f"absurd pressure {mag:.6g} hPa (sane range {PRESSURE_RANGE_HPA[0]:g}-{PRESSURE_RANGE_HPA[1]:g} hPa); "
