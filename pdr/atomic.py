@@ -16,6 +16,8 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
+from .errors import OutputError
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -37,8 +39,6 @@ def output_file_target(path: str | os.PathLike) -> Path:
     if stat.S_ISDIR(mode):
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
     if not stat.S_ISREG(mode):
-        from .errors import OutputError
-
         raise OutputError("is not a regular file (a device, pipe or socket); give the path of a file to write "
                           "(nothing was written)", path)
     return target

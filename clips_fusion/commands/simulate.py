@@ -281,7 +281,8 @@ def run(args) -> int:
     fp = _load_floorplan(args.floorplan, args.cell, getattr(args, "pixel_m", None), getattr(args, "width_m", None))
     from ..mobility import find_rooms, walkable_cells
 
-    if walkable_cells(fp, find_rooms(fp)).size == 0:
+    n_walk = walkable_cells(fp, find_rooms(fp)).size
+    if n_walk == 0:
         raise FloorplanError(
             f"nobody can walk on this floor plan at --cell {args.cell:g}: none of its {fp.n_accessible} accessible "
             "cells is connected to a room of two or more cells; give a floor plan with rooms or corridors to walk",
@@ -336,7 +337,6 @@ def run(args) -> int:
             plan[kind] = cfgs
     except ValueError as e:
         raise ClipsError(_in_flag_terms(str(e))) from None
-    n_walk = walkable_cells(fp, find_rooms(fp)).size
     crowded = [c for cfgs in plan.values() for c in cfgs if c.n_members > n_walk * c.cell_capacity]
     if crowded:
         c = max(crowded, key=lambda c: c.n_members)
