@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib
+import re
 import sys
 import warnings
 
@@ -48,6 +49,9 @@ class CommandLineParser(argparse.ArgumentParser):
         self.commands: dict[str, argparse.ArgumentParser] = {}  # command name -> its parser (build_parser)
 
     def error(self, message: str):
+        missing = re.search(r"argument (--[\w-]+): expected one argument", message)
+        if missing:  # argparse takes "-5,3" for an option: the value has to follow an '='
+            message += f" (a value that starts with '-' is written {missing.group(1)}=-VALUE)"
         self.exit(2, f"error: {self.prog}: {message}; see `{self.prog} --help`\n")
 
     def parse_args(self, args=None, namespace=None):

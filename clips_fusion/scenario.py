@@ -982,9 +982,11 @@ def _step_problem(recording) -> str | None:
 
 
 def _default_load_recording(path, fmt=None):
-    from pdr.formats import load_recording
+    """The member's walk in the file: :func:`pdr.formats.longest_part` of it, as ``clips pdr``
+    reads it (a timestamp far off would stretch dead reckoning's grid beyond any memory)."""
+    from pdr.formats import load_recording, longest_part
 
-    return load_recording(path, format=fmt) if fmt else load_recording(path)
+    return longest_part(load_recording(path, format=fmt) if fmt else load_recording(path), path)
 
 
 def _default_load_floorplan(path, cell_m, **options):

@@ -14,6 +14,11 @@ profiles, floor plans, path-loss matrices and scenarios; every input here is wri
    (each polygon now tests only the points in its bounding box; the plain test is kept as the
    reference the property test compares it with);
 5. ``clips calibrate A A`` counted the laps of A twice (now a warning, and A is used once).
+
+A second round (scenarios and map matching) found: a scenario member whose recording's clock jumps
+by 1e9 s ran out of memory in dead reckoning, reported as the joint engine's (now the member's walk is
+the file's longest part, as ``clips pdr`` reads it); a walk map-matched onto a plan it cannot fit
+gave no warning; ``--start-xy -4,3`` gave argparse's bare "expected one argument".
 """
 
 from __future__ import annotations
@@ -229,3 +234,45 @@ def test_calibrate_uses_a_file_given_twice_once(clips, tmp_path, walk_csv):
     assert re.search(rf"^warning: {re.escape(str(walk_csv))}: given more than once; calibrated on once$", err, re.M), err
     a, b = json.loads(once.read_text()), json.loads(twice.read_text())
     assert a["rows"] == b["rows"]
+
+
+# ----------------------------------------------------------------------------- a second round (scenarios, map matching)
+
+
+def test_a_scenario_member_whose_clock_jumps_is_read_as_its_walk(small_scenario, tmp_path):
+    """One timestamp 1e12 ms off in a member's ILC file: the scenario read the whole file, and dead
+    reckoning's uniform grid over the gap ran out of memory (reported as the joint engine's).  Now the
+    member's walk is its longest part, as ``clips pdr`` reads it, with one warning."""
+    import shutil
+
+    from clips_fusion.scenario import load_scenario
+
+    d = tmp_path / "sc"
+    shutil.copytree(small_scenario, d)
+    ben = d / "members" / "ben.txt"
+    lines = ben.read_text().splitlines()
+    last = next(ln for ln in reversed(lines) if "TYPE_ACCELEROMETER" in ln).split("\t")
+    last[0] = str(int(last[0]) + 10**12)
+    ben.write_text("\n".join(lines + ["\t".join(last)]) + "\n")
+    with pytest.warns(UserWarning, match=r"no sensor logs anything for .* the recording has 2 parts; reading the one"):
+        sc = load_scenario(d)
+    rec = sc.recordings["ben"]
+    assert rec.t_end_s - rec.t_start_s < 120.0
+
+
+def test_map_matching_a_walk_that_does_not_fit_the_plan_warns(clips, tmp_path, walk_csv):
+    plan = tmp_path / "room.txt"
+    plan.write_text("WWWWW\nW111W\nW111W\nW111W\nWWWWW\n")  # 6 x 6 m: a 30 m walk cannot fit
+    code, out, err = clips("pdr", walk_csv, "--floorplan", plan, "--start-xy", "5,5", "--json")
+    assert code == 0, err
+    assert re.search(rf"^warning: {re.escape(str(plan))}: the walk does not fit this floor plan: at \d+ of \d+ steps "
+                     r"most hypotheses met a wall", err, re.M), err
+
+
+def test_a_negative_value_for_an_option_says_to_use_the_equals_sign(capsys, walk_csv):
+    from clips_fusion.cli import main
+
+    with pytest.raises(SystemExit) as e:  # argparse's own error, in the house's form
+        main(["pdr", str(walk_csv), "--floorplan", str(SMALL20), "--start-xy", "-4,3"])
+    one_error((e.value.code, "", capsys.readouterr().err),
+              r"argument --start-xy: expected one argument \(a value that starts with '-' is written --start-xy=-VALUE\)")

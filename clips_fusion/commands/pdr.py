@@ -81,7 +81,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--floorplan", metavar="F", default=None,
                         help="map-aided dead reckoning on this floor plan (text grid, image, ILC geojson_map.json); needs --start-xy")
     parser.add_argument("--start-xy", metavar="X,Y", default=None,
-                        help="where the walk starts on the floor plan, metres (x east, y north, the plan's frame; known to about 1 m)")
+                        help="where the walk starts on the floor plan, metres (x east, y north, the plan's frame; known to about 1 m; "
+                             "a negative X is written --start-xy=-5,3)")
     parser.add_argument("--map-cell-m", type=float, default=None,
                         help="raster cell of the floor plan for matching (GeoJSON, image: default 0.5 m; text grid: its cell size, default 2 m)")
     parser.add_argument("--pixel-m", type=float, default=None, help="image floor plans: metres per pixel")
@@ -218,6 +219,12 @@ def run(args) -> int:
                   walkable=walkable, start_xy_m=start,
                   map_options=None if walkable is None else {"n_particles": args.particles, "seed": args.seed})
     summ = summary(rec, res)
+    if res.map_matched is not None:
+        in_walls = int(np.sum(res.map_matched.alive_fraction < 0.5))
+        if in_walls > len(res.map_matched.alive_fraction) / 2:  # a walk that fits its floor: a few per cent
+            warn(f"the walk does not fit this floor plan: at {in_walls} of {len(res.map_matched.alive_fraction)} steps "
+                 "most hypotheses met a wall, so the map-matched track is mostly dead reckoning; check --start-xy, the "
+                 "plan's scale (--map-cell-m / --pixel-m) and that this is the floor that was walked", args.floorplan)
     if args.out:
         args_dict = {k: v for k, v in vars(args).items() if not k.startswith("_") and k != "command"}
         write_outputs(args.out, rec, res, args_dict, summ, walkable)
