@@ -121,6 +121,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``clips`` console script; returns the exit status."""
     warnings.formatwarning = _format_warning
     warnings.simplefilter("default", ClipsWarning)
+    # matplotlib's font fallback ("Glyph 26446 missing from font(s) DejaVu Sans", once per figure for a
+    # member named in another script): the name is drawn as boxes, and it is in every CSV as written
+    warnings.filterwarnings("ignore", message=r"Glyph \d+ .*missing from font")
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):

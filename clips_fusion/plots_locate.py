@@ -212,15 +212,27 @@ def errors_figure(result, truth, path: Path) -> Path:
     return _save(fig, path)
 
 
-def candidates_file(member: str) -> str:
-    """File name of a member's candidate figure (the name made file-system safe)."""
-    return "candidates_" + re.sub(r"[^A-Za-z0-9_.-]", "_", member) + ".png"
+def candidates_files(members) -> list[str]:
+    """File names of the members' candidate figures: each name made file-system safe, and kept
+    apart where two names become the same (``a b`` and ``a_b``: ``candidates_a_b.png`` and
+    ``candidates_a_b-2.png``; ``Zoë`` and ``Zoé``)."""
+    out, used = [], set()
+    for member in members:
+        stem = "candidates_" + re.sub(r"[^A-Za-z0-9_.-]", "_", member)
+        name, k = stem + ".png", 1
+        while name.lower() in used:  # case too: a case-insensitive file system would merge them
+            k += 1
+            name = f"{stem}-{k}.png"
+        used.add(name.lower())
+        out.append(name)
+    return out
 
 
 def write_figures(out_dir: Path, result, floorplan, truth=None) -> list[Path]:
     """All figures of the job into ``out_dir``; returns the paths."""
     out_dir = Path(out_dir)
-    paths = [candidates_figure(result.snapshots, m, floorplan, out_dir / candidates_file(m)) for m in result.members]
+    paths = [candidates_figure(result.snapshots, m, floorplan, out_dir / f)
+             for m, f in zip(result.members, candidates_files(result.members))]
     paths.append(tracks_figure(result, floorplan, truth, out_dir / "tracks.png"))
     if getattr(result, "smoothed", None):
         paths.append(smoothed_figure(result, floorplan, truth, out_dir / "smoothed.png"))

@@ -68,6 +68,7 @@ from pdr.errors import ClipsError, ScenarioError, warn
 from pdr.textfile import decode_text, looks_binary, read_text_file
 
 SCENARIO_FILE = "scenario.toml"
+MAX_MEMBER_NAME = 64  # characters: a member's name is in file names (candidates_NAME.png) and legends
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
             "description", "sensitivity_dbm", "pixel_m", "width_m")
 MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m")
@@ -436,6 +437,10 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
                 mname = mname.strip()  # as the CSV files' names are read
             if not isinstance(mname, str) or not mname:
                 problems.add(f"{where}name = {mname!r}: every member needs a non-empty name (a string)", path, line)
+                mname = None
+            elif len(mname) > MAX_MEMBER_NAME:
+                problems.add(f"{where}name is {len(mname)} characters long; give at most {MAX_MEMBER_NAME} (it names "
+                             "files and figure legends)", path, line)
                 mname = None
             elif any(ch in mname for ch in ',"\n\r'):
                 problems.add(f"{where}name = {mname!r} must not contain commas, quotes or newlines (it appears in CSV files)", path, line)
@@ -1095,9 +1100,9 @@ def load_scenario(
                     if why:
                         problems.add(f"member {m.name!r}: {why}", rpath)
             except ClipsError as e:  # the loaders speak of the command line; here the option is a key
-                problems.add(f"member {m.name!r}: " + str(e).replace(
+                problems.add(f"member {m.name!r}: " + e.message.replace(
                     "pass --format NAME", f"set format = \"NAME\" in its [[members]] table (line {line})"
-                    if line else "set format = \"NAME\" in its [[members]] table"))
+                    if line else "set format = \"NAME\" in its [[members]] table"), e.path or rpath, e.line)
             except (OSError, ValueError) as e:
                 problems.add(f"member {m.name!r}: cannot read the recording: {e}", rpath)
         if len(loaded) == len(m.segments):
@@ -1117,8 +1122,8 @@ def load_scenario(
         if m.profile is not None and not missing(m.profile, f"members[{i}] ({m.name}): profile", line):
             try:
                 profiles[m.name] = load_profile(m.profile)
-            except ClipsError as e:
-                problems.add(f"member {m.name!r}: {e}")
+            except ClipsError as e:  # the file first, as every error line
+                problems.add(f"member {m.name!r}: {e.message}", e.path or m.profile, e.line)
 
     beacons = None
     if spec.beacons is not None and not missing(spec.beacons, "beacons", _line_of(text, "beacons")):

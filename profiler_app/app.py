@@ -45,6 +45,7 @@ from textual.widgets import (
 from textual.worker import get_current_worker
 from textual_plot import HiResMode, PlotWidget
 
+from pdr.atomic import output_file_target
 from pdr.errors import ClipsError, InputNotFoundError, ProfileError
 from pdr.stride import MPH_MPS, StrideProfile, StrideRow, load_profile, profile_from_json, save_profile
 
@@ -749,10 +750,14 @@ def check_profile_path(path: str | os.PathLike) -> Path:
         raise InputNotFoundError("is a folder; give the profile's file name, e.g. ana.json", p)
     if p.suffix.lower() != ".json":
         raise ProfileError("a stride profile is a .json file; give a name ending in .json", p)
+    output_file_target(p)  # a device, pipe or socket is refused (reading a pipe would hang)
     if p.exists():
         load_profile(p)
     elif not p.parent.exists() and str(p.parent) not in ("", "."):
         raise InputNotFoundError(f"folder {p.parent} does not exist; create it or pick another place", p)
+    elif p.parent.exists() and not p.parent.is_dir():
+        raise InputNotFoundError(f"{p.parent} is a file, not a folder, so the profile cannot be saved there; "
+                                 "choose another path", p)
     return p
 
 

@@ -276,3 +276,68 @@ def test_a_negative_value_for_an_option_says_to_use_the_equals_sign(capsys, walk
         main(["pdr", str(walk_csv), "--floorplan", str(SMALL20), "--start-xy", "-4,3"])
     one_error((e.value.code, "", capsys.readouterr().err),
               r"argument --start-xy: expected one argument \(a value that starts with '-' is written --start-xy=-VALUE\)")
+
+
+@pytest.mark.parametrize("argv", [
+    ["demo", "--out", ""],
+    ["locate", "SCENARIO", "--out", " "],
+    ["pdr", "WALK", "--out", ""],
+    ["rssmap", str(SMALL20), "--out", ""],
+    ["simulate", "--floorplan", str(SMALL20), "--runs", "1", "--out", ""],
+])
+def test_an_empty_out_is_refused_not_the_current_folder(clips, small_scenario, walk_csv, tmp_path, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)  # Path("") is here: nothing may land in it
+    argv = [str(small_scenario) if a == "SCENARIO" else str(walk_csv) if a == "WALK" else a for a in argv]
+    one_error(clips(*argv), r"^error: --out is empty; give a (folder|file) name, e\.g\. ")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_figure_file_names_of_members_stay_apart():
+    from clips_fusion.plots_locate import candidates_files
+
+    assert candidates_files(["a b", "a_b", "A_B", "Zoë", "Zoé", "ana"]) == [
+        "candidates_a_b.png", "candidates_a_b-2.png", "candidates_A_B-3.png", "candidates_Zo_.png",
+        "candidates_Zo_-2.png", "candidates_ana.png"]
+
+
+def test_member_names_longer_than_file_names_allow_are_a_scenario_problem(small_scenario, tmp_path):
+    import shutil
+
+    from conftest import scenario_problems
+
+    d = tmp_path / "sc"
+    shutil.copytree(small_scenario, d)
+    toml = d / "scenario.toml"
+    toml.write_text(toml.read_text().replace('name = "ben"', 'name = "' + "b" * 65 + '"'))
+    problems = scenario_problems(d)
+    assert any(re.search(r"members\[1\]\.name is 65 characters long; give at most 64", p) for p in problems), problems
+
+
+def test_a_member_file_that_cannot_be_read_is_named_first_in_its_error_line(small_scenario, tmp_path):
+    import shutil
+
+    from conftest import scenario_problems
+
+    d = tmp_path / "sc"
+    shutil.copytree(small_scenario, d)
+    (d / "members" / "ben.txt").write_text("")
+    (d / "bad.json").write_text("{bad")
+    toml = d / "scenario.toml"
+    toml.write_text(toml.read_text().replace('recording = "members/ana.zip"', 'recording = "members/ana.zip"\nprofile = "bad.json"'))
+    problems = scenario_problems(d)
+    assert any(p.startswith(f"{d / 'members' / 'ben.txt'}: member 'ben': the file is empty") for p in problems), problems
+    assert any(p.startswith(f"{d / 'bad.json'}:1: member 'ana': invalid JSON") for p in problems), problems
+
+
+def test_profile_app_refuses_a_path_below_a_file_or_a_pipe(tmp_path):
+    from pdr.errors import ClipsError
+    from profiler_app.app import check_profile_path
+
+    f = tmp_path / "notes.json"
+    f.write_text("{}")
+    with pytest.raises(OSError):  # ENOTDIR: "a file is in the way where a folder is needed" on the command line
+        check_profile_path(f / "ana.json")
+    pipe = tmp_path / "p.json"
+    os.mkfifo(pipe)
+    with pytest.raises(ClipsError, match="is not a regular file"):
+        check_profile_path(pipe)

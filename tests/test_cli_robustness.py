@@ -728,7 +728,7 @@ def _bad_scenario_edit(kind: str, d: Path):
     if kind == "recording_is_a_folder":
         (d / "empty").mkdir()
         _edit(toml, lambda s: s.replace('recording = "members/ben.txt"', 'recording = "empty"'))
-        return None, None, r"member 'ben': .*empty: cannot tell which logger app wrote this folder"
+        return None, None, r"empty: member 'ben': cannot tell which logger app wrote this folder"
     if kind == "beacons_is_a_folder":
         _edit(toml, lambda s: s.replace('beacons = "beacons.csv"', 'beacons = "members"'))
         return toml, 10, r"beacons = .*members is a folder; name the CSV file"
@@ -737,7 +737,7 @@ def _bad_scenario_edit(kind: str, d: Path):
         return toml, 11, r"truth = .*members is a folder; name the CSV file"
     if kind == "profile_is_a_folder":
         _edit(toml, lambda s: s.replace('name = "ana"', 'name = "ana"\nprofile = "members"'))
-        return None, None, r"member 'ana': .*members: is a folder, not a stride profile"
+        return None, None, r"members: member 'ana': is a folder, not a stride profile"
     if kind == "beacons_nan_rssi":
         _edit(b, _lines(lambda ls: ls[:3] + [",".join(ls[3].split(",")[:3] + ["nan"])] + ls[4:]))
         return b, 4, r"bad row: rssi_dbm = 'nan' is not a finite number"
@@ -758,7 +758,7 @@ def _bad_scenario_edit(kind: str, d: Path):
         return toml, 7, r"pixel_m = -0\.2 is outside the allowed range \(0\.0, 100\.0\]"
     if kind == "recording_empty_file":
         (d / "members" / "ben.txt").write_text("")
-        return None, None, r"member 'ben': .*ben\.txt: the file is empty"
+        return None, None, r"ben\.txt: member 'ben': the file is empty"
     raise AssertionError(kind)
 
 

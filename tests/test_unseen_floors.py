@@ -358,7 +358,7 @@ def test_toml_and_file_problems_are_listed_together(clips, tmp_path, small_scena
     errors = [ln for ln in err.splitlines() if ln.startswith("error:")]
     assert errors[0].startswith(f"error: {d / 'scenario.toml'}: the scenario has 4 problems"), errors
     for pattern in (r"scenario\.toml:\d+: cell_m = '2 m' must be a number", r"beacons\.csv:\d+: bad row: rssi_dbm = 'loud'",
-                    r"member 'ben': .*ben\.txt", r"beacons\.csv: receiver 'zed' \(1 row\(s\)\) is not a member"):
+                    r"ben\.txt: member 'ben': ", r"beacons\.csv: receiver 'zed' \(1 row\(s\)\) is not a member"):
         assert any(re.search(pattern, e) for e in errors[1:]), (pattern, errors)
     assert not (tmp_path / "out").exists()
 

@@ -31,12 +31,20 @@ def _first_existing(path: Path) -> Path:
     return Path(".")
 
 
+def _check_named(path, option: str, what: str) -> None:
+    """An empty (or blank) output name is refused: ``Path("")`` is the current folder."""
+    if not str(path).strip():
+        raise ClipsError(f"{option} is empty; give {what}")
+
+
 def check_output_dir(path, option: str = "--out") -> Path:
     """``path`` as an output folder, or a :class:`ClipsError` when it cannot be one.
 
     Refuses an existing file of that name, a file where a parent folder should be, and a parent
-    the user may not write to.  Nothing is created here.
+    the user may not write to, and an empty name (which would write into the current folder).
+    Nothing is created here.
     """
+    _check_named(path, option, "a folder name, e.g. out")
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise ClipsError(f"{option} must be a folder, but a file of that name exists; choose another path", out)
@@ -52,6 +60,7 @@ def check_output_dir(path, option: str = "--out") -> Path:
 def check_output_file(path, option: str = "--out", example: str = "out.json") -> Path:
     """``path`` as an output file, or a :class:`ClipsError` when it cannot be one (see
     :func:`check_output_dir`)."""
+    _check_named(path, option, f"a file name, e.g. {example}")
     out = Path(path)
     if out.is_dir():
         raise ClipsError(f"{option} is a folder; give a file name, e.g. {out / example}", out)

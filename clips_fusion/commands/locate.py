@@ -129,6 +129,8 @@ def parse_joint_options(items, engine: str) -> dict:
 def check_out_dir(out) -> Path:
     from pdr.errors import ClipsError
 
+    if not str(out).strip():  # Path("") is the current folder: its files would be replaced
+        raise ClipsError("--out is empty; give a folder name, e.g. out")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ClipsError("--out must be a folder, but a file of that name exists; choose another path", out)
@@ -182,10 +184,10 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
         if truth and s.median_smoothed_error_m is not None:
             err += f"; smoothed track median {s.median_smoothed_error_m:.1f} m"
         lines.append(f"{m}: {where}, {conv}; walked {s.distance_walked_m:.0f} m{err}")
-    from clips_fusion.plots_locate import candidates_file
+    from clips_fusion.plots_locate import candidates_files
 
     smoothed = any(len(tr.t_s) for tr in (getattr(result, "smoothed", None) or {}).values())  # none without beacon rounds
-    figs = ([candidates_file(m) for m in result.members] + ["tracks.png"] + (["smoothed.png"] if smoothed else [])
+    figs = (candidates_files(result.members) + ["tracks.png"] + (["smoothed.png"] if smoothed else [])
             + ["fcr.png"] + (["errors.png"] if truth else []))
     lines.append(f"positions: {out_dir / 'positions.csv'}" + (f" (online), {out_dir / 'smoothed.csv'} (whole mission)" if smoothed else ""))
     if (out_dir / "tracks.png").exists():

@@ -201,7 +201,7 @@ def check_options(args) -> None:
     check_number(args.height_m, "--height-m", 0.5, 2.5, unit="m (the walker's height in metres)")
     check_number(args.placement_offset_deg, "--placement-offset-deg", -360.0, 360.0, unit="degrees")
     check_number(args.declination_deg, "--declination-deg", -180.0, 180.0, unit="degrees")
-    if args.out:
+    if args.out is not None:
         check_output_dir(args.out)
 
 

@@ -272,7 +272,7 @@ def run(args) -> int:
         raise ClipsError(f"--runs {args.runs}: must be at least 1")
     check_seed(args.seed)
     check_number(args.cell, "--cell", 0.0, 50.0, lo_open=True, unit="m")
-    if args.out:
+    if args.out is not None:
         check_output_dir(args.out)
     if args.jobs is not None and args.jobs < 1:
         raise ClipsError(f"--jobs {args.jobs}: must be at least 1")
