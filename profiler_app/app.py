@@ -750,14 +750,11 @@ def check_profile_path(path: str | os.PathLike) -> Path:
         raise InputNotFoundError("is a folder; give the profile's file name, e.g. ana.json", p)
     if p.suffix.lower() != ".json":
         raise ProfileError("a stride profile is a .json file; give a name ending in .json", p)
-    output_file_target(p)  # a device, pipe or socket is refused (reading a pipe would hang)
+    output_file_target(p)  # a device, pipe or socket is refused (reading a pipe would hang), a path below a file too
     if p.exists():
         load_profile(p)
     elif not p.parent.exists() and str(p.parent) not in ("", "."):
         raise InputNotFoundError(f"folder {p.parent} does not exist; create it or pick another place", p)
-    elif p.parent.exists() and not p.parent.is_dir():
-        raise InputNotFoundError(f"{p.parent} is a file, not a folder, so the profile cannot be saved there; "
-                                 "choose another path", p)
     return p
 
 

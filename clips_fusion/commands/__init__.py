@@ -31,7 +31,7 @@ def _first_existing(path: Path) -> Path:
     return Path(".")
 
 
-def _check_named(path, option: str, what: str) -> None:
+def check_named_output(path, option: str, what: str) -> None:
     """An empty (or blank) output name is refused: ``Path("")`` is the current folder."""
     if not str(path).strip():
         raise ClipsError(f"{option} is empty; give {what}")
@@ -44,7 +44,7 @@ def check_output_dir(path, option: str = "--out") -> Path:
     the user may not write to, and an empty name (which would write into the current folder).
     Nothing is created here.
     """
-    _check_named(path, option, "a folder name, e.g. out")
+    check_named_output(path, option, "a folder name, e.g. out")
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise ClipsError(f"{option} must be a folder, but a file of that name exists; choose another path", out)
@@ -60,7 +60,7 @@ def check_output_dir(path, option: str = "--out") -> Path:
 def check_output_file(path, option: str = "--out", example: str = "out.json") -> Path:
     """``path`` as an output file, or a :class:`ClipsError` when it cannot be one (see
     :func:`check_output_dir`)."""
-    _check_named(path, option, f"a file name, e.g. {example}")
+    check_named_output(path, option, f"a file name, e.g. {example}")
     out = Path(path)
     if out.is_dir():
         raise ClipsError(f"{option} is a folder; give a file name, e.g. {out / example}", out)

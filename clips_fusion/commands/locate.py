@@ -129,8 +129,9 @@ def parse_joint_options(items, engine: str) -> dict:
 def check_out_dir(out) -> Path:
     from pdr.errors import ClipsError
 
-    if not str(out).strip():  # Path("") is the current folder: its files would be replaced
-        raise ClipsError("--out is empty; give a folder name, e.g. out")
+    from . import check_named_output
+
+    check_named_output(out, "--out", "a folder name, e.g. out")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ClipsError("--out must be a folder, but a file of that name exists; choose another path", out)
