@@ -253,6 +253,11 @@ def load_image_floorplan(
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise FloorplanError(f"cannot read the image ({e}); expected a PNG/JPEG floor plan", path) from None
     h, w = wall_px.shape
+    if pixel_m is not None and width_m is not None and not abs(pixel_m * w - width_m) <= 0.01 * width_m:
+        raise FloorplanError(
+            f"the scale is given twice and the two disagree: the image is {w} pixels wide, so {pixel_m:g} m per pixel "
+            f"makes it {pixel_m * w:g} m, not {width_m:g} m; give only --pixel-m or --width-m (scenario.toml: pixel_m "
+            "or width_m)", path)
     if pixel_m is None and width_m is None:
         cell_px = 10.0
         warn(f"no scale given: assuming a {cell_m:g} m cell is 10 pixels; give the scale with --pixel-m or "

@@ -1058,8 +1058,10 @@ def load_scenario(
     if spec.floorplan is not None and spec.cell_m is not None and not missing(spec.floorplan, "floorplan",
                                                                               _line_of(text, "floorplan")):
         try:
+            from .floorplan_files import IMAGE_SUFFIXES
+
             scale = spec.floorplan_options
-            if scale and spec.floorplan.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff"):
+            if scale and spec.floorplan.suffix.lower() in IMAGE_SUFFIXES:
                 floorplan = load_floorplan(spec.floorplan, spec.cell_m, **scale)
             else:
                 if scale:

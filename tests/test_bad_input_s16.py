@@ -341,3 +341,28 @@ def test_profile_app_refuses_a_path_below_a_file_or_a_pipe(tmp_path):
     os.mkfifo(pipe)
     with pytest.raises(ClipsError, match="is not a regular file"):
         check_profile_path(pipe)
+
+
+def _box_png(path: Path, w_px: int = 200, h_px: int = 100) -> Path:
+    from PIL import Image
+
+    a = np.full((h_px, w_px), 255, np.uint8)
+    a[0, :] = a[-1, :] = a[:, 0] = a[:, -1] = 0  # one room, walls round it
+    Image.fromarray(a).save(path)
+    return path
+
+
+def test_an_image_scale_given_twice_must_agree(clips, tmp_path):
+    png = _box_png(tmp_path / "plan.png")
+    one_error(clips("rssmap", png, "--pixel-m", "0.1", "--width-m", "50", "--out", tmp_path / "m.npz", "--quiet"),
+              rf"^error: {re.escape(str(png))}: the scale is given twice and the two disagree: the image is 200 pixels "
+              r"wide, so 0\.1 m per pixel makes it 20 m, not 50 m; give only --pixel-m or --width-m")
+    assert not (tmp_path / "m.npz").exists()
+    code, _, err = clips("rssmap", png, "--pixel-m", "0.25", "--width-m", "50", "--out", tmp_path / "m.npz", "--quiet")
+    assert code == 0 and (tmp_path / "m.npz").exists(), err
+
+
+def test_an_image_scale_for_a_text_grid_is_a_warning(clips, walk_csv):
+    code, _, err = clips("pdr", walk_csv, "--floorplan", SMALL20, "--start-xy", "5,5", "--pixel-m", "0.1", "--json")
+    assert code == 0, err
+    assert re.search(rf"^warning: {re.escape(str(SMALL20))}: --pixel-m is ignored: it gives the scale of an image", err, re.M), err

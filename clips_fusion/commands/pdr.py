@@ -48,6 +48,7 @@ import io
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -169,9 +170,13 @@ def load_walkable(path, map_cell_m: float | None = None, pixel_m: float | None =
         raise DataError(f"--map-cell-m {map_cell_m!r}: must be between 0.05 and 10 m")
     check_number(pixel_m, "--pixel-m", 0.0, 100.0, lo_open=True, unit="m per pixel")
     check_number(width_m, "--width-m", 0.0, 100_000.0, lo_open=True, unit="m")
-    from clips_fusion.floorplan_files import load_walkable_mask
+    from clips_fusion.floorplan_files import IMAGE_SUFFIXES, load_walkable_mask
 
     if pixel_m is None and width_m is None:
+        return load_walkable_mask(path, map_cell_m)
+    if Path(path).suffix.lower() not in IMAGE_SUFFIXES:
+        warn(f"{'--pixel-m' if pixel_m is not None else '--width-m'} is ignored: it gives the scale of an image, and "
+             "this floor plan is not one (a text grid's scale is --map-cell-m, a GeoJSON's is in its coordinates)", path)
         return load_walkable_mask(path, map_cell_m)
     return load_walkable_mask(path, map_cell_m, pixel_m=pixel_m, width_m=width_m)
 

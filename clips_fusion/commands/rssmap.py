@@ -102,6 +102,7 @@ def _file_digest(path: Path) -> str:
 def run(args) -> int:
     from clips_fusion import rssmap as rm
     from clips_fusion.floorplan import load_floorplan
+    from clips_fusion.floorplan_files import IMAGE_SUFFIXES
 
     out = check_output_file(args.out, example="map.npz")
     for option, given in (("FLOORPLAN", args.floorplan), ("--matrix", args.matrix)):
@@ -115,7 +116,7 @@ def run(args) -> int:
             raise FormatError("is a folder; give the ray tracer's .npy/.npz matrix file", mpath)
     options = {}
     src = Path(args.floorplan)
-    if src.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff"):
+    if src.suffix.lower() in IMAGE_SUFFIXES:
         options = dict(pixel_m=args.pixel_m, width_m=args.width_m)
     try:
         fp = load_floorplan(src, cell_m=args.cell_m, **options)
