@@ -22,6 +22,10 @@ A scenario folder holds a ``scenario.toml`` and the files it names (paths relati
     profile = "profiles/m1.json"              # optional stride profile
     height_m = 1.75                           # optional, for the static stride when there is no profile
     sex = "m"                                 # optional, idem
+    format = "csv"                            # optional: the logger app's format (else detected)
+    columns = "time=ts,x=ax,y=ay,z=az"        # optional, a generic CSV: its columns and units, as
+    units = "time=ms,accelerometer=g"         # clips pdr --columns / --units (or inline tables:
+                                              # columns = {time = "ts", gyroscope = {x = "gx", ...}})
     start_xy_m = [12.0, 3.5]                  # optional: a known entry point (x east, y north, m) where
                                               # the recording starts; locate places the member there
 
@@ -51,27 +55,29 @@ arrays and return problem strings, so they are tested without files.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from pdr.errors import ClipsError, ScenarioError, warn
+from pdr.errors import ClipsError, ClipsWarning, ScenarioError, warn
 from pdr.textfile import decode_text, looks_binary, read_text_file
 
 SCENARIO_FILE = "scenario.toml"
 MAX_MEMBER_NAME = 64  # characters: a member's name is in file names (candidates_NAME.png) and legends
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
             "description", "sensitivity_dbm", "pixel_m", "width_m")
-MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m")
+MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m", "columns", "units")
 BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
 TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
 RSSI_RANGE_DBM = (-150.0, 30.0)  # what a Wi-Fi receiver can plausibly report
@@ -94,6 +100,12 @@ class MemberSpec:
     format: str | None = None
     parts: tuple[tuple[Path, float], ...] = ()  # (recording, offset_s) of each file when there are several
     start_xy_m: tuple[float, float] | None = None  # known entry point (x east, y north), m; None = unknown
+    # the generic CSV's overrides (pdr.formats.generic_csv: clips pdr --columns / --units), or None
+    columns: Mapping | None = field(default=None, hash=False)
+    units: Mapping | None = field(default=None, hash=False)
+    # the keys on how to read the recording (format, columns, units) whose value was refused; the
+    # recording is then not read (a problem says why already)
+    refused_keys: tuple[str, ...] = ()
 
     @property
     def segments(self) -> tuple[tuple[Path, float], ...]:
@@ -328,6 +340,92 @@ def _num(value, key: str, where: str, problems: _Problems, path, line, lo=None, 
     return v
 
 
+_MEMBER_HINTS = (  # the loaders' advice names command-line options; in a scenario they are member keys
+    # (pattern, replacement, whether the table's line follows it)
+    (re.compile(r"--format csv --columns \.\.\."), 'format = "csv" and columns = "..."', True),
+    (re.compile(r"pass --format NAME"), 'set format = "NAME"', True),
+    (re.compile(r"drop --columns/--units"), "drop columns / units", True),
+    (re.compile(r"give --format csv"), 'set format = "csv"', True),
+    (re.compile(r"--(columns|units) ([^\s=]+=(?:\S*\.\.\.|\S*[^\s.,;)]))( \(or [^)]*\))?"), r'\1 = "\2"\3', True),
+    (re.compile(r"--(columns|units|format)\b"), r"\1", False),
+)
+
+
+def member_key_wording(message: str, line: int | None = None) -> str:
+    """``message`` (a loader's error or warning) with its command-line advice (``pass --format NAME``,
+    ``say --units time=ms``) worded as the keys of the member's ``[[members]]`` table, where the
+    scenario sets them: ``set format = "NAME" in its [[members]] table (line N)``,
+    ``say units = "time=ms" in its [[members]] table (line N)``."""
+    where = " in its [[members]] table" + (f" (line {line})" if line else "")
+    placed = False
+    for pattern, repl, locate in _MEMBER_HINTS:
+        def sub(match, repl=repl, locate=locate):
+            nonlocal placed
+            out = match.expand(repl)
+            if locate and not placed:
+                placed = True
+                out += where
+            return out
+        message = pattern.sub(sub, message)
+    return message
+
+
+@contextlib.contextmanager
+def _member_key_warnings(line: int | None):
+    """The loader's :class:`~pdr.errors.ClipsWarning` warnings, their advice worded as member keys
+    (:func:`member_key_wording`); other warnings pass unchanged, all in their order, also when the
+    loader raises."""
+    caught: list = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            yield
+    finally:
+        for w in caught:
+            if isinstance(w.message, ClipsWarning):
+                warnings.warn(ClipsWarning(member_key_wording(w.message.message, line), w.message.path, w.message.line),
+                              stacklevel=3)
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
+def _generic_csv_map(value, key: str, where: str, problems: _Problems, path, line) -> dict | None:
+    """A member's ``columns`` or ``units`` (the generic CSV's overrides, :mod:`pdr.formats.generic_csv`):
+    the command line's ``"time=ts,x=ax,y=ay,z=az"`` or an inline table (``{time = "ts", x = "ax", ...}``,
+    per sensor ``{gyroscope = {x = "gx", ...}}``), checked as ``clips pdr --columns / --units`` checks
+    it; None (with a problem when it is given but wrong)."""
+    if value is None:
+        return None
+    from pdr.formats import generic_csv as G
+
+    example = "time=ts,x=ax,y=ay,z=az" if key == "columns" else "time=ms,accelerometer=g"
+
+    def text_or_table(v, depth):
+        return isinstance(v, str) or (depth == 0 and key == "columns" and isinstance(v, dict) and v
+                                      and all(text_or_table(w, 1) for w in v.values()))
+
+    if isinstance(value, str):
+        parse = G.parse_columns_arg if key == "columns" else G.parse_units_arg
+    elif isinstance(value, dict) and value and all(text_or_table(v, 0) for v in value.values()):
+        parse = dict
+    else:
+        table = '{time = "ts", x = "ax", y = "ay", z = "az"}' if key == "columns" else '{time = "ms", accelerometer = "g"}'
+        problems.add(f'{where}{key} = {value!r} must be a string like "{example}" or an inline table of strings, '
+                     f"{table}", path, line)
+        return None
+    try:
+        out = parse(value)
+        if not out:
+            problems.add(f'{where}{key} = {value!r} is empty; give e.g. "{example}", or leave the key out',
+                         path, line)
+            return None
+        (G.normalise_columns if key == "columns" else G.normalise_units)(out)
+    except ClipsError as e:
+        problems.add(f"{where}{key}: " + re.sub(rf"--{key}\b ?", "", e.message), path, line)
+        return None
+    return out
+
+
 def _unknown_key(key: str, known: Sequence[str], where: str, problems: _Problems, path, line) -> None:
     """An unknown key: a problem when it looks like a known one misspelt (its value would be lost
     silently), else a warning."""
@@ -489,6 +587,10 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
             if fmt is not None and not isinstance(fmt, str):
                 problems.add(f"{where}format = {fmt!r} must be a format name (a string)", path, line)
                 fmt = None
+            columns = _generic_csv_map(m.get("columns"), "columns", where, problems, path, line)
+            units = _generic_csv_map(m.get("units"), "units", where, problems, path, line)
+            refused = tuple(k for k, v in (("format", fmt), ("columns", columns), ("units", units))
+                            if m.get(k) is not None and v is None)
             start = m.get("start_xy_m")
             if start is not None:
                 ok = (isinstance(start, list) and len(start) == 2
@@ -499,7 +601,8 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
                     problems.add(f"{where}start_xy_m = {start!r} must be two numbers [x, y] in metres (x east, y north)", path, line)
                     start = None
             if mname is not None and rec is not None and offset is not None:
-                members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt, parts, start))
+                members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt, parts, start, columns, units,
+                                          refused))
         owners: dict[Path, list[str]] = {}
         for mem in members:
             for rpath, _ in mem.segments:
@@ -986,12 +1089,13 @@ def _step_problem(recording) -> str | None:
     return None
 
 
-def _default_load_recording(path, fmt=None):
+def _default_load_recording(path, fmt=None, columns=None, units=None):
     """The member's walk in the file: :func:`pdr.formats.longest_part` of it, as ``clips pdr``
-    reads it (a timestamp far off would stretch dead reckoning's grid beyond any memory)."""
+    reads it (a timestamp far off would stretch dead reckoning's grid beyond any memory);
+    ``columns`` / ``units``: the generic CSV's overrides."""
     from pdr.formats import load_recording, longest_part
 
-    return longest_part(load_recording(path, format=fmt) if fmt else load_recording(path), path)
+    return longest_part(load_recording(path, format=fmt, columns=columns, units=units), path)
 
 
 def _default_load_floorplan(path, cell_m, **options):
@@ -1090,10 +1194,14 @@ def load_scenario(
         loaded = []
         for k, (rpath, _) in enumerate(m.segments):
             what = f"members[{i}] ({m.name}): recording" + (f" {k + 1} of {len(m.segments)}" if m.parts else "")
-            if missing(rpath, what, line):
+            if missing(rpath, what, line) or m.refused_keys:
                 continue
             try:
-                rec = load_recording(rpath, m.format)
+                with _member_key_warnings(line):
+                    if m.columns is None and m.units is None:
+                        rec = load_recording(rpath, m.format)
+                    else:  # only then: a replacement loader (tests) need not take them
+                        rec = load_recording(rpath, m.format, columns=m.columns, units=m.units)
                 if not rec.sensors or not any(len(s) for s in rec.sensors.values()):
                     problems.add(f"member {m.name!r}: the recording has no sensor samples", rpath)
                 else:
@@ -1102,9 +1210,7 @@ def load_scenario(
                     if why:
                         problems.add(f"member {m.name!r}: {why}", rpath)
             except ClipsError as e:  # the loaders speak of the command line; here the option is a key
-                problems.add(f"member {m.name!r}: " + e.message.replace(
-                    "pass --format NAME", f"set format = \"NAME\" in its [[members]] table (line {line})"
-                    if line else "set format = \"NAME\" in its [[members]] table"), e.path or rpath, e.line)
+                problems.add(f"member {m.name!r}: " + member_key_wording(e.message, line), e.path or rpath, e.line)
             except (OSError, ValueError) as e:
                 problems.add(f"member {m.name!r}: cannot read the recording: {e}", rpath)
         if len(loaded) == len(m.segments):

@@ -8,7 +8,10 @@ recording = ["a.txt", "b.txt"] with offset_s = [0.0, 75.0] (one offset per file;
 still between two files).  start_xy_m = [x, y] in a member's table is a known entry point (x east,
 y north, m): the member starts there instead of anywhere, and its dead reckoning is matched to the
 floor plan from there (the walls correct its heading and stride, so it stays a good anchor for the
-others).  sensitivity_dbm (optional, default -95) is the receivers' sensitivity: a beacon a member
+others).  A recording is read in the format its content shows (format = "NAME" forces one); a
+generic CSV whose header the reader does not recognise takes columns = "time=ts,x=ax,y=ay,z=az" and
+units = "time=ms,accelerometer=g" in the member's table, as clips pdr --columns / --units.
+sensitivity_dbm (optional, default -95) is the receivers' sensitivity: a beacon a member
 did not hear, in a round where it heard others and the sender was heard by someone, tells that the
 two were far apart or walled off.  An image floor plan takes its scale from pixel_m (metres per
 pixel) or width_m (the image's width in metres).  A member is converged when most of its belief
