@@ -84,6 +84,8 @@ class DemoConfig:
     heading_offsets_deg: tuple[float, ...] | None = None  # member k's compass offset (clockwise +), degrees
     stride_errors_frac: tuple[float, ...] | None = None  # member k's profile stride error (0.05 = 5 % long)
     entry_members: tuple[int, ...] = ()  # members whose start point is known (scenario start_xy_m)
+    radio_offsets_db: tuple[tuple[float, float], ...] | None = None  # member k's phone (tx, rx) offsets, dB
+    radio_offsets_in_toml: bool = False  # scenario.toml states them (tx_offset_db, rx_offset_db): a calibrated team
 
     def __post_init__(self):
         if not 2 <= int(self.n_members) <= len(DEMO_NAMES):
@@ -98,6 +100,11 @@ class DemoConfig:
             e = tuple(self.stride_errors_frac)
             if not e or not all(math.isfinite(float(v)) and -0.5 <= float(v) <= 0.5 for v in e):
                 raise ValueError(f"stride_errors_frac = {self.stride_errors_frac!r} must be one or more fractions in [-0.5, 0.5]")
+        if self.radio_offsets_db is not None:
+            r = tuple(self.radio_offsets_db)
+            if not r or not all(len(v) == 2 and all(math.isfinite(float(x)) and abs(float(x)) <= 30 for x in v) for v in r):
+                raise ValueError(f"radio_offsets_db = {self.radio_offsets_db!r} must be one or more (tx_db, rx_db) pairs "
+                                 "within ±30 dB")
         for k in self.entry_members:
             if isinstance(k, bool) or not float(k).is_integer() or not 0 <= int(k) < int(self.n_members):
                 raise ValueError(f"entry_members = {self.entry_members!r}: each must be a member index in [0, {int(self.n_members) - 1}]")
@@ -161,8 +168,11 @@ def simulate_beacons(
     period_s: float = 2.0,
     burst_s: float = 0.3,
     sensitivity_dbm: float = SENSITIVITY_DBM,
+    tx_offset_db: Mapping[str, float] | None = None,
+    rx_offset_db: Mapping[str, float] | None = None,
 ) -> BeaconLog:
-    """Peer-to-peer beacons from true tracks: ``rssi = tx_power_dbm − L(u_i, u_j) − N(0, σ²)``.
+    """Peer-to-peer beacons from true tracks: ``rssi = tx_power_dbm + T_i + G_j − L(u_i, u_j) − N(0, σ²)``
+    (sender i, receiver j; ``T``, ``G`` the phones' radio offsets, :mod:`clips_fusion.radio`, 0 by default).
 
     Beaconing runs in rounds (the scan of Fig. 1c): every ``period_s`` each present member
     broadcasts once at a uniformly random moment of a ``burst_s`` window, and every other present
@@ -179,6 +189,9 @@ def simulate_beacons(
     tx_power_dbm, sigma_db, period_s, burst_s, sensitivity_dbm
         Transmit power (dBm), shadowing σ (dB), round period (s), round window (s), receiver
         sensitivity (dBm).
+    tx_offset_db, rx_offset_db : mapping name -> dB, optional
+        A phone transmitting ``T`` dB above ``tx_power_dbm``, one reporting RSSI ``G`` dB high (phone
+        models differ); a beacon is heard while its reported RSSI reaches the sensitivity.
     """
     if not (sigma_db >= 0 and period_s > 0 and 0 <= burst_s < period_s):
         raise ValueError(
@@ -207,7 +220,8 @@ def simulate_beacons(
                 continue
             v = nearest_cells(floorplan, _interp_xy(tracks[j], t_send[sel]))
             pl = np.asarray(rssmap.pathloss_db(u[sel], v), dtype=float)
-            rssi = tx_power_dbm - pl - rng.normal(0.0, sigma_db, pl.size)
+            offset = float((tx_offset_db or {}).get(i, 0.0)) + float((rx_offset_db or {}).get(j, 0.0))
+            rssi = tx_power_dbm + offset - pl - rng.normal(0.0, sigma_db, pl.size)
             ok = rssi >= sensitivity_dbm
             rows_t.append(t_send[sel][ok])
             rows_r += [j] * int(ok.sum())
@@ -255,6 +269,7 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
     routes = team_routes(fp, cfg.n_members, cfg.walk_m, rng)
     names = DEMO_NAMES[: cfg.n_members]
     members, tracks = [], {}
+    radio: dict[str, tuple[float, float]] = {}  # member -> (tx, rx) offsets of its phone, dB
     truth_t, truth_m, truth_xy = [], [], []
     for k, (name, route) in enumerate(zip(names, routes)):
         say(f"gait of {name}")
@@ -287,10 +302,17 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
             atomic_write_text(folder / member["profile"], _profile_json(gait_profile(err, name=name)))
         if k in cfg.entry_members:
             member["start_xy_m"] = [round(float(xy[0, 0]), 3), round(float(xy[0, 1]), 3)]
+        if cfg.radio_offsets_db is not None:
+            tx, rx = (float(v) for v in cfg.radio_offsets_db[k % len(cfg.radio_offsets_db)])
+            radio[name] = (tx, rx)
+            if cfg.radio_offsets_in_toml:
+                member["tx_offset_db"], member["rx_offset_db"] = round(tx, 3), round(rx, 3)
         members.append(member)
     say("beacons")
     rssmap = cached_rssmap(fp)
-    beacons = simulate_beacons(tracks, fp, rssmap, rng, tx_power_dbm=cfg.tx_power_dbm, sigma_db=cfg.sigma_db, period_s=cfg.period_s)
+    beacons = simulate_beacons(tracks, fp, rssmap, rng, tx_power_dbm=cfg.tx_power_dbm, sigma_db=cfg.sigma_db, period_s=cfg.period_s,
+                               tx_offset_db={n: v[0] for n, v in radio.items()} or None,
+                               rx_offset_db={n: v[1] for n, v in radio.items()} or None)
     truth = TruthLog(np.concatenate(truth_t), np.array(truth_m, dtype=object), np.concatenate(truth_xy))
     atomic_write_text(folder / "beacons.csv", beacons_csv_text(beacons))
     atomic_write_text(folder / "truth.csv", truth_csv_text(truth))

@@ -110,6 +110,7 @@ from pdr.displacement import Displacement
 
 from .bp import team_bp
 from .floorplan import FloorPlan
+from .radio import Unheard
 from .rssmap import physical_memory_bytes
 from .team import MemberState, jumped_from_fix
 
@@ -705,6 +706,9 @@ class JointTeamLocalizer:
         self.members: dict[str, _JMember] = {}
         self.pair: dict[tuple[str, str], np.ndarray] = {}
         self.msgs: dict[tuple[str, str], np.ndarray] = {}
+        # (receiver, sender) -> the link's censoring threshold, where the phones' radios differ
+        # (clips_fusion.radio.link_max_pathloss_db); other links: params.max_pathloss_db
+        self.link_max_pathloss_db: dict[tuple[str, str], float] = {}
         self.rounds: list[tuple[float, list]] = []
         self._heard_pairs: set[frozenset] = set()  # the pairs with a beacon (heard or missed) in some round
         self.bp_rho: float | None = None  # ρ of the last BP update (edge_weight)
@@ -917,7 +921,8 @@ class JointTeamLocalizer:
                 row = pathloss_db.get(j, {})
                 for i in senders:
                     if i != j and i not in row:
-                        obs.append((j, i, None))
+                        thr = self.link_max_pathloss_db.get((j, i))
+                        obs.append((j, i, None if thr is None else Unheard(thr)))
         for name, m in self.members.items():
             lead_xy = self._lead_xy(m)
             at_round = lead_xy is not None and self.params.beacons_at_round
@@ -961,11 +966,13 @@ class JointTeamLocalizer:
             out[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
         return out
 
-    def _loglik_of_loss(self, L: np.ndarray, m_db: float | None) -> np.ndarray:
-        """log(ε + (1 − ε) λ(L)), λ the Gaussian of the heard beacon or Φ of the one not heard."""
+    def _loglik_of_loss(self, L: np.ndarray, m_db: float | Unheard | None) -> np.ndarray:
+        """log(ε + (1 − ε) λ(L)), λ the Gaussian of the heard beacon or Φ of the one not heard (None:
+        censored at ``max_pathloss_db``; :class:`~clips_fusion.radio.Unheard`: at its link's threshold)."""
         pr = self.params
-        if m_db is None:
-            like = ndtr((L - pr.max_pathloss_db) / pr.sigma_db)
+        if m_db is None or isinstance(m_db, Unheard):
+            thr = pr.max_pathloss_db if m_db is None else m_db.max_pathloss_db
+            like = ndtr((L - thr) / pr.sigma_db)
         else:
             like = np.exp(-0.5 * ((m_db - L) / pr.sigma_db) ** 2)
         return np.log(pr.outlier + (1.0 - pr.outlier) * like)

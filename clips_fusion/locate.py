@@ -39,7 +39,8 @@ import numpy as np
 from pdr.displacement import Displacement, WalkedPath
 
 from .metrics import positioning_error_m
-from .scenario import BeaconRound, Scenario, TruthLog, group_rounds
+from .radio import RadioOffsets, estimate_radio_offsets, pathloss_of_beacons_db
+from .scenario import BeaconRound, Scenario, TruthLog, group_rounds, radio_calibration
 
 EVENT_DISPLACEMENT = 0  # at equal times displacements are applied before the round
 EVENT_ROUND = 1
@@ -143,6 +144,12 @@ class LocateSettings:
     engine_options : Mapping
         Extra keyword arguments for :class:`clips_fusion.team.TeamLocalizer` (they win over the
         fields above).
+    fit_radios : bool
+        Phones whose radios differ and were not calibrated (:mod:`clips_fusion.radio`): after the
+        job, fit every phone's transmit and receive offsets at the joint engine's smoothed
+        positions (where they are tight: ``FIT_RADIOS_MAX_SPREAD_M``), then run the job again with
+        them in place of what scenario.toml sets.  The second pass's online estimates then use
+        offsets the whole mission showed (a calibration, not a position).  Joint engine only.
     """
 
     round_s: float | None = None
@@ -173,6 +180,7 @@ class LocateSettings:
     map_match_entry: bool = True
     between_events: bool = True
     engine_options: Mapping = field(default_factory=dict)
+    fit_radios: bool = False
 
     def __post_init__(self):
         if self.round_s is not None and not (math.isfinite(self.round_s) and 0 < self.round_s <= 600):
@@ -298,6 +306,8 @@ class LocateResult:
     timings_s: Mapping[str, float] = field(default_factory=dict)
     engine: str = ""
     smoothed: Mapping[str, object] = field(default_factory=dict)  # member -> clips_fusion.joint.SmoothedTrack
+    radio: RadioOffsets | None = None  # with truth: the phones' radio offsets the beacons show (radio_offsets_from_truth)
+    radio_fitted: RadioOffsets | None = None  # LocateSettings.fit_radios: the offsets of the first pass's smoothed tracks
 
 
 # ----------------------------------------------------------------------------- engine edge
@@ -868,7 +878,9 @@ def run_locate(
     timings["rssmap_s"] = time.perf_counter() - t0
     round_s = settings.round_s or spec.round_s
     alpha_db = settings.alpha_db or spec.alpha_db
-    rounds = group_rounds(scenario.beacons, spec.tx_power_dbm, round_s) if settings.use_rss else []
+    tx_offset_db, rx_offset_db, link_max_db = radio_calibration(spec)
+    rounds = group_rounds(scenario.beacons, spec.tx_power_dbm, round_s, tx_offset_db=tx_offset_db,
+                          rx_offset_db=rx_offset_db) if settings.use_rss else []
     starts = [float(ds[0].t_s) for ds in displacements.values() if len(ds)] + [r.t_s for r in rounds[:1]]
     t_first = min(starts) if starts else 0.0
     chosen = choose_engine(settings.engine, len(names))
@@ -879,6 +891,8 @@ def run_locate(
         say("engine", chosen)
     engine = make_engine(scenario.floorplan, rssmap, alpha_db, names, settings, t0_s=t_first,
                          max_pathloss_db=spec.tx_power_dbm - spec.sensitivity_dbm)
+    if link_max_db is not None:  # phones whose radios differ: each link censored at its own threshold
+        engine.link_max_pathloss_db = link_max_db
     if settings.use_entry_points:
         place_entry_points(engine, scenario, t_first)
     t0 = time.perf_counter()
@@ -895,7 +909,103 @@ def run_locate(
         paths=paths if settings.between_events else None,
     )
     timings["team_s"] = time.perf_counter() - t0
-    return replace(res, timings_s=MappingProxyType(timings), engine=chosen)
+    if settings.fit_radios and settings.use_rss:
+        if chosen != "joint":
+            raise ValueError(f"fit_radios needs the joint engine's smoothed tracks; the {chosen} engine has none")
+        fitted = radio_offsets_at(scenario, rssmap, smoothed_positions(res.smoothed))
+        if fitted is not None:
+            say("radios", fitted)
+            calibrated = with_radio_offsets(scenario, fitted)
+            again = run_locate(calibrated, replace(settings, fit_radios=False), progress=progress,
+                               displacements=displacements, paths=paths, rssmap=rssmap)
+            timings["second_pass_s"] = again.timings_s.get("team_s", 0.0)
+            return replace(again, timings_s=MappingProxyType(timings), radio_fitted=fitted)
+        from pdr.errors import warn
+
+        warn("fit_radios: too few beacons between tight smoothed positions to fit the phones' radios; "
+             "the first pass is the result")
+    radio = radio_offsets_from_truth(scenario, rssmap) if settings.use_rss else None
+    return replace(res, timings_s=MappingProxyType(timings), engine=chosen, radio=radio)
+
+
+FIT_RADIOS_MAX_SPREAD_M = 3.0  # fit_radios: smoothed positions used only where the hypotheses agree this well
+
+
+def smoothed_positions(smoothed: Mapping[str, object], max_spread_m: float = FIT_RADIOS_MAX_SPREAD_M):
+    """``position_at(member, t_s) -> (n, 2)`` from the joint engine's smoothed tracks: linear between
+    consecutive rounds whose spread is at most ``max_spread_m``, NaN elsewhere (across a gap of
+    wider rounds, outside the track, or a member without one)."""
+    def position_at(member: str, t_s) -> np.ndarray:
+        t_s = np.asarray(t_s, float)
+        out = np.full((len(t_s), 2), np.nan)
+        tr = smoothed.get(member)
+        if tr is None or len(tr.t_s) < 2:
+            return out
+        ok = np.isfinite(tr.xy_m).all(axis=1) & (np.asarray(tr.spread_m) <= max_spread_m)
+        if ok.sum() < 2:
+            return out
+        tt, xy = tr.t_s[ok], tr.xy_m[ok]
+        k = np.clip(np.searchsorted(tt, t_s), 1, len(tt) - 1)  # tt[k - 1] <= t <= tt[k]
+        step_s = float(np.median(np.diff(tr.t_s)))
+        use = (t_s >= tt[0]) & (t_s <= tt[-1]) & (tt[k] - tt[k - 1] <= 2.5 * step_s)
+        for c in range(2):
+            out[use, c] = np.interp(t_s[use], tt, xy[:, c])
+        return out
+
+    return position_at
+
+
+def with_radio_offsets(scenario: Scenario, radio: RadioOffsets) -> Scenario:
+    """``scenario`` with each member's ``tx_offset_db`` / ``rx_offset_db`` set to ``radio``'s (the
+    members it has no offsets for keep theirs)."""
+    members = tuple(replace(m, tx_offset_db=radio.tx_offset_db.get(m.name, m.tx_offset_db),
+                            rx_offset_db=radio.rx_offset_db.get(m.name, m.rx_offset_db)) for m in scenario.spec.members)
+    return replace(scenario, spec=replace(scenario.spec, members=members))
+
+
+def radio_offsets_from_truth(scenario: Scenario, rssmap) -> RadioOffsets | None:
+    """With truth: every phone's ``tx_offset_db`` and ``rx_offset_db`` as the beacons show them at the
+    true positions (:func:`radio_offsets_at`), or None without truth.  A rehearsal with ground truth
+    so calibrates the phones for the missions without it."""
+    if scenario.truth is None:
+        return None
+    return radio_offsets_at(scenario, rssmap, scenario.truth.at)
+
+
+def radio_offsets_at(scenario: Scenario, rssmap, position_at) -> RadioOffsets | None:
+    """Every phone's offsets as the beacons show them where ``position_at(member, t_s) -> (n, 2)``
+    (NaN: unknown) puts their senders and receivers (:func:`clips_fusion.radio.estimate_radio_offsets`):
+    the offsets scenario.toml sets plus what the fit finds on top of them; None with too few beacons."""
+    b = scenario.beacons
+    if b is None or len(b) == 0:
+        return None
+    spec, fp = scenario.spec, scenario.floorplan
+    tx_cfg, rx_cfg, link_max_db = radio_calibration(spec)
+    cells = {}
+    for role, who in (("receiver", b.receiver), ("sender", b.sender)):
+        c = np.full(len(b), -1, np.int64)
+        for m in set(who.tolist()):
+            sel = who == m
+            xy = np.asarray(position_at(m, b.t_s[sel]), float)
+            ok = np.isfinite(xy).all(axis=1)
+            cm = np.full(int(sel.sum()), -1, np.int64)
+            cm[ok] = fp.cell_index_at_xy(xy[ok])
+            c[sel] = cm
+        cells[role] = c
+    known = (cells["receiver"] >= 0) & (cells["sender"] >= 0)
+    L = np.full(len(b), np.nan)
+    L[known] = rssmap.pathloss_db(cells["receiver"][known], cells["sender"][known])
+    # the RSSI with the configured offsets taken out: rssi − T_j − G_i = P_tx − m(i ← j)
+    rssi = spec.tx_power_dbm - pathloss_of_beacons_db(b.rssi_dbm, b.sender, b.receiver, spec.tx_power_dbm, tx_cfg, rx_cfg)
+    # beacons near the sensitivity are left out of the fit (near their link's, where phones differ)
+    m_max = (np.array([link_max_db.get((r, s), np.inf) for r, s in zip(b.receiver, b.sender)]) if link_max_db
+             else spec.tx_power_dbm - spec.sensitivity_dbm)
+    fit = estimate_radio_offsets(rssi, b.sender, b.receiver, L, spec.tx_power_dbm, max_pathloss_db=m_max)
+    if fit is None:
+        return None
+    tx = {m: fit.tx_offset_db[m] + (tx_cfg or {}).get(m, 0.0) for m in fit.tx_offset_db}
+    rx = {m: fit.rx_offset_db[m] + (rx_cfg or {}).get(m, 0.0) for m in fit.rx_offset_db}
+    return RadioOffsets(MappingProxyType(tx), MappingProxyType(rx), fit.n_beacons, fit.rms_residual_db)
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -966,6 +1076,20 @@ def summary_json(result: LocateResult, scenario_name: str = "") -> dict:
         "n_rounds": result.n_rounds,
         "n_displacements": result.n_displacements,
         "members": [result.summaries[m].to_json() for m in result.members],
+        **({"radio_offsets_from_truth": radio_json(result.radio)} if result.radio is not None else {}),
+        **({"radio_offsets_fitted": radio_json(result.radio_fitted)} if result.radio_fitted is not None else {}),
+    }
+
+
+def radio_json(radio: RadioOffsets) -> dict:
+    """Fitted radio offsets for summary.json: per member ``tx_offset_db`` and ``rx_offset_db`` (the
+    values for its [[members]] table; the data fix them up to one constant added to every T and
+    taken from every G) and ``phone_db`` (their sum), with the beacons used and the RMS residual."""
+    return {
+        "members": {m: {"tx_offset_db": round(radio.tx_offset_db[m], 2), "rx_offset_db": round(radio.rx_offset_db[m], 2),
+                        "phone_db": round(radio.phone_db(m), 2), "n_beacons": radio.n_beacons[m]}
+                    for m in sorted(radio.tx_offset_db)},
+        "rms_residual_db": round(radio.rms_residual_db, 2),
     }
 
 

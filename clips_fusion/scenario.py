@@ -28,6 +28,9 @@ A scenario folder holds a ``scenario.toml`` and the files it names (paths relati
                                               # columns = {time = "ts", gyroscope = {x = "gx", ...}})
     start_xy_m = [12.0, 3.5]                  # optional: a known entry point (x east, y north, m) where
                                               # the recording starts; locate places the member there
+    tx_offset_db = 3.0                        # optional: this phone transmits 3 dB above tx_power_dbm
+    rx_offset_db = -4.0                       # optional: its receiver reads RSSI 4 dB low (both: a
+                                              # calibration of the phone model, default 0)
 
     [[members]]                               # a member with consecutive recordings (one mission
     name = "m2"                               # logged in several files): a list of recordings and
@@ -73,11 +76,15 @@ import numpy as np
 from pdr.errors import ClipsError, ClipsWarning, ScenarioError, warn
 from pdr.textfile import decode_text, looks_binary, read_text_file
 
+from .radio import link_max_pathloss_db, pathloss_of_beacons_db
+
 SCENARIO_FILE = "scenario.toml"
 MAX_MEMBER_NAME = 64  # characters: a member's name is in file names (candidates_NAME.png) and legends
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
             "description", "sensitivity_dbm", "pixel_m", "width_m")
-MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m", "columns", "units")
+MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m", "columns", "units",
+               "tx_offset_db", "rx_offset_db")
+MAX_RADIO_OFFSET_DB = 30.0  # |tx_offset_db|, |rx_offset_db|: phone models differ by up to ~10-15 dB
 BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
 TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
 RSSI_RANGE_DBM = (-150.0, 30.0)  # what a Wi-Fi receiver can plausibly report
@@ -106,6 +113,8 @@ class MemberSpec:
     # the keys on how to read the recording (format, columns, units) whose value was refused; the
     # recording is then not read (a problem says why already)
     refused_keys: tuple[str, ...] = ()
+    tx_offset_db: float = 0.0  # the phone transmits this many dB above the scenario's tx_power_dbm
+    rx_offset_db: float = 0.0  # its receiver reports RSSI this many dB above what it received
 
     @property
     def segments(self) -> tuple[tuple[Path, float], ...]:
@@ -591,6 +600,9 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
             units = _generic_csv_map(m.get("units"), "units", where, problems, path, line)
             refused = tuple(k for k, v in (("format", fmt), ("columns", columns), ("units", units))
                             if m.get(k) is not None and v is None)
+            radio = [_num(m.get(k, 0.0), k, where, problems, path, line, lo=-MAX_RADIO_OFFSET_DB, hi=MAX_RADIO_OFFSET_DB)
+                     for k in ("tx_offset_db", "rx_offset_db")]
+            radio = [0.0 if v is None else v for v in radio]
             start = m.get("start_xy_m")
             if start is not None:
                 ok = (isinstance(start, list) and len(start) == 2
@@ -602,7 +614,7 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
                     start = None
             if mname is not None and rec is not None and offset is not None:
                 members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt, parts, start, columns, units,
-                                          refused))
+                                          refused, *radio))
         owners: dict[Path, list[str]] = {}
         for mem in members:
             for rpath, _ in mem.segments:
@@ -997,8 +1009,22 @@ def round_starts(t_s: np.ndarray, round_s: float) -> np.ndarray:
     return np.asarray(starts, dtype=np.int64)
 
 
-def group_rounds(beacons: BeaconLog, tx_power_dbm: float, round_s: float = 1.0) -> list[BeaconRound]:
-    """Group beacons into rounds of at most ``round_s`` seconds: m(i, j) = tx_power_dbm - rssi_dbm.
+def radio_calibration(spec: "ScenarioSpec") -> tuple[dict[str, float] | None, dict[str, float] | None, dict | None]:
+    """The members' ``tx_offset_db`` and ``rx_offset_db`` and every link's censoring threshold
+    (:func:`clips_fusion.radio.link_max_pathloss_db`), or ``(None, None, None)`` when every phone is
+    at 0 dB."""
+    tx = {m.name: m.tx_offset_db for m in spec.members}
+    rx = {m.name: m.rx_offset_db for m in spec.members}
+    if not any(tx.values()) and not any(rx.values()):
+        return None, None, None
+    return tx, rx, link_max_pathloss_db(spec.tx_power_dbm - spec.sensitivity_dbm, spec.member_names, tx, rx)
+
+
+def group_rounds(beacons: BeaconLog, tx_power_dbm: float, round_s: float = 1.0, *,
+                 tx_offset_db: Mapping[str, float] | None = None,
+                 rx_offset_db: Mapping[str, float] | None = None) -> list[BeaconRound]:
+    """Group beacons into rounds of at most ``round_s`` seconds: m(i, j) = tx_power_dbm - rssi_dbm
+    (with the phones' radio offsets: :func:`clips_fusion.radio.pathloss_of_beacons_db`).
 
     A round opens at the first beacon not yet in a round and holds the beacons less than
     ``round_s`` after it (:func:`round_starts`); it is stamped at the time of its last beacon, so a
@@ -1012,7 +1038,8 @@ def group_rounds(beacons: BeaconLog, tx_power_dbm: float, round_s: float = 1.0) 
     if len(beacons) == 0:
         return []
     t = beacons.t_s
-    pl = tx_power_dbm - beacons.rssi_dbm
+    pl = pathloss_of_beacons_db(beacons.rssi_dbm, beacons.sender, beacons.receiver, tx_power_dbm, tx_offset_db,
+                                rx_offset_db)
     rounds: list[BeaconRound] = []
     starts = round_starts(t, round_s)
     for lo, hi in zip(starts, np.r_[starts[1:], len(t)]):

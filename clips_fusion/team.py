@@ -80,6 +80,7 @@ from . import candidates as cand
 from .candidates import CandidateState, EliminationParams
 from .floorplan import FloorPlan
 from .matching import Feasible, feasible_points
+from .radio import Unheard
 from .sharing import anchor_cell, belief_points, dilate_cells, peer_constraints, soft_rss_likelihood
 
 __all__ = ["MemberState", "TeamLocalizer"]
@@ -384,6 +385,9 @@ class TeamLocalizer:
         if max_pathloss_db is not None and not np.isfinite(max_pathloss_db):
             raise ValueError(f"max_pathloss_db = {max_pathloss_db!r} must be a finite path loss in dB or None")
         self.max_pathloss_db = None if max_pathloss_db is None else float(max_pathloss_db)
+        # (receiver, sender) -> the link's censoring threshold where the phones' radios differ
+        # (clips_fusion.radio.link_max_pathloss_db); other links: max_pathloss_db
+        self.link_max_pathloss_db: dict[tuple[str, str], float] = {}
         if not (isinstance(cell_capacity, (int, np.integer)) and not isinstance(cell_capacity, bool) and cell_capacity >= 1):
             raise ValueError(f"cell_capacity = {cell_capacity!r} must be an integer >= 1 (members one cell may hold)")
         self.cell_capacity = int(cell_capacity)
@@ -643,7 +647,8 @@ class TeamLocalizer:
         for j, senders in unheard.items():
             for i in senders:
                 h = self._pair_history.setdefault((j, i), [])
-                h.append((None, pre[j].dr_xy_m, pre[i].dr_xy_m,
+                thr = self.link_max_pathloss_db.get((j, i))
+                h.append((None if thr is None else Unheard(thr), pre[j].dr_xy_m, pre[i].dr_xy_m,
                           pre[j].cands.distance_walked_m + pre[i].cands.distance_walked_m))
                 del h[: max(0, len(h) - self.history_rounds)]
         # the pairs (receiver j, senders) entering j's product this round
@@ -765,8 +770,9 @@ class TeamLocalizer:
             ut = self.floorplan.cell_index_at_xy(xy[U] - (Pi - np.asarray(pi_t)))
             ok = (ut[:, None] >= 0) & (vt[None, :] >= 0)
             Lt = self.rssmap.pathloss_db(np.maximum(ut, 0)[:, None], np.maximum(vt, 0)[None, :])
-            if mt is None:  # not heard: P(m > m_max), the censored measurement
-                term = self.rss_outlier + (1.0 - self.rss_outlier) * ndtr((Lt - self.max_pathloss_db) / sig)
+            if mt is None or isinstance(mt, Unheard):  # not heard: P(m > m_max), the censored measurement
+                thr = self.max_pathloss_db if mt is None else mt.max_pathloss_db
+                term = self.rss_outlier + (1.0 - self.rss_outlier) * ndtr((Lt - thr) / sig)
             else:
                 z = (mt - Lt) / sig
                 term = self.rss_outlier + (1.0 - self.rss_outlier) * np.exp(-0.5 * z * z)

@@ -53,3 +53,35 @@ def test_a_beacon_not_heard_moves_belief_away_from_the_silent_sender():
 def test_max_pathloss_db_is_validated():
     with pytest.raises(ValueError, match="max_pathloss_db"):
         TeamLocalizer(PLAN, RMAP, 6.0, **PAIR, max_pathloss_db=float("nan"))
+
+
+def test_a_links_own_threshold_censors_its_missed_beacons():
+    """With ``link_max_pathloss_db`` (phones whose radios differ, clips_fusion.radio) x's missed
+    beacon of y is censored at that link's threshold: the same posterior as an engine whose one
+    m_max is that threshold, unlike the engine's own m_max."""
+    from clips_fusion.radio import Unheard
+
+    xy = PLAN.cell_xy_m
+    cells = {"y": 0, "z": int(np.argmax(np.hypot(*(xy - xy[0]).T))), "x": None}
+    pl = RMAP.pathloss_db
+    far = int(np.argmax(np.hypot(*(xy - xy[0]).T) - np.hypot(*(xy - xy[cells["z"]]).T)))
+    cells["x"] = far
+    heard = {"x": {"z": float(pl(cells["z"], far))}, "z": {"y": float(pl(cells["y"], cells["z"]))}}
+    row = RMAP.pathloss_db(np.array([cells["y"]])[:, None], np.arange(PLAN.n_accessible)[None, :])
+    low, high = float(np.percentile(row, 30)), float(np.percentile(row, 70))
+
+    def posterior(m_max, links):
+        t = TeamLocalizer(PLAN, RMAP, 6.0, **PAIR, max_pathloss_db=m_max)
+        t.link_max_pathloss_db = links
+        for name in cells:
+            t.join(name)
+        for name in ("y", "z"):
+            t.set_position(name, cells[name])
+        t.beacon_round(0.0, heard)
+        return t, t.candidate_state("x").weights
+
+    t, w_link = posterior(high, {("x", "y"): low})
+    assert [h[0] for h in t._pair_history[("x", "y")]] == [Unheard(low)]
+    _, w_low = posterior(low, {})
+    _, w_high = posterior(high, {})
+    assert np.allclose(w_link, w_low) and not np.allclose(w_link, w_high)

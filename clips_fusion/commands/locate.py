@@ -48,6 +48,13 @@ Outputs in DIR (written to a temporary folder and moved into place only when the
   errors.csv/.png    with truth.csv: error of the estimate and mean candidate error
   summary.json       the --json summary;  run.json: version, arguments, timings
 
+Phones of different models transmit and report RSSI several dB apart, which the RSS model reads as
+distance.  With truth (a rehearsal), the job fits every phone's offsets at the true positions and
+names phones that read apart (summary.json: radio_offsets_from_truth): put them in the members'
+tables (tx_offset_db, rx_offset_db) for the missions with those phones.  Without a calibration,
+--fit-radios fits them at the team's smoothed positions and runs the job again with them (joint
+engine; about twice the time).
+
 --json prints, for each member, the distance walked to converge and, with truth, the final error,
 the median error after convergence and the median error of the smoothed track over the whole walk.  Progress goes to stderr.
 
@@ -56,6 +63,7 @@ Examples:
   clips locate rehearsal-3/ --out out/r3 --json
   clips locate rehearsal-3/scenario.toml --out out/r3-dr --no-rss     # dead-reckoning-only baseline
   clips locate rehearsal-3/ --out out/r3-clips --engine clips          # the paper's engine
+  clips locate mission-4/ --out out/m4 --fit-radios      # mixed phones, not calibrated: fit, then again
   clips locate rehearsal-3/ --out out/r3-j6 --joint-option start_spacing_m=6       # a JointParams field
   clips locate rehearsal-3/ --out out/r3-nc --joint-option shift_check=false       # fixes the floor's repetition
                                      # could fake too (a corridor of equal rooms): sooner, but not safe
@@ -88,6 +96,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-rss", action="store_true", help="ignore the beacons: dead-reckoning-only elimination (baseline)")
     parser.add_argument("--no-share", action="store_true", help="no location / feasible-set sharing between members "
                         "(baseline of the paper's engine: with --engine clips)")
+    parser.add_argument("--fit-radios", action="store_true",
+                        help="phones of mixed models, not calibrated: fit each phone's transmit / receive offset at "
+                             "the team's smoothed positions, then run the job again with them (joint engine)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (faster)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -162,6 +173,10 @@ class Progress:
             msg = f"team localization {100 * fraction:.0f} %"
         elif stage == "engine":
             msg = f"team engine: {fraction}"
+        elif stage == "radios":
+            self._next = 0.25  # the second pass counts again
+            msg = (f"phones' radios fitted at the smoothed positions ({format_phones(fraction)}); "
+                   "team localization again with them")
         elif stage == "pdr" and isinstance(fraction, tuple):
             name, k, n = fraction
             msg = f"dead reckoning of {name} ({k + 1}/{n})"
@@ -188,6 +203,12 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
         if truth and s.median_smoothed_error_m is not None:
             err += f"; smoothed track median {s.median_smoothed_error_m:.1f} m"
         lines.append(f"{m}: {where}, {conv}; walked {s.distance_walked_m:.0f} m{err}")
+    radio, fitted = getattr(result, "radio", None), getattr(result, "radio_fitted", None)
+    if fitted is not None:
+        lines.append(f"radios (fitted at the smoothed positions, --fit-radios): {format_phones(fitted)}; the positions "
+                     "are the second pass's, with them (summary.json: radio_offsets_fitted)")
+    if radio is not None:
+        lines.append(format_radio(radio))
     from clips_fusion.plots_locate import candidates_files
 
     smoothed = any(len(tr.t_s) for tr in (getattr(result, "smoothed", None) or {}).values())  # none without beacon rounds
@@ -197,6 +218,23 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
     if (out_dir / "tracks.png").exists():
         lines.append(f"pictures:  {out_dir}/{{{','.join(figs)}}}")
     return "\n".join(lines)
+
+
+def format_phones(radio) -> str:
+    """``ana +3.1 dB, ben -2.0 dB``: each phone's transmit + receive offset (clips_fusion.radio)."""
+    return ", ".join(f"{m} {radio.phone_db(m):+.1f} dB" for m in sorted(radio.tx_offset_db))
+
+
+def format_radio(radio) -> str:
+    """One line on the phones' radio offsets fitted at the true positions (clips_fusion.radio)."""
+    from clips_fusion.radio import REPORT_LINK_DB
+
+    if radio.largest_link_db() <= REPORT_LINK_DB:
+        return f"radios (from the truth): every link within {REPORT_LINK_DB:g} dB of the path-loss model"
+    return (f"radios (from the truth): the phones read apart ({format_phones(radio)}: transmit + receive offset against the "
+            f"path-loss model; links up to {radio.largest_link_db():.1f} dB off read as nearer or farther); for "
+            "missions with these phones, set tx_offset_db / rx_offset_db in their [[members]] tables "
+            "(summary.json: radio_offsets_from_truth)")
 
 
 def locate_to(scenario, out: Path, args, settings, command: str, quiet: bool = False):
@@ -257,6 +295,11 @@ def run(args) -> int:
         raise ClipsError(f"--no-share switches off the sharing of the paper's engine, which the joint engine (what "
                          f"--engine {args.engine} runs for this team of {len(scenario.members)}) does not have; "
                          f"add --engine clips for the no-sharing baseline")
+    if args.fit_radios and (args.no_rss or choose_engine(args.engine, len(scenario.members)) != "joint"):
+        why = "--no-rss ignores the beacons" if args.no_rss else (
+            f"--engine {args.engine} runs the paper's engine for this team of {len(scenario.members)}, which has none; "
+            "add --engine joint")
+        raise ClipsError(f"--fit-radios fits the phones' radios at the joint engine's smoothed positions, but {why}")
     try:
         settings = LocateSettings(
             round_s=args.round_s,
@@ -266,6 +309,7 @@ def run(args) -> int:
             use_rss=not args.no_rss,
             share_locations=not args.no_share,
             share_feasible=not args.no_share,
+            fit_radios=args.fit_radios,
         )
     except ValueError as e:  # name the option the user typed
         text = str(e).replace("round_s = ", "--round-s ", 1).replace("alpha_db = ", "--alpha-db ", 1)
