@@ -99,7 +99,8 @@ def set_offsets(folder: Path, tx: dict, rx: dict) -> None:
     from clips_fusion.scenario import scenario_toml_text
 
     doc = tomllib.loads((folder / "scenario.toml").read_text())
-    members = [{**m, "tx_offset_db": round(tx[m["name"]], 3), "rx_offset_db": round(rx[m["name"]], 3)} for m in doc.pop("members")]
+    members = [{**m, "tx_offset_db": round(tx.get(m["name"], 0.0), 3), "rx_offset_db": round(rx.get(m["name"], 0.0), 3)}
+               for m in doc.pop("members")]  # a phone the fit left out (too few beacons) stays at 0 dB
     (folder / "scenario.toml").write_text(scenario_toml_text(doc, members, "calibrated: tx_offset_db / rx_offset_db"))
 
 

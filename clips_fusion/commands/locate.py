@@ -53,7 +53,9 @@ distance.  With truth (a rehearsal), the job fits every phone's offsets at the t
 names phones that read apart (summary.json: radio_offsets_from_truth): put them in the members'
 tables (tx_offset_db, rx_offset_db) for the missions with those phones.  Without a calibration,
 --fit-radios fits them at the team's smoothed positions and runs the job again with them (joint
-engine; about twice the time).
+engine; about twice the time): on mixed phones not calibrated it met both goals for 34 of 75 member
+runs against 25, but fixed 10 wrongly against 7 (benchmarks/bench_radio_offsets.py); a rehearsal's
+calibration met 42 with 1 wrong fix.
 
 --json prints, for each member, the distance walked to converge and, with truth, the final error,
 the median error after convergence and the median error of the smoothed track over the whole walk.  Progress goes to stderr.
@@ -205,10 +207,10 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
         lines.append(f"{m}: {where}, {conv}; walked {s.distance_walked_m:.0f} m{err}")
     radio, fitted = getattr(result, "radio", None), getattr(result, "radio_fitted", None)
     if fitted is not None:
-        lines.append(f"radios (fitted at the smoothed positions, --fit-radios): {format_phones(fitted)}; the positions "
+        lines.append(f"radios (fitted at the smoothed positions, --fit-radios): {format_phones(fitted, result.members)}; the positions "
                      "are the second pass's, with them (summary.json: radio_offsets_fitted)")
     if radio is not None:
-        lines.append(format_radio(radio))
+        lines.append(format_radio(radio, result.members))
     from clips_fusion.plots_locate import candidates_files
 
     smoothed = any(len(tr.t_s) for tr in (getattr(result, "smoothed", None) or {}).values())  # none without beacon rounds
@@ -220,18 +222,21 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
     return "\n".join(lines)
 
 
-def format_phones(radio) -> str:
-    """``ana +3.1 dB, ben -2.0 dB``: each phone's transmit + receive offset (clips_fusion.radio)."""
-    return ", ".join(f"{m} {radio.phone_db(m):+.1f} dB" for m in sorted(radio.tx_offset_db))
+def format_phones(radio, members=()) -> str:
+    """``ana +3.1 dB, ben -2.0 dB``: each phone's transmit + receive offset (clips_fusion.radio), and
+    the ``members`` the fit left out (too few beacons)."""
+    text = ", ".join(f"{m} {radio.phone_db(m):+.1f} dB" for m in sorted(radio.tx_offset_db))
+    left = [m for m in members if m not in radio.tx_offset_db]
+    return text + (f"; not fitted, too few beacons well above the sensitivity: {', '.join(left)}" if left else "")
 
 
-def format_radio(radio) -> str:
+def format_radio(radio, members=()) -> str:
     """One line on the phones' radio offsets fitted at the true positions (clips_fusion.radio)."""
     from clips_fusion.radio import REPORT_LINK_DB
 
     if radio.largest_link_db() <= REPORT_LINK_DB:
         return f"radios (from the truth): every link within {REPORT_LINK_DB:g} dB of the path-loss model"
-    return (f"radios (from the truth): the phones read apart ({format_phones(radio)}: transmit + receive offset against the "
+    return (f"radios (from the truth): the phones read apart ({format_phones(radio, members)}: transmit + receive offset against the "
             f"path-loss model; links up to {radio.largest_link_db():.1f} dB off read as nearer or farther); for "
             "missions with these phones, set tx_offset_db / rx_offset_db in their [[members]] tables "
             "(summary.json: radio_offsets_from_truth)")
