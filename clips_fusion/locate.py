@@ -856,7 +856,8 @@ def run_locate(
     passed to reuse them across runs (baselines); a member given events without a path is
     reported at its events (``between_events`` needs the path).
     ``progress(stage, fraction)`` is called with stage names ``"pdr"``, ``"rssmap"``, ``"engine"``
-    (with the engine's name and why it was chosen), ``"team"``.
+    (with the engine's name and why it was chosen), ``"team"``, and with ``fit_radios`` ``"radios"``
+    (with the fitted :class:`~clips_fusion.radio.RadioOffsets`) before the second pass.
     """
     settings = settings or LocateSettings()
     spec = scenario.spec
@@ -884,6 +885,8 @@ def run_locate(
     starts = [float(ds[0].t_s) for ds in displacements.values() if len(ds)] + [r.t_s for r in rounds[:1]]
     t_first = min(starts) if starts else 0.0
     chosen = choose_engine(settings.engine, len(names))
+    if settings.fit_radios and settings.use_rss and chosen != "joint":
+        raise ValueError(f"fit_radios needs the joint engine's smoothed tracks; the {chosen} engine has none")
     if settings.engine == "auto":
         rule = "at most" if chosen == "joint" else "more than"
         say("engine", f"{chosen} (auto: {len(names)} members, {rule} {AUTO_JOINT_MAX_MEMBERS})")
@@ -910,8 +913,6 @@ def run_locate(
     )
     timings["team_s"] = time.perf_counter() - t0
     if settings.fit_radios and settings.use_rss:
-        if chosen != "joint":
-            raise ValueError(f"fit_radios needs the joint engine's smoothed tracks; the {chosen} engine has none")
         fitted = radio_offsets_at(scenario, rssmap, smoothed_positions(res.smoothed))
         if fitted is not None:
             say("radios", fitted)
@@ -1005,7 +1006,8 @@ def radio_offsets_at(scenario: Scenario, rssmap, position_at) -> RadioOffsets | 
         return None
     tx = {m: fit.tx_offset_db[m] + (tx_cfg or {}).get(m, 0.0) for m in fit.tx_offset_db}
     rx = {m: fit.rx_offset_db[m] + (rx_cfg or {}).get(m, 0.0) for m in fit.rx_offset_db}
-    return RadioOffsets(MappingProxyType(tx), MappingProxyType(rx), fit.n_beacons, fit.rms_residual_db)
+    return RadioOffsets(MappingProxyType(tx), MappingProxyType(rx), fit.n_beacons, fit.rms_residual_db,
+                        fit.largest_link_db() if link_max_db else None)
 
 
 # ----------------------------------------------------------------------------- outputs

@@ -69,12 +69,15 @@ class Unheard:
 class RadioOffsets:
     """Fitted offsets: ``tx_offset_db[j] + rx_offset_db[i]`` is link ``i ← j``'s (the split between
     the two is the one of least norm); ``n_beacons`` per member (sent + received, used);
-    ``rms_residual_db`` after the fit (σ of the shadowing plus the map's error)."""
+    ``rms_residual_db`` after the fit (σ of the shadowing plus the map's error);
+    ``beyond_configured_db``: when the offsets include ones the scenario set, the largest link's
+    part the fit found on top of them (None: nothing was set)."""
 
     tx_offset_db: Mapping[str, float]
     rx_offset_db: Mapping[str, float]
     n_beacons: Mapping[str, int]
     rms_residual_db: float
+    beyond_configured_db: float | None = None
 
     def link_db(self, receiver: str, sender: str) -> float:
         return float(self.tx_offset_db[sender] + self.rx_offset_db[receiver])
@@ -85,8 +88,8 @@ class RadioOffsets:
         return max((abs(self.link_db(i, j)) for i in names for j in names if i != j), default=0.0)
 
     def phone_db(self, member: str) -> float:
-        """``T + G`` of one phone: how much louder its links read with it at both ends than the
-        model says (half of it per end)."""
+        """``T + G`` of one phone (the same for every split ``(T + c, G − c)``): a loud phone (positive)
+        makes the links it is on read nearer than they are."""
         return float(self.tx_offset_db[member] + self.rx_offset_db[member])
 
 

@@ -316,3 +316,16 @@ def test_the_cli_refuses_fit_radios_without_the_joint_engine(radio_team, tmp_pat
                               str(tmp_path / "o"), "--fit-radios", *extra], capture_output=True, text=True)
         assert out.returncode == 2 and why in out.stderr and "Traceback" not in out.stderr
         assert not (tmp_path / "o").exists()
+
+
+def test_the_radio_line_judges_what_is_left_beyond_the_offsets_scenario_toml_sets():
+    from clips_fusion.commands.locate import format_radio
+
+    loud = RadioOffsets({"a": 6.0, "b": 0.0}, {"a": 0.0, "b": 0.0}, {"a": 50, "b": 50}, 4.0)
+    assert "the phones read apart (a +6.0 dB, b +0.0 dB" in format_radio(loud)
+    calibrated = RadioOffsets(loud.tx_offset_db, loud.rx_offset_db, loud.n_beacons, 4.0, beyond_configured_db=0.8)
+    assert format_radio(calibrated) == ("radios (from the truth): every link within 3 dB of the path-loss model with "
+                                        "the offsets scenario.toml sets")
+    off = RadioOffsets(loud.tx_offset_db, loud.rx_offset_db, loud.n_beacons, 4.0, beyond_configured_db=5.0)
+    assert "read apart with the offsets scenario.toml sets" in format_radio(off, ["a", "b", "c"])
+    assert "not fitted, too few beacons well above the sensitivity: c" in format_radio(off, ["a", "b", "c"])

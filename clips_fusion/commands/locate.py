@@ -234,11 +234,14 @@ def format_radio(radio, members=()) -> str:
     """One line on the phones' radio offsets fitted at the true positions (clips_fusion.radio)."""
     from clips_fusion.radio import REPORT_LINK_DB
 
-    if radio.largest_link_db() <= REPORT_LINK_DB:
-        return f"radios (from the truth): every link within {REPORT_LINK_DB:g} dB of the path-loss model"
-    return (f"radios (from the truth): the phones read apart ({format_phones(radio, members)}: transmit + receive offset against the "
-            f"path-loss model; links up to {radio.largest_link_db():.1f} dB off read as nearer or farther); for "
-            "missions with these phones, set tx_offset_db / rx_offset_db in their [[members]] tables "
+    set_ = radio.beyond_configured_db is not None  # scenario.toml sets offsets: judge what is left beyond them
+    off = radio.beyond_configured_db if set_ else radio.largest_link_db()
+    with_set = " with the offsets scenario.toml sets" if set_ else ""
+    if off <= REPORT_LINK_DB:
+        return f"radios (from the truth): every link within {REPORT_LINK_DB:g} dB of the path-loss model{with_set}"
+    return (f"radios (from the truth): the phones read apart{with_set} ({format_phones(radio, members)}: transmit + receive "
+            f"offset against the path-loss model; links up to {off:.1f} dB off read as nearer or farther); for missions "
+            "with these phones, set tx_offset_db / rx_offset_db in their [[members]] tables to these "
             "(summary.json: radio_offsets_from_truth)")
 
 
