@@ -597,8 +597,14 @@ def synthesize_walk(
             lh[i] = lh[i - 1] if i > 0 else lh[np.argmax(keep)]
     lh_unwrapped = np.unwrap(lh)
     heading_path = lh_unwrapped[leg]
-    # device yaw: path heading smoothed over turn_s (on the nominal grid)
-    yaw = _smooth(heading_path, int(round(turn_s * fs_hz)))
+    # device yaw: the path heading smoothed over turn_s on the nominal grid t0 + k / fs, then read at
+    # the jittered sample times, so the yaw is a function of time and the gyroscope below (its
+    # derivative in time) integrates to it.  (Smoothed by sample index and stamped with the
+    # jittered times, a 1 ms jitter at 400 Hz made a noiseless gyroscope integrate 85 deg off.)
+    t_nom = t0_s + np.arange(t.size) / fs_hz
+    s_nom = np.interp(np.clip(t_nom - t0_s - pause_s, 0.0, walk_s), tau, s)
+    leg_nom = np.clip(np.searchsorted(cum, s_nom, side="right") - 1, 0, len(seg_len) - 1)
+    yaw = np.interp(t, t_nom, _smooth(lh_unwrapped[leg_nom], int(round(turn_s * fs_hz))))
 
     phase = 2 * math.pi * cyc_t
     # per-step amplitude: random ±8 % and left/right asymmetry

@@ -238,3 +238,18 @@ def test_standing_and_shaking_have_no_steps():
 def test_bad_parameters(kwargs, match):
     with pytest.raises(ValueError, match=match):
         synthesize_walk(**kwargs)
+
+
+@pytest.mark.parametrize("fs_hz", [100.0, 400.0])
+def test_a_noiseless_gyroscope_integrates_to_the_heading_with_a_jittered_clock(fs_hz):
+    """The yaw is a function of time (smoothed on the nominal grid, read at the jittered sample
+    times), so its derivative, the gyroscope, integrates back to it: before, a 1 ms jitter at
+    400 Hz left the integrated heading 85 degrees off (100 Hz: 9 degrees)."""
+    from pdr.heading import estimate_heading
+
+    w = synthesize_walk([(0, 0), (0, 40), (30, 40), (30, 10), (10, 10)], 1.3, fs_hz=fs_hz, seed=1, jitter_s=0.001,
+                        gyro_bias_rads=0.0, gyro_noise_rads=0.0, pause_s=3)
+    h = estimate_heading(w.recording, "gyro")
+    k = np.searchsorted(w.truth_t_s, h.t_s).clip(0, len(w.truth_t_s) - 1)
+    err = (h.heading_deg - w.heading_deg[k] + 180.0) % 360.0 - 180.0
+    assert abs(err[-1]) < 3.0 and np.median(np.abs(err)) < 3.0
