@@ -14,8 +14,12 @@ floored at ``std_floor_deg`` (otherwise a 1° drift between two noise-free windo
 sum of the wrapped differences of the window means from the window before the first trigger to
 the window after the last (a U-turn keeps its sign; turns beyond 180° are measured);
 a run also extends over adjacent pairs of the same sign that reach ``HYSTERESIS`` (half) of the
-Eq. (4) threshold, so that the ends of a turn falling inside a window are not lost; a merged turn
-smaller than ``min_turn_deg`` is dropped.
+Eq. (4) threshold, and then over one more *settling* pair of the same sign on each side, so that
+the ends of a turn falling inside a window are not lost; a merged turn smaller than
+``min_turn_deg`` is dropped.  (Without the settling pair a turn was measured from windows that
+still held its first and last degrees: synthetic 90° turns, 30 walks per placement, came out up to
+5° short in the hand, 9° in a pocket and 24° with a compass alone on an arm band; with it 0.2°,
+4.5° and 2.2°.)
 
 Defaults: ``window_s = 1.0`` (a corridor turn takes 1–2 s at walking pace, so it spans one to
 three windows), ``G = 2.0`` (with a raw compass of σ ≈ 10° a straight walk needs a > 4σ excursion
@@ -124,12 +128,13 @@ def detect_turns(t_s, heading_rad, window_s: float = 1.0, guard: float = 2.0, *,
     thr = guard * 0.5 * (std[1:] + std[:-1])
     trig = pair_ok & (np.abs(d) >= thr)
     weak = pair_ok & (np.abs(d) >= HYSTERESIS * thr)
-    return _merge(trig, weak, d, t[0], window_s, min_turn_deg)
+    return _merge(trig, weak, d, t[0], window_s, min_turn_deg, pair_ok)
 
 
-def _merge(trig, weak, d, t0, window_s, min_turn_deg) -> Turns:
-    """Merge runs of triggering pairs, extend them over adjacent same-sign weak pairs, and measure
-    the turn between the windows just outside the run."""
+def _merge(trig, weak, d, t0, window_s, min_turn_deg, ok) -> Turns:
+    """Merge runs of triggering pairs, extend them over adjacent same-sign weak pairs and one
+    settling pair (``ok``: the pairs of two valid windows), and measure the turn between the
+    windows just outside."""
     # runs = maximal stretches of triggering pairs of one sign (a right turn straight into a left
     # one is two turns)
     sig = np.where(trig, np.sign(d), 0).astype(np.int8)
@@ -147,6 +152,12 @@ def _merge(trig, weak, d, t0, window_s, min_turn_deg) -> Turns:
         while a - 1 > last_end and weak[a - 1] and np.sign(d[a - 1]) == sgn:
             a -= 1
         while b + 1 < npair and weak[b + 1] and np.sign(d[b + 1]) == sgn:
+            b += 1
+        # settling: the turn's ends may still lie in the windows just outside the run, below the
+        # hysteresis: one more same-sign pair on each side (not another turn's)
+        if a - 1 > last_end and ok[a - 1] and np.sign(d[a - 1]) == sgn:
+            a -= 1
+        if b + 1 < npair and ok[b + 1] and np.sign(d[b + 1]) == sgn:
             b += 1
         last_end = b
         delta = math.degrees(float(d[a:b + 1].sum()))  # Σ wrapped pair differences: keeps the sign of 180° turns
@@ -204,6 +215,11 @@ def detect_turns_reference(t_s, heading_rad, window_s: float = 1.0, guard: float
             while a - 1 > last_end and weak[a - 1] and ((ds[a - 1] > 0) - (ds[a - 1] < 0)) == sgn:
                 a -= 1
             while b + 1 < len(trig) and weak[b + 1] and ((ds[b + 1] > 0) - (ds[b + 1] < 0)) == sgn:
+                b += 1
+            pair_ok = [oks[i] and oks[i + 1] for i in range(len(trig))]
+            if a - 1 > last_end and pair_ok[a - 1] and ((ds[a - 1] > 0) - (ds[a - 1] < 0)) == sgn:
+                a -= 1
+            if b + 1 < len(trig) and pair_ok[b + 1] and ((ds[b + 1] > 0) - (ds[b + 1] < 0)) == sgn:
                 b += 1
             last_end = b
             d = math.degrees(sum(ds[a:b + 1]))

@@ -114,3 +114,19 @@ def test_snap_heading():
     with pytest.raises(ValueError, match="at least one direction"):
         snap_heading(h, [])
     assert isinstance(detect_turns(np.arange(10.0), np.zeros(10)), Turns)
+
+
+@pytest.mark.parametrize("placement, tol_deg", [("hand", 1.0), ("bag", 1.5), ("armband", 2.5), ("pocket", 6.0)])
+def test_a_turn_is_measured_to_its_ends(placement, tol_deg):
+    """The settling pair: a turn's first and last degrees fall in the windows just outside the run
+    of triggering pairs; without it synthetic 90° turns came out up to 5° short in the hand and 9°
+    in a pocket (seeds 3-5, two routes)."""
+    from pdr.pipeline import run_pdr
+    from pdr.synth import synthesize_walk
+
+    for seed in (3, 4, 5):
+        for route in ([(0, 0), (0, 30), (25, 30), (25, 0), (5, 0)], [(0, 0), (0, 20), (20, 20), (20, 40), (0, 40), (0, 60)]):
+            w = synthesize_walk(route, 1.3, placement=placement, seed=seed)
+            res = run_pdr(w.recording, height_m=1.75, sex="m")
+            assert len(res.turns) == len(w.turn_delta_deg), (seed, route)
+            np.testing.assert_allclose(res.turns.delta_deg, w.turn_delta_deg, atol=tol_deg)
