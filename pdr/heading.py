@@ -106,13 +106,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy import signal
 
 from .errors import DataError
 from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
-from .resample import resample_linear, uniform_grid
+from .resample import resample_linear, segment_index, sensor_gaps, uniform_grid
 from . import walking_direction as wd
 from .walking_direction import FLAT_MIN_UP
 
@@ -785,6 +786,109 @@ def smooth_heading(psi_rad: np.ndarray, z_rad: np.ndarray, usable: np.ndarray, f
 
 
 # --- composition over a recording ------------------------------------------------------------
+GYRO_GAP_S = 0.3  # a gyroscope gap longer than this breaks the integrated yaw (smooth_by_segment)
+STILL_WINDOW_S = 1.0  # still_yaw_bias: windows this long ...
+STILL_ACC_STD_MPS2 = 0.2  # ... whose |a| varies less than this (a walk: 1-3 m/s²) ...
+STILL_MAX_RATE_RAD_S = 0.1  # ... and whose yaw rate stays below this are still
+STILL_MIN_S = 1.5  # a still period shorter than this gives no bias
+
+
+def bridge_disturbed(z_rad: np.ndarray, disturbed: np.ndarray, max_share: float = 0.5) -> np.ndarray:
+    """The compass heading with its disturbed samples (the field checks' flags: steel, wiring,
+    a fridge) replaced by the heading interpolated between the undisturbed ones either side
+    (unwrapped, then wrapped back).  For the compass alone: with a gyroscope the smoother or the
+    filter bridges them.  Unchanged when more than ``max_share`` is disturbed (then the flags say
+    more about the field's checks than about the walk).  Near steel a synthetic compass-only walk
+    had 8 false turns per 120 m without it."""
+    z = np.asarray(z_rad, float)
+    bad = np.asarray(disturbed, bool) | ~np.isfinite(z)
+    good = ~bad
+    if not bad.any() or good.sum() < 2 or bad.mean() > max_share:
+        return z
+    k = np.arange(z.size)
+    out = z.copy()
+    out[bad] = wrap_pi(np.interp(k[bad], k[good], np.unwrap(z[good])))
+    return out
+
+
+def still_periods(t_s: np.ndarray, accel_mps2: np.ndarray, yaw_rate_rad_s: np.ndarray, fs_hz: float) -> np.ndarray:
+    """Still periods of a uniform grid: ``(k, 2)`` index ranges ``[i, j)`` at least
+    :data:`STILL_MIN_S` long where the moving standard deviation of ``|a|`` over
+    :data:`STILL_WINDOW_S` stays below :data:`STILL_ACC_STD_MPS2` and ``|ω_z|`` below
+    :data:`STILL_MAX_RATE_RAD_S` (a walker standing, the phone in the hand or on a table)."""
+    n = len(t_s)
+    w = max(3, int(round(STILL_WINDOW_S * fs_hz)))
+    if n < w:
+        return np.zeros((0, 2), np.int64)
+    m = np.linalg.norm(np.asarray(accel_mps2, float), axis=1)
+    k = np.ones(w) / w
+
+    def moving(x):  # centred moving mean, the ends held (no zero padding)
+        return np.convolve(np.pad(x, (w // 2, w - 1 - w // 2), mode="edge"), k, mode="valid")
+
+    mean = moving(m)
+    var = np.maximum(moving(m * m) - mean ** 2, 0.0)
+    rate_max = moving((np.abs(yaw_rate_rad_s) > STILL_MAX_RATE_RAD_S).astype(float))
+    still = (np.sqrt(var) < STILL_ACC_STD_MPS2) & (rate_max == 0)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
+    runs = edges.reshape(-1, 2)
+    return runs[(runs[:, 1] - runs[:, 0]) >= STILL_MIN_S * fs_hz].astype(np.int64)
+
+
+def still_yaw_bias(t_s: np.ndarray, accel_mps2: np.ndarray, yaw_rate_rad_s: np.ndarray, fs_hz: float) -> np.ndarray:
+    """The gyroscope's yaw-rate bias ``b(t)`` from the walk's stops (zero-velocity update of the rate).
+
+    While the phone is still (:func:`still_periods`) the true yaw rate is 0, so the mean measured
+    rate of each still period is the bias then; ``b(t)`` is linear between the periods' centres
+    and constant beyond them (a bias that drifts with temperature is followed from stop to stop),
+    0 without a still period.  Only the gyroscope-alone heading needs it: every other source
+    learns the bias from the absolute heading.  A synthetic 0.002 rad/s bias turned a
+    30-minute walk's heading 74° off on average (105° at worst) without it."""
+    runs = still_periods(t_s, accel_mps2, yaw_rate_rad_s, fs_hz)
+    if not len(runs):
+        return np.zeros(len(t_s))
+    rate = np.asarray(yaw_rate_rad_s, float)
+    centres = np.array([0.5 * (t_s[i] + t_s[j - 1]) for i, j in runs])
+    bias = np.array([float(np.mean(rate[i:j])) for i, j in runs])
+    return np.interp(t_s, centres, bias)
+
+
+def smooth_by_segment(smooth, psi_rad: np.ndarray, z_rad: np.ndarray, usable: np.ndarray, segment: np.ndarray):
+    """:func:`smooth_heading` (``smooth(psi, z, usable)``) run on each stretch between the
+    gyroscope's gaps on its own (``segment``: :func:`pdr.resample.segment_index`).
+
+    Across a gap the integrated yaw ψ holds a linear interpolation of the rate, so a turn made
+    while the phone logged nothing is lost from ψ, and one offset ``ō`` fitted across the gap would
+    carry that error into the whole window.  Each segment gets its own ``ō`` from its own absolute
+    headings; a segment with none joins the one before it (or after it, for the first), whose ψ
+    then goes on across the gap as before."""
+    seg = np.asarray(segment, np.int64)
+    z = np.asarray(z_rad, float)
+    labels = np.unique(seg)
+    if labels.size <= 1:
+        return smooth(psi_rad, z, usable)
+    finite = {int(g): bool(np.isfinite(z[seg == g]).any()) for g in labels}
+    merged = seg.copy()
+    prev = None
+    for g in labels:  # a segment without an absolute heading joins its neighbour
+        g = int(g)
+        if finite[g]:
+            prev = g
+        elif prev is not None:
+            merged[seg == g] = prev
+    first_ok = next((int(g) for g in labels if finite[int(g)]), None)
+    if first_ok is None:
+        return smooth(psi_rad, z, usable)
+    merged[merged < first_ok] = first_ok
+    h = np.empty(z.size)
+    sigma = np.empty(z.size)
+    used = np.zeros(z.size, bool)
+    for g in np.unique(merged):
+        k = merged == g
+        h[k], sigma[k], used[k] = smooth(np.asarray(psi_rad, float)[k], z[k], np.asarray(usable, bool)[k])
+    return h, sigma, used
+
+
 def _block_mean(a: np.ndarray, m: int) -> np.ndarray:
     n = (len(a) // m) * m
     return a[:n].reshape(len(a) // m, m, *a.shape[1:]).mean(axis=1)
@@ -1026,9 +1130,13 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         # Android's rotation vector rejects disturbances itself; the field checks gate the raw compass
         usable = ~disturbed if kind == "compass" else np.ones(n_out, bool)
     if source in ("compass", "rotation_vector"):
+        if source == "compass":  # nothing to bridge a disturbance with but the compass either side of it
+            z = bridge_disturbed(z, disturbed)
         return _out(z, np.full(n_out, sigma_abs), source, disturbed, None)
 
     rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
+    if source == "gyro" and acc is not None:  # nothing absolute to learn the bias from: the stops tell it
+        rate = rate - still_yaw_bias(grid, acc_g, rate, fs_hz)
     dpsi_fine = np.concatenate([[0.0], 0.5 * (rate[1:] + rate[:-1]) / fs_hz])  # trapezoid per fine step
     # cumulative yaw averaged per block, like the block-mean times and compass vectors; the
     # filter's increment u_k is the difference between consecutive blocks
@@ -1054,9 +1162,11 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     if source == "smoothed":
         gate = None if p.gate_sigma is None else p.gate_sigma * math.radians(p.compass_sigma_deg)
         # slope_prior: the line's slope is the gyroscope bias, with the filter's prior on it
-        h, s, used = smooth_heading(cum_b, z, usable, fusion_hz, anchor_window_s, gate,
-                                    bias_sigma_rad_s=math.radians(p.initial_bias_sigma_deg_s) if slope_prior else None,
-                                    abs_sigma_rad=math.radians(p.compass_sigma_deg))
+        smooth = partial(smooth_heading, fs_hz=fusion_hz, window_s=anchor_window_s, gate_rad=gate,
+                         bias_sigma_rad_s=math.radians(p.initial_bias_sigma_deg_s) if slope_prior else None,
+                         abs_sigma_rad=math.radians(p.compass_sigma_deg))
+        segment = segment_index(t_out, sensor_gaps(recording.sensors[GYROSCOPE].t_s, GYRO_GAP_S))
+        h, s, used = smooth_by_segment(smooth, cum_b, z, usable, segment)
         return _out(h, s, "smoothed", disturbed, used)
     h, s, accepted = fuse_heading(dt, dpsi, z, usable, p)
     return _out(h, s, "fused", disturbed, accepted)

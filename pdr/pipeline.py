@@ -189,6 +189,9 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
         else:
             check_step_detectable(recording)
     steps = detect_steps_in(recording, step_params)
+    gap_text = sensor_gap_warning(recording, steps, step_params or StepParams())
+    if gap_text:
+        warn(gap_text, recording.source or None)
     stride, stride_source = stride_per_step(steps.cadence_hz, profile, height_m, sex)
     speed = stride * np.asarray(steps.cadence_hz, float)
 
@@ -241,6 +244,41 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
                      frame="floorplan", map_matched=mt, dead_reckoned=track)
 
 
+def sensor_gap_warning(recording: Recording, steps, params: StepParams) -> str | None:
+    """What the recording's gaps cost while the walker walked (None: no gap there): the
+    accelerometer's gaps longer than ``params.max_gap_s`` between the first and the last step —
+    bridged at the walker's cadence (:func:`pdr.steps.bridge_sensor_gaps`) or not — and the
+    gyroscope's longer than :data:`pdr.heading.GYRO_GAP_S` (the heading is re-anchored after each
+    when there is an absolute heading, :func:`pdr.heading.smooth_by_segment`)."""
+    from .heading import GYRO_GAP_S
+    from .quality import step_signal
+    from .resample import sensor_gaps
+
+    if len(steps.t_s) < 2:
+        return None
+    lo, hi = float(steps.t_s[0]), float(steps.t_s[-1])
+    parts = []
+    sig = step_signal(recording)
+    if sig is not None:
+        g = sensor_gaps(sig[1].t_s, params.max_gap_s)
+        g = g[(g[:, 1] > lo) & (g[:, 0] < hi)]
+        if len(g):
+            d = g[:, 1] - g[:, 0]
+            n_bridged = int(np.sum(steps.bridged)) if len(steps.bridged) else 0
+            parts.append(f"the {sig[0]} has {len(g)} gap(s) of {d.min():.1f}-{d.max():.1f} s ({d.sum():.0f} s in all) while "
+                         f"walking; {n_bridged} step(s) were bridged at the walker's cadence, and the steps of a gap "
+                         f"longer than {params.bridge_gap_s or 0:g} s or at a stop are lost")
+    if recording.has(GYROSCOPE):
+        g = sensor_gaps(recording.sensors[GYROSCOPE].t_s, GYRO_GAP_S)
+        g = g[(g[:, 1] > lo) & (g[:, 0] < hi)]
+        if len(g):
+            absolute = recording.has(MAGNETOMETER) or recording.has(ROTATION_VECTOR)
+            parts.append(f"the gyroscope has {len(g)} gap(s) over {GYRO_GAP_S:g} s while walking"
+                         + ("; the heading is re-anchored to the absolute heading after each" if absolute
+                            else "; a turn made in one is lost (no compass or rotation vector to re-anchor the heading)"))
+    return "; ".join(parts) + "; check the logger app's settings (keep it in the foreground)" if parts else None
+
+
 def matched_track_and_events(mt: MatchedTrack, heading_sigma_rad, stride_sigma_frac: float = 0.05,
                              cell_m: float | None = 2.0, heading_sigma_floor_deg: float = 2.0):
     """A map-matched walk as a :class:`~pdr.tracker.Track` (covariance: the spread of the particle
@@ -255,4 +293,4 @@ def matched_track_and_events(mt: MatchedTrack, heading_sigma_rad, stride_sigma_f
     return track, displacement_events(mt.t_s, u, q, cell_m)
 
 
-__all__ = ["MAP_N_RUNS", "PdrResult", "matched_track_and_events", "run_pdr", "stride_per_step"]
+__all__ = ["MAP_N_RUNS", "PdrResult", "matched_track_and_events", "run_pdr", "sensor_gap_warning", "stride_per_step"]

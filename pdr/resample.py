@@ -22,3 +22,24 @@ def resample_linear(series: SensorSeries, t_s: np.ndarray) -> np.ndarray:
     """
     t_s = np.asarray(t_s, dtype=np.float64)
     return np.column_stack([np.interp(t_s, series.t_s, series.values[:, k]) for k in range(series.values.shape[1])])
+
+
+def sensor_gaps(t_s: np.ndarray, min_gap_s: float) -> np.ndarray:
+    """The gaps of a sensor stream: ``(k, 2)`` array of ``(t_before, t_after)``, the consecutive
+    samples more than ``min_gap_s`` apart (a phone that stopped logging for a moment; a
+    linear interpolation across one invents what happened there)."""
+    if not min_gap_s > 0:
+        raise ValueError(f"min_gap_s must be > 0 s, got {min_gap_s!r}")
+    t = np.asarray(t_s, dtype=np.float64).reshape(-1)
+    if t.size < 2:
+        return np.zeros((0, 2))
+    k = np.flatnonzero(np.diff(t) > min_gap_s)
+    return np.column_stack([t[k], t[k + 1]])
+
+
+def segment_index(t_s: np.ndarray, gaps: np.ndarray) -> np.ndarray:
+    """Segment number of each time ``t_s`` between the ``gaps`` of :func:`sensor_gaps` (0 before
+    the first gap; a time inside a gap belongs to the segment after it)."""
+    gaps = np.asarray(gaps, dtype=np.float64).reshape(-1, 2)
+    return np.searchsorted(gaps[:, 0], np.asarray(t_s, dtype=np.float64), side="left").astype(np.int64) if len(gaps) else \
+        np.zeros(np.shape(t_s), np.int64)

@@ -137,7 +137,7 @@ from scipy import signal as sps
 
 from .errors import DataError, warn
 from .recording import Recording
-from .resample import uniform_grid
+from .resample import sensor_gaps, uniform_grid
 
 __all__ = [
     "StepParams",
@@ -251,6 +251,13 @@ class StepParams:
         ``fill_threshold_factor · max(RMS_walk, M)``.
     fill_threshold_factor : float
         Lower threshold factor of the gap filling (0 – ``threshold_factor``).
+    bridge_gap_s : float or None
+        A gap in the accelerometer's samples (longer than ``max_gap_s``, at most this long) that
+        the walk goes on through — steps within ``bout_gap_periods`` periods before and after it,
+        at cadences within 30 % of each other — is bridged with steps at their mean period
+        (:func:`bridge_sensor_gaps`; ``Steps.bridged`` marks them).  Phones stop logging for a
+        moment (sensor batching, an app in the background); without the bridge a 1 s gap every
+        10 s lost 8 % of the distance.  None: no bridging (the steps in a gap are lost).
     """
 
     fs_hz: float = 50.0
@@ -280,6 +287,7 @@ class StepParams:
     min_swing_index: float | None = 0.5
     fill_gaps: bool = True
     fill_threshold_factor: float = 0.2
+    bridge_gap_s: float | None = 5.0
 
     def __post_init__(self):
         object.__setattr__(self, "band_hz", tuple(float(v) for v in self.band_hz))
@@ -343,6 +351,8 @@ class StepParams:
         if not isinstance(self.fill_gaps, bool):
             raise ValueError(f"StepParams.fill_gaps = {self.fill_gaps!r} must be True or False")
         rng("fill_threshold_factor", self.fill_threshold_factor, 0.0, self.threshold_factor)
+        if self.bridge_gap_s is not None:
+            rng("bridge_gap_s", self.bridge_gap_s, 0.0, 60.0, lo_open=True)
         if isinstance(self.min_bout_steps, bool) or not isinstance(self.min_bout_steps, int) or self.min_bout_steps < 1:
             raise ValueError(f"StepParams.min_bout_steps = {self.min_bout_steps!r} must be an integer >= 1")
 
@@ -383,6 +393,9 @@ class Steps:
         that need it: those whose median ``ρ`` reaches ``max_sinusoid_fraction`` and their
         neighbours (NaN elsewhere, and without a usable gyroscope, a step period or 3-axis
         input); windows whose median ``σ`` reaches ``min_swing_index`` are not shaking.
+    bridged : ndarray (n,) of bool
+        Steps added across a gap in the samples (``StepParams.bridge_gap_s``), not detected;
+        empty: none was added.
     """
 
     t_s: np.ndarray
@@ -400,11 +413,12 @@ class Steps:
     window_sinusoid_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
     window_rotation_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
     window_swing_index: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bridged: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     def __post_init__(self):
         for name in ("t_s", "cadence_hz", "grid_t_s", "gait_mps2", "threshold_mps2", "walking", "window_t_s",
                      "window_periodicity", "window_cadence_hz", "window_rms_mps2", "window_band_fraction",
-                     "window_sinusoid_fraction", "window_rotation_fraction", "window_swing_index"):
+                     "window_sinusoid_fraction", "window_rotation_fraction", "window_swing_index", "bridged"):
             a = np.array(getattr(self, name))
             a.setflags(write=False)
             object.__setattr__(self, name, a)
@@ -1248,8 +1262,56 @@ def detect_steps(t_s, accel_mps2, params: StepParams | None = None, *, gyro_t_s=
         off = np.where(den < 0, 0.5 * (y0 - y2) / den, 0.0)
     t_steps = grid[0] + (keep + np.clip(off, -0.5, 0.5)) / fs
     cadence = fs / period[keep]
+    bridged = np.zeros(0, bool)
+    if p.bridge_gap_s is not None:
+        gaps = sensor_gaps(t, p.max_gap_s)
+        gaps = gaps[gaps[:, 1] - gaps[:, 0] <= p.bridge_gap_s]
+        if len(gaps):
+            t_steps, cadence, bridged = bridge_sensor_gaps(t_steps, cadence, gaps, reach_periods=p.bout_gap_periods)
+            if not bridged.any():
+                bridged = np.zeros(0, bool)
     return Steps(t_steps, cadence, grid, x, thr, walking, grid[0] + centres / fs, r_star, cad, rms, band_fraction, fs,
-                 sinus, rot, swing)
+                 sinus, rot, swing, bridged)
+
+
+def bridge_sensor_gaps(t_steps_s: np.ndarray, cadence_hz: np.ndarray, gaps: np.ndarray, *, reach_periods: float = 2.5,
+                       max_cadence_change: float = 0.3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps across the gaps of a sensor stream that the walk went on through.
+
+    For a gap ``(g_0, g_1)`` (:func:`pdr.resample.sensor_gaps`), with ``t_a`` the last step
+    before it and ``t_b`` the first after it, periods ``T_a = 1/f_a`` and ``T_b = 1/f_b``: when
+    ``g_0 − t_a ≤ reach · T_a``, ``t_b − g_1 ≤ reach · T_b`` and ``|T_a − T_b| ≤ c · T̄`` (the same
+    gait on both sides, ``T̄ = (T_a + T_b) / 2``, ``c`` = ``max_cadence_change``), the
+    ``n = round((t_b − t_a) / T̄) − 1`` steps the samples lost are put evenly between ``t_a`` and
+    ``t_b``, at cadence ``1 / T̄``.
+
+    Returns ``(t_s, cadence_hz, bridged)``, sorted by time; ``bridged`` marks the added steps.
+    """
+    t = np.asarray(t_steps_s, float).reshape(-1)
+    f = np.asarray(cadence_hz, float).reshape(-1)
+    if t.shape != f.shape:
+        raise ValueError(f"t_steps_s and cadence_hz must have one shape, got {t.shape} and {f.shape}")
+    new_t, new_f = [], []
+    for g0, g1 in np.asarray(gaps, float).reshape(-1, 2):
+        a = int(np.searchsorted(t, g0, side="right")) - 1
+        b = int(np.searchsorted(t, g1, side="left"))
+        if a < 0 or b >= t.size or not (f[a] > 0 and f[b] > 0):
+            continue
+        ta, tb = 1.0 / f[a], 1.0 / f[b]
+        mean = 0.5 * (ta + tb)
+        if g0 - t[a] > reach_periods * ta or t[b] - g1 > reach_periods * tb or abs(ta - tb) > max_cadence_change * mean:
+            continue
+        n = int(round((t[b] - t[a]) / mean)) - 1
+        if n >= 1 and b == a + 1:
+            new_t.append(t[a] + (t[b] - t[a]) * np.arange(1, n + 1) / (n + 1))
+            new_f.append(np.full(n, 1.0 / mean))
+    if not new_t:
+        return t, f, np.zeros(t.size, bool)
+    tt = np.concatenate([t, *new_t])
+    ff = np.concatenate([f, *new_f])
+    mark = np.concatenate([np.zeros(t.size, bool), np.ones(tt.size - t.size, bool)])
+    order = np.argsort(tt, kind="stable")
+    return tt[order], ff[order], mark[order]
 
 
 def detect_steps_in(recording: Recording, params: StepParams | None = None) -> Steps:

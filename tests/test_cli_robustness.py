@@ -123,7 +123,8 @@ def _valid_recording(kind: str, tmp: Path):
         return W.write_sensor_logger(walk(fs_hz=400.0).recording, tmp / "400hz.zip"), n, None
     if kind == "long_gap_and_duplicates":
         p = W.write_csv(rec, tmp / "gap.csv", mess=W.Mess(gaps_s=((5.0, 4.0),), duplicate_fraction=0.05))
-        return p, _steps_outside(5.0, 4.0), r"1 gap\(s\) longer than 0\.5 s, longest 4\.\d\d s"
+        # the walk goes on through the logging gap: its steps are bridged at the walker's cadence (pdr.steps)
+        return p, n, r"1 gap\(s\) longer than 0\.5 s, longest 4\.\d\d s"
     if kind == "clock_restarts":
         hdr, body = _csv_lines(tmp)
         half = len(body) // 2

@@ -53,7 +53,7 @@ def test_pdr_writes_outputs(run_clips, square_csv, tmp_path):
     for name in ("steps.csv", "trajectory.csv", "turns.csv", "trajectory.png", "run.json"):
         assert (out / name).is_file()
     steps = np.genfromtxt(out / "steps.csv", delimiter=",", names=True)
-    assert steps.dtype.names == ("t", "stride_m", "speed_mps")
+    assert steps.dtype.names == ("t", "stride_m", "speed_mps", "bridged")
     traj = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
     assert traj.dtype.names == ("t", "x_m", "y_m", "heading_deg")
     assert traj["x_m"][0] == 0 and traj["y_m"][0] == 0 and abs(traj["t"][0] - 1000.0) < 0.1

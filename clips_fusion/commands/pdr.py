@@ -26,7 +26,8 @@ in one file) is dead-reckoned over its part with the most samples, with a warnin
 does the same.
 
 Outputs (with --out DIR, written atomically: nothing in DIR changes unless the run succeeds):
-  DIR/steps.csv        t, stride_m, speed_mps            one row per step
+  DIR/steps.csv        t, stride_m, speed_mps, bridged   one row per step (bridged = 1: a step put
+                                                         across a gap in the accelerometer's samples)
   DIR/trajectory.csv   t, x_m, y_m, heading_deg          the start row, then one per step
   DIR/turns.csv        t, delta_deg                      positive = right (clockwise)
   DIR/trajectory.png   the track with steps and turns marked
@@ -121,8 +122,10 @@ def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict, wal
 
     tr = res.track
     with atomic_output_dir(out_dir) as tmp:
-        (tmp / "steps.csv").write_text(_csv("t,stride_m,speed_mps", (
-            (f"{t:.3f}", _f(s, 4), _f(v, 4)) for t, s, v in zip(res.steps.t_s, res.stride_m, res.speed_mps))), encoding="utf-8")
+        bridged = res.steps.bridged if len(res.steps.bridged) else np.zeros(len(res.steps.t_s), bool)
+        (tmp / "steps.csv").write_text(_csv("t,stride_m,speed_mps,bridged", (
+            (f"{t:.3f}", _f(s, 4), _f(v, 4), str(int(b)))
+            for t, s, v, b in zip(res.steps.t_s, res.stride_m, res.speed_mps, bridged))), encoding="utf-8")
         (tmp / "trajectory.csv").write_text(_csv("t,x_m,y_m,heading_deg", (
             (f"{t:.3f}", f"{x:.3f}", f"{y:.3f}", f"{h:.2f}") for t, x, y, h in zip(tr.t_s, tr.x_m, tr.y_m, tr.heading_deg))),
             encoding="utf-8")
