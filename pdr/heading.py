@@ -786,6 +786,11 @@ def smooth_heading(psi_rad: np.ndarray, z_rad: np.ndarray, usable: np.ndarray, f
 
 
 # --- composition over a recording ------------------------------------------------------------
+HEADING_NEEDS = {  # what each heading source reads (estimate_heading's check, said in its error)
+    "fused": "a gyroscope and a magnetometer or rotation vector", "smoothed": "a gyroscope and a magnetometer or rotation vector",
+    "compass": "a magnetometer (and an accelerometer with gravity)", "rotation_vector": "a rotation vector",
+    "gyro": "a gyroscope (and an accelerometer with gravity or a rotation vector)", "auto": "a gyroscope, magnetometer or rotation vector",
+}
 GYRO_GAP_S = 0.3  # a gyroscope gap longer than this breaks the integrated yaw (smooth_by_segment)
 STILL_WINDOW_S = 1.0  # still_yaw_bias: windows this long ...
 STILL_ACC_STD_MPS2 = 0.2  # ... whose |a| varies less than this (a walk: 1-3 m/s²) ...
@@ -1057,7 +1062,9 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     need = {"fused": has_gyro and (has_mag or has_rv), "smoothed": has_gyro and (has_mag or has_rv),
             "compass": has_mag, "rotation_vector": has_rv, "gyro": has_gyro and (acc is not None or has_rv)}[source]
     if not need:
-        raise DataError(f"heading source {source!r} needs sensors this recording lacks", recording.source or None)
+        raise DataError(f"heading source {source!r} needs {HEADING_NEEDS[source]}; this recording has "
+                        f"{', '.join(sorted(recording.sensors)) or 'no sensors'}; choose another source (auto uses what "
+                        "the recording has)", recording.source or None)
 
     used = [s for s in (acc, recording.get(GYROSCOPE), recording.get(MAGNETOMETER), recording.get(ROTATION_VECTOR))
             if s is not None and len(s)]

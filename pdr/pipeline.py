@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import warn
-from .heading import Heading, estimate_heading
+from .errors import DataError, warn
+from .heading import HEADING_NEEDS, Heading, estimate_heading
 from .map_matching import MatchedTrack, WalkableMask, map_match
 from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
 from .steps import StepParams, Steps, detect_steps_in
@@ -196,9 +196,19 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     speed = stride * np.asarray(steps.cadence_hz, float)
 
     heading: Heading | None = None
-    if any(recording.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
-        heading = estimate_heading(recording, heading_source, **(heading_options or {}))
-    else:
+    from .quality import heading_sensors
+
+    had_heading = any(recording.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR))
+    heading_rec, notes = heading_sensors(recording)
+    for note in notes:
+        warn(note, recording.source or None)
+    if any(heading_rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
+        heading = estimate_heading(heading_rec, heading_source, **(heading_options or {}))
+    elif heading_source != "auto":
+        raise DataError(f"heading source {heading_source!r} needs {HEADING_NEEDS[heading_source]}; this recording has "
+                        f"{', '.join(sorted(recording.sensors)) or 'no sensors'}; choose another source (auto uses what "
+                        "the recording has)", recording.source or None)
+    elif not had_heading:
         warn("no gyroscope, magnetometer or rotation vector: every step is drawn due north; "
              "the distance is still valid", recording.source or None)
     t0 = recording.t_start_s

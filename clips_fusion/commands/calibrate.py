@@ -69,6 +69,9 @@ def run(args) -> int:
     if not 1 <= args.rows <= 20:
         raise ProfileError(f"--rows {args.rows} must be within 1..20")
     check_number(args.min_segment_m, "--min-segment-m", 0.0, 10_000.0, lo_open=True, unit="m")
+    if not args.name.strip() or len(args.name) > 64 or not args.name.isprintable():
+        raise ProfileError(f"--name {args.name!r}: give the walker's name, 1 to 64 printable characters (the profile "
+                           "keeps it; the profiling app shows it)")
     check_number(args.height_m, "--height-m", 0.5, 2.5, unit="m (the walker's height in metres)")
     paths = []
     for p in args.recordings:  # the same file twice would count its laps twice

@@ -115,7 +115,7 @@ def load(path, **_opts) -> Recording:
         i += 1
     sep = None
     if i < len(lines) and lines[i].strip().lower().startswith("sep="):
-        sep = lines[i].strip()[4:5] or ";"
+        sep = lines[i].lstrip().rstrip("\r\n")[4:5] or ";"  # (sep=<TAB>: strip() would take the tab)
         i += 1
     while i < len(lines) and not lines[i].strip():
         i += 1

@@ -33,8 +33,9 @@ When ``columns`` is given only the sensors it names are read.
 (``time=ms,accelerometer=g``).  Accepted: time ``s ms us ns``; acceleration ``m/s2 g``;
 rotation rate ``rad/s deg/s``; magnetic field ``uT nT mT G``; pressure ``hPa mbar Pa kPa``.
 Without it, a unit in the header is used (``time (ms)``, ``ax [g]``); otherwise time units are
-guessed from the median sample interval, and an accelerometer whose median magnitude is near 1 is
-taken as g — both with a warning telling how to state the unit.
+guessed from the median sample interval, and an accelerometer whose gravity level (the median
+norm of its 2 s moving mean, :func:`gravity_level`) is near 1 is taken as g — both with a warning
+telling how to state the unit.
 """
 
 from __future__ import annotations
@@ -265,6 +266,22 @@ def sniff(head: str) -> bool:
     return t is not None and bool(found)
 
 
+def gravity_level(t_s: np.ndarray, accel: np.ndarray, window_s: float = 2.0) -> float:
+    """The median norm of the accelerometer's moving mean over ``window_s``: gravity, in the file's
+    unit (≈ 1 in g, ≈ 9.8 in m/s²), wherever the phone points; ≈ 0 for a linear acceleration (gravity
+    removed), whose own magnitude may well be near 1 m/s² (so the median of |a| would read it as g)."""
+    v = np.asarray(accel, float)
+    ok = np.all(np.isfinite(v), axis=1)
+    v, t = v[ok], np.asarray(t_s, float)[ok]
+    if len(v) < 2:
+        return float(np.linalg.norm(v[0])) if len(v) else 0.0
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    w = int(min(len(v), max(1, round(window_s / dt)) if dt > 0 else 1))
+    k = np.ones(w) / w
+    slow = np.column_stack([np.convolve(v[:, j], k, mode="valid") for j in range(v.shape[1])])
+    return float(np.median(np.linalg.norm(slow, axis=1)))
+
+
 def _guess_time_unit(t: np.ndarray) -> str:
     dt = np.diff(t[np.isfinite(t)])
     dt = dt[dt > 0]
@@ -350,12 +367,11 @@ def load(path, columns=None, units=None, **_opts) -> Recording:
             scale = known[0] if known else None
         if scale is None and sensor == ACCELEROMETER:
             v = np.column_stack([table.numeric(c) for c in cols])
-            mag = np.sqrt(np.nansum(v**2, axis=1))
-            med = float(np.nanmedian(mag)) if len(mag) else 0.0
+            med = gravity_level(t_s, v)
             if 0.5 < med < 2.0:
                 scale = C.G_MPS2
                 warn(
-                    f"accelerometer median magnitude {med:.2f} looks like g, converted to m/s²; "
+                    f"accelerometer gravity level {med:.2f} (its moving mean) looks like g, converted to m/s²; "
                     "say --units accelerometer=g (or m/s2) to be sure",
                     label,
                 )

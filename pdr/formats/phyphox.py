@@ -201,6 +201,18 @@ def _load_csv(text: str, label, file_sensor: str | None, starts, sensors: dict) 
     return bool(groups)
 
 
+def _header_advice(first_line: str) -> str:
+    """What to do about a CSV whose header is not phyphox's English one: a header in another
+    language (``"Zeit (s)";"Beschleunigung x (m/s^2)"``, the app's language) is read by naming its
+    columns; anything else needs a fresh export."""
+    import re
+
+    if re.match(r'^\W*[^\W\d_][^;,\t"]*\(s\)', first_line, flags=re.UNICODE) and not first_line.lstrip('"').lower().startswith("time"):
+        return ("its columns seem named in another language: switch phyphox to English and export again, or read "
+                "the file as a generic CSV naming its columns (clips pdr FILE --format csv --columns time=...,x=...,y=...,z=...)")
+    return "export the experiment again"
+
+
 def load(path, **_opts) -> Recording:
     p = C.check_exists(path)
     sensors: dict = {}
@@ -234,7 +246,7 @@ def load(path, **_opts) -> Recording:
                 if not sniff(text[:512]):
                     first = next((ln for ln in text.split("\n") if ln.strip()), "")[:60]
                     raise FormatError(f"not a phyphox CSV: its first line is {first!r}, expected a header starting "
-                                      '"Time (s)"; export the experiment again', b.label(m), 1)
+                                      f'"Time (s)"; {_header_advice(first)}', b.label(m), 1)
                 if not _load_csv(text, b.label(m), named[m], starts, found) and named[m] is not None:
                     raise FormatError(f"no {named[m]} columns recognised (expected e.g. 'Time (s)', 'X (m/s^2)'...); "
                                       "export the experiment again", b.label(m), 1)

@@ -56,7 +56,9 @@ def sniff(head: str) -> bool:
     names = [_norm(x) for x in C.split_header(h[1], sep)]
     if not names or names[0] != "time":
         return False
-    return "gfx" in names or ("wx" in names and "ax" in names) or ("bx" in names and "time" in names)
+    # (its Linear Accelerometer export alone: time,ax,ay,az,aT: m/s² without gravity, with the total aT)
+    return "gfx" in names or ("wx" in names and "ax" in names) or ("bx" in names and "time" in names) or \
+        ("ax" in names and "at" in names)
 
 
 def held_changes(values: np.ndarray) -> np.ndarray:

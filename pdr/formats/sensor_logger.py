@@ -79,8 +79,13 @@ FILES = {
 
 
 def _is_sl_header(line: str) -> bool:
-    f = [x.strip().strip('"').lower() for x in line.split(",")]
-    return len(f) >= 2 and f[0] == "time" and "seconds_elapsed" in f
+    """``time,seconds_elapsed,...`` — also as a spreadsheet re-saves it (``;`` or a tab with decimal
+    commas, European Excel / LibreOffice)."""
+    for sep in (",", ";", "\t"):
+        f = [x.strip().strip('"').lower() for x in line.split(sep)]
+        if len(f) >= 2 and f[0] == "time" and "seconds_elapsed" in f:
+            return True
+    return False
 
 
 def sniff(head: str) -> bool:
@@ -96,7 +101,8 @@ def sniff_bundle(b: C.Bundle) -> bool:
     return False
 
 
-def _load_table(text: str, label, sensor: str, axes: tuple[str, ...]):
+def _parse_table(text: str, label, sensor: str, axes: tuple[str, ...]):
+    """``(table, time column, seconds_elapsed column, axis columns)`` of one sensor CSV (None: empty)."""
     table = C.parse_table(text, label, 0)
     names = list(table.df.columns)
     tcol = C.find_column(names, "time")
@@ -107,8 +113,74 @@ def _load_table(text: str, label, sensor: str, axes: tuple[str, ...]):
     C.require_columns(table, cols, sensor)
     if len(table) == 0:
         return None
-    t = table.numeric(tcol) / 1e9 if tcol is not None else table.numeric(ecol)
-    return C.sensor_from_table(table, sensor, t, [cols[a] for a in axes])
+    return table, tcol, ecol, [cols[a] for a in axes]
+
+
+def _time_rounded(parsed) -> bool:
+    """The ``time`` column was rounded (a spreadsheet saved ``1.57415E+18``): it holds far fewer
+    distinct values than ``seconds_elapsed``, whose clock is then read instead."""
+    if parsed is None:
+        return False
+    table, tcol, ecol, _ = parsed
+    if tcol is None or ecol is None or len(table) < 10:
+        return False
+    t, e = table.numeric(tcol), table.numeric(ecol)
+    n_t, n_e = len(np.unique(t[np.isfinite(t)])), len(np.unique(e[np.isfinite(e)]))
+    return n_t < 0.5 * n_e
+
+
+def _series(parsed, sensor: str, elapsed_offset_s: float | None = None):
+    """The sensor's series on the ``time`` clock (ns -> s), or on ``seconds_elapsed`` plus
+    ``elapsed_offset_s`` when that is given (or when there is no ``time`` column)."""
+    if parsed is None:
+        return None
+    table, tcol, ecol, cols = parsed
+    if tcol is not None and (elapsed_offset_s is None or ecol is None):
+        t = table.numeric(tcol) / 1e9
+    else:
+        t = table.numeric(ecol) + (elapsed_offset_s or 0.0)
+    return C.sensor_from_table(table, sensor, t, cols)
+
+
+def _load_table(text: str, label, sensor: str, axes: tuple[str, ...]):
+    parsed = _parse_table(text, label, sensor, axes)
+    if _time_rounded(parsed):
+        warn("the time column holds rounded values (saved by a spreadsheet?); its seconds_elapsed clock is used, "
+             "from 0 at the recording's start", label)
+        return _series(parsed, sensor, 0.0)
+    return _series(parsed, sensor)
+
+
+def _platform_from_data(sensors, b) -> str | None:
+    """"ios" / "android" from the data when Metadata.csv does not say: the mean of the
+    acceleration (with gravity) against the orientation quaternion's up in the device frame,
+    ``u = (2(xz − wy), 2(yz + wx), 1 − 2(x² + y²))``: the specific force points up (Android, +1),
+    Core Motion's acceleration down (iOS, −1); None when it cannot tell (no orientation, or
+    |mean cosine| < 0.5)."""
+    acc = sensors.get(ACCELEROMETER) if ACCELEROMETER in sensors else sensors.get(GRAVITY)
+    rv = sensors.get(ROTATION_VECTOR)
+    if acc is None or rv is None or len(acc) < 10 or len(rv) < 10:
+        return None
+    q = np.column_stack([np.interp(acc.t_s, rv.t_s, rv.values[:, k]) for k in range(4)])
+    x, y, z, w = q.T
+    up = np.column_stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)])
+    a = acc.values / np.maximum(np.linalg.norm(acc.values, axis=1, keepdims=True), 1e-9)
+    cos = np.nanmedian(np.sum(a * up, axis=1) / np.maximum(np.linalg.norm(up, axis=1), 1e-9))
+    if not np.isfinite(cos) or abs(cos) < 0.5:
+        return None
+    return "android" if cos > 0 else "ios"
+
+
+def _epoch_s(b) -> float | None:
+    """The recording's start (unix s) from Metadata.csv's ``recording epoch time`` (ms), or None."""
+    m = b.find("metadata.csv")
+    if m is None or not b.size(m):
+        return None
+    try:
+        ms = _metadata(b.read_text(m)).get("recording_epoch_ms")
+        return float(ms) / 1000.0 if ms is not None and np.isfinite(float(ms)) else None
+    except (ClipsError, ValueError):
+        return None
 
 
 def _metadata(text: str) -> dict[str, str]:
@@ -141,7 +213,8 @@ def gps_to_local_m(lat_deg, lon_deg, lat0_deg: float, lon0_deg: float) -> np.nda
     return np.column_stack([x, y])
 
 
-def _location_truth(text: str, label, max_accuracy_m: float) -> tuple[GroundTruth | None, int]:
+def _location_truth(text: str, label, max_accuracy_m: float, elapsed_offset_s: float | None = None
+                    ) -> tuple[GroundTruth | None, int]:
     """GPS fixes of ``Location.csv`` as waypoints (see the module notes); returns (truth, rows)."""
     table = C.parse_table(text, label, 0)
     n = len(table)
@@ -155,7 +228,10 @@ def _location_truth(text: str, label, max_accuracy_m: float) -> tuple[GroundTrut
     C.require_columns(table, cols, "GPS")
     if n == 0:
         return None, 0
-    t = table.numeric(tcol) / 1e9 if tcol is not None else table.numeric(ecol)
+    if tcol is not None and (elapsed_offset_s is None or ecol is None):
+        t = table.numeric(tcol) / 1e9
+    else:  # no time column, or the sensors are read on seconds_elapsed (a rounded time column)
+        t = table.numeric(ecol) + (elapsed_offset_s or 0.0)
     lat = table.numeric(cols["latitude"])
     lon = table.numeric(cols["longitude"])
     acol = C.find_column(names, "horizontalAccuracy", "horizontal_accuracy", "accuracy",
@@ -210,18 +286,30 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
     members = {fname: m for fname in FILES if (m := b.find(fname)) is not None and b.size(m) > 0}
     # the step sensor's file is required (a damaged one is an error); any other damaged file is skipped
     required = "totalacceleration.csv" if "totalacceleration.csv" in members else "accelerometer.csv"
+    parsed = {}
     for fname, m in members.items():
         sensor, axes = FILES[fname]
         try:
-            s = _load_table(b.read_text(m), b.label(m), sensor, axes)
+            parsed[fname] = _parse_table(b.read_text(m), b.label(m), sensor, axes)
         except FormatError as e:  # damaged; values that parse but are absurd (units) stay a DataError
             if fname == required:
                 raise
             C.skip_damaged(e, m.split("/")[-1], sensor, b.label(m))
-            continue
+    # one clock for every file: a time column a spreadsheet rounded puts them all on seconds_elapsed
+    rounded = [members[f].split("/")[-1] for f, t in parsed.items() if _time_rounded(t)]
+    offset = None
+    if rounded:
+        offset = _epoch_s(b)
+        warn(f"the time column of {', '.join(rounded)} holds rounded values (saved by a spreadsheet?); every file's "
+             "seconds_elapsed clock is used instead, "
+             + ("from the recording's start in Metadata.csv" if offset else "from 0 at the recording's start"), p)
+        offset = offset or 0.0
+    for fname, t in parsed.items():
+        sensor, _ = FILES[fname]
+        s = _series(t, sensor, offset)
         if s is not None:
             sensors[sensor] = s
-            found.append(m.split("/")[-1])
+            found.append(members[fname].split("/")[-1])
     if not sensors:
         raise FormatError(
             "no Sensor Logger sensor CSV found (expected TotalAcceleration.csv, Accelerometer.csv, Gyroscope.csv...)",
@@ -241,7 +329,7 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         try:
             text = b.read_text(m)
             meta["location_samples"] = str(sum(1 for ln in text.split("\n")[1:] if ln.strip()))
-            gps, _ = _location_truth(text, b.label(m), float(gps_max_accuracy_m))
+            gps, _ = _location_truth(text, b.label(m), float(gps_max_accuracy_m), offset)
         except ClipsError as e:
             C.skip_damaged(e, "Location.csv", "GPS truth", b.label(m))
             gps = None
@@ -249,6 +337,13 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
             truth = gps
             meta["truth_source"] = "gps"
     meta["files"] = ",".join(sorted(found))
+    if not meta.get("platform", "").strip():
+        guess = _platform_from_data(sensors, b)
+        if guess == "ios":
+            warn("no platform in the export (Metadata.csv missing): its acceleration points against the orientation's "
+                 "up, as iOS writes it (Core Motion's sign), so it is negated; export Metadata.csv too to be sure", p)
+            meta["platform"] = "iOS"
+            meta["platform_source"] = "guessed"
     if meta.get("platform", "").strip().lower() == "ios":
         # Sensor Logger on iOS writes Core Motion's sign convention by default (every acceleration axis
         # negated: gravity reads -z lying flat); Android's (and ours) is the specific force, +z up.
