@@ -85,7 +85,8 @@ class DemoConfig:
     stride_errors_frac: tuple[float, ...] | None = None  # member k's profile stride error (0.05 = 5 % long)
     entry_members: tuple[int, ...] = ()  # members whose start point is known (scenario start_xy_m)
     radio_offsets_db: tuple[tuple[float, float], ...] | None = None  # member k's phone (tx, rx) offsets, dB
-    radio_offsets_in_toml: bool = False  # scenario.toml states them (tx_offset_db, rx_offset_db): a calibrated team
+    radio_offsets_in_toml: bool = False  # scenario.toml states them (tx_offset_db, rx_offset_db, sensitivity_dbm): a calibrated team
+    sensitivities_dbm: tuple[float, ...] | None = None  # member k's receiver sensitivity, dBm (None: SENSITIVITY_DBM)
 
     def __post_init__(self):
         if not 2 <= int(self.n_members) <= len(DEMO_NAMES):
@@ -105,6 +106,10 @@ class DemoConfig:
             if not r or not all(len(v) == 2 and all(math.isfinite(float(x)) and abs(float(x)) <= 30 for x in v) for v in r):
                 raise ValueError(f"radio_offsets_db = {self.radio_offsets_db!r} must be one or more (tx_db, rx_db) pairs "
                                  "within ±30 dB")
+        if self.sensitivities_dbm is not None:
+            s = tuple(self.sensitivities_dbm)
+            if not s or not all(math.isfinite(float(v)) and -150 <= float(v) <= 0 for v in s):
+                raise ValueError(f"sensitivities_dbm = {self.sensitivities_dbm!r} must be one or more levels in [-150, 0] dBm")
         for k in self.entry_members:
             if isinstance(k, bool) or not float(k).is_integer() or not 0 <= int(k) < int(self.n_members):
                 raise ValueError(f"entry_members = {self.entry_members!r}: each must be a member index in [0, {int(self.n_members) - 1}]")
@@ -167,7 +172,7 @@ def simulate_beacons(
     sigma_db: float = 4.0,
     period_s: float = 2.0,
     burst_s: float = 0.3,
-    sensitivity_dbm: float = SENSITIVITY_DBM,
+    sensitivity_dbm: float | Mapping[str, float] = SENSITIVITY_DBM,
     tx_offset_db: Mapping[str, float] | None = None,
     rx_offset_db: Mapping[str, float] | None = None,
 ) -> BeaconLog:
@@ -188,7 +193,8 @@ def simulate_beacons(
     rng : numpy.random.Generator
     tx_power_dbm, sigma_db, period_s, burst_s, sensitivity_dbm
         Transmit power (dBm), shadowing σ (dB), round period (s), round window (s), receiver
-        sensitivity (dBm).
+        sensitivity (dBm: one for every receiver, or a mapping name -> dBm, receivers not in it at
+        SENSITIVITY_DBM).
     tx_offset_db, rx_offset_db : mapping name -> dB, optional
         A phone transmitting ``T`` dB above ``tx_power_dbm``, one reporting RSSI ``G`` dB high (phone
         models differ); a beacon is heard while its reported RSSI reaches the sensitivity.
@@ -222,7 +228,8 @@ def simulate_beacons(
             pl = np.asarray(rssmap.pathloss_db(u[sel], v), dtype=float)
             offset = float((tx_offset_db or {}).get(i, 0.0)) + float((rx_offset_db or {}).get(j, 0.0))
             rssi = tx_power_dbm + offset - pl - rng.normal(0.0, sigma_db, pl.size)
-            ok = rssi >= sensitivity_dbm
+            ok = rssi >= (float(sensitivity_dbm.get(j, SENSITIVITY_DBM)) if isinstance(sensitivity_dbm, Mapping)
+                          else sensitivity_dbm)
             rows_t.append(t_send[sel][ok])
             rows_r += [j] * int(ok.sum())
             rows_s += [i] * int(ok.sum())
@@ -270,6 +277,7 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
     names = DEMO_NAMES[: cfg.n_members]
     members, tracks = [], {}
     radio: dict[str, tuple[float, float]] = {}  # member -> (tx, rx) offsets of its phone, dB
+    sensitivity: dict[str, float] = {}  # member -> its receiver's sensitivity, dBm
     truth_t, truth_m, truth_xy = [], [], []
     for k, (name, route) in enumerate(zip(names, routes)):
         say(f"gait of {name}")
@@ -307,12 +315,17 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
             radio[name] = (tx, rx)
             if cfg.radio_offsets_in_toml:
                 member["tx_offset_db"], member["rx_offset_db"] = round(tx, 3), round(rx, 3)
+        if cfg.sensitivities_dbm is not None:
+            sensitivity[name] = float(cfg.sensitivities_dbm[k % len(cfg.sensitivities_dbm)])
+            if cfg.radio_offsets_in_toml:
+                member["sensitivity_dbm"] = round(sensitivity[name], 3)
         members.append(member)
     say("beacons")
     rssmap = cached_rssmap(fp)
     beacons = simulate_beacons(tracks, fp, rssmap, rng, tx_power_dbm=cfg.tx_power_dbm, sigma_db=cfg.sigma_db, period_s=cfg.period_s,
                                tx_offset_db={n: v[0] for n, v in radio.items()} or None,
-                               rx_offset_db={n: v[1] for n, v in radio.items()} or None)
+                               rx_offset_db={n: v[1] for n, v in radio.items()} or None,
+                               sensitivity_dbm=sensitivity or SENSITIVITY_DBM)
     truth = TruthLog(np.concatenate(truth_t), np.array(truth_m, dtype=object), np.concatenate(truth_xy))
     atomic_write_text(folder / "beacons.csv", beacons_csv_text(beacons))
     atomic_write_text(folder / "truth.csv", truth_csv_text(truth))

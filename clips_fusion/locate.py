@@ -39,8 +39,8 @@ import numpy as np
 from pdr.displacement import Displacement, WalkedPath
 
 from .metrics import positioning_error_m
-from .radio import RadioOffsets, estimate_radio_offsets, pathloss_of_beacons_db
-from .scenario import BeaconRound, Scenario, TruthLog, group_rounds, radio_calibration
+from .radio import RadioOffsets, estimate_radio_offsets, estimate_sensitivity_dbm, pathloss_of_beacons_db
+from .scenario import BeaconRound, Scenario, TruthLog, group_rounds, radio_calibration, round_starts
 
 EVENT_DISPLACEMENT = 0  # at equal times displacements are applied before the round
 EVENT_ROUND = 1
@@ -957,10 +957,12 @@ def smoothed_positions(smoothed: Mapping[str, object], max_spread_m: float = FIT
 
 
 def with_radio_offsets(scenario: Scenario, radio: RadioOffsets) -> Scenario:
-    """``scenario`` with each member's ``tx_offset_db`` / ``rx_offset_db`` set to ``radio``'s (the
-    members it has no offsets for keep theirs)."""
+    """``scenario`` with each member's ``tx_offset_db`` / ``rx_offset_db`` and ``sensitivity_dbm`` set
+    to ``radio``'s (the members it has no fit for keep theirs)."""
+    sens = {m: f.sensitivity_dbm for m, f in radio.sensitivity_dbm.items()}
     members = tuple(replace(m, tx_offset_db=radio.tx_offset_db.get(m.name, m.tx_offset_db),
-                            rx_offset_db=radio.rx_offset_db.get(m.name, m.rx_offset_db)) for m in scenario.spec.members)
+                            rx_offset_db=radio.rx_offset_db.get(m.name, m.rx_offset_db),
+                            sensitivity_dbm=sens.get(m.name, m.sensitivity_dbm)) for m in scenario.spec.members)
     return replace(scenario, spec=replace(scenario.spec, members=members))
 
 
@@ -1006,8 +1008,56 @@ def radio_offsets_at(scenario: Scenario, rssmap, position_at) -> RadioOffsets | 
         return None
     tx = {m: fit.tx_offset_db[m] + (tx_cfg or {}).get(m, 0.0) for m in fit.tx_offset_db}
     rx = {m: fit.rx_offset_db[m] + (rx_cfg or {}).get(m, 0.0) for m in fit.rx_offset_db}
+    expected, heard, receiver = link_rounds(scenario, rssmap, position_at,
+                                            {**(tx_cfg or {}), **tx}, {**(rx_cfg or {}), **rx})
+    sigma_db = float(np.clip(fit.rms_residual_db, 2.0, 10.0))
+    sens = estimate_sensitivity_dbm(expected, heard, receiver, sigma_db)
     return RadioOffsets(MappingProxyType(tx), MappingProxyType(rx), fit.n_beacons, fit.rms_residual_db,
-                        fit.largest_link_db() if link_max_db else None)
+                        fit.largest_link_db() if (tx_cfg or rx_cfg) else None, MappingProxyType(sens),
+                        MappingProxyType({n: spec.receiver_sensitivity_dbm(n) for n in spec.member_names}))
+
+
+def link_rounds(scenario: Scenario, rssmap, position_at, tx_offset_db: Mapping[str, float],
+                rx_offset_db: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The link-rounds the engines read, with what each receiver would have reported at the known
+    positions: ``(expected_rssi_dbm, heard, receiver)``, one row per round and pair (receiver ``i``
+    listening, as it heard someone in the round; sender ``j`` sending, as someone heard it), with
+    ``r̂ = P_tx + T_j + G_i − L(x_i, x_j)`` at the round's time (NaN where a position is unknown) and
+    whether ``i`` heard ``j`` (:func:`clips_fusion.radio.estimate_sensitivity_dbm`)."""
+    b, spec, fp = scenario.beacons, scenario.spec, scenario.floorplan
+    if b is None or len(b) == 0:
+        return np.zeros(0), np.zeros(0, bool), np.zeros(0, object)
+    starts = round_starts(b.t_s, spec.round_s)
+    ends = np.r_[starts[1:], len(b)]
+    t_round = b.t_s[ends - 1]
+    names = sorted(set(b.receiver.tolist()) | set(b.sender.tolist()))
+    cell = {}
+    for m in names:
+        xy = np.asarray(position_at(m, t_round), float)
+        c = np.full(len(t_round), -1, np.int64)
+        ok = np.isfinite(xy).all(axis=1)
+        c[ok] = fp.cell_index_at_xy(xy[ok])
+        cell[m] = c
+    rows_k, rows_i, rows_j, rows_h = [], [], [], []
+    for k, (lo, hi) in enumerate(zip(starts, ends)):
+        rr, ss = b.receiver[lo:hi], b.sender[lo:hi]
+        pairs = set(zip(rr.tolist(), ss.tolist()))
+        for i in sorted(set(rr.tolist())):
+            for j in sorted(set(ss.tolist())):
+                if i != j:
+                    rows_k.append(k)
+                    rows_i.append(i)
+                    rows_j.append(j)
+                    rows_h.append((i, j) in pairs)
+    k = np.asarray(rows_k, np.int64)
+    ci = np.array([cell[i][kk] for i, kk in zip(rows_i, rows_k)], np.int64).reshape(-1)
+    cj = np.array([cell[j][kk] for j, kk in zip(rows_j, rows_k)], np.int64).reshape(-1)
+    expected = np.full(k.size, np.nan)
+    known = (ci >= 0) & (cj >= 0)
+    if known.any():
+        offset = np.array([float(tx_offset_db.get(j, 0.0)) + float(rx_offset_db.get(i, 0.0)) for i, j in zip(rows_i, rows_j)])
+        expected[known] = spec.tx_power_dbm + offset[known] - np.asarray(rssmap.pathloss_db(ci[known], cj[known]), float)
+    return expected, np.asarray(rows_h, bool), np.asarray(rows_i, object)
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -1086,10 +1136,13 @@ def summary_json(result: LocateResult, scenario_name: str = "") -> dict:
 def radio_json(radio: RadioOffsets) -> dict:
     """Fitted radio offsets for summary.json: per member ``tx_offset_db`` and ``rx_offset_db`` (the
     values for its [[members]] table; the data fix them up to one constant added to every T and
-    taken from every G) and ``phone_db`` (their sum), with the beacons used and the RMS residual."""
+    taken from every G) and ``phone_db`` (their sum), with the beacons used and the RMS residual;
+    where fitted, the receiver's ``sensitivity_dbm`` and ``lapse`` (:class:`~clips_fusion.radio.SensitivityFit`)."""
     return {
         "members": {m: {"tx_offset_db": round(radio.tx_offset_db[m], 2), "rx_offset_db": round(radio.rx_offset_db[m], 2),
-                        "phone_db": round(radio.phone_db(m), 2), "n_beacons": radio.n_beacons[m]}
+                        "phone_db": round(radio.phone_db(m), 2), "n_beacons": radio.n_beacons[m],
+                        **({"sensitivity_dbm": round(radio.sensitivity_dbm[m].sensitivity_dbm, 1),
+                            "lapse": round(radio.sensitivity_dbm[m].lapse, 3)} if m in radio.sensitivity_dbm else {})}
                     for m in sorted(radio.tx_offset_db)},
         "rms_residual_db": round(radio.rms_residual_db, 2),
     }

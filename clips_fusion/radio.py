@@ -12,9 +12,14 @@ reports ``G_i`` dB more than it received),
 so ``m(i ← j) = P_tx + T_j + G_i − rssi`` is the path loss again (:func:`pathloss_of_beacons_db`).
 Only the sums ``T_j + G_i`` matter: offsets ``(T + c, G − c)`` describe the same radios.
 
-A beacon is heard while ``rssi ≥ S`` (the sensitivity), i.e. while ``m ≤ m_max + T_j + G_i`` with
-``m_max = P_tx − S``: each link has its own censoring threshold (:func:`link_max_pathloss_db`), and
-:class:`Unheard` carries it into the engines' censored likelihood.
+A beacon is heard while ``rssi ≥ S_i`` (receiver ``i``'s sensitivity, on the RSSI it reports), i.e.
+while ``m ≤ m_max,i + T_j + G_i`` with ``m_max,i = P_tx − S_i``: each link has its own censoring
+threshold (:func:`link_max_pathloss_db`), and :class:`Unheard` carries it into the engines' censored
+likelihood.  Receivers differ here too (chipsets, antennas, cases): one that reports nothing below
+−88 dBm while the scenario assumes −95 leaves out beacons whose path loss lay 7 dB *below* the
+assumed threshold, and each of them would be read as a team mate farther away than it was.
+:func:`estimate_sensitivity_dbm` fits every receiver's ``S_i`` from the beacons it heard and missed
+between known positions.
 
 :func:`estimate_radio_offsets` fits ``T`` and ``G`` by least squares from beacons whose senders'
 and receivers' positions are known (a rehearsal with ground truth, or the team's smoothed tracks):
@@ -23,15 +28,17 @@ the residuals ``rssi − (P_tx − L)`` are ``T_j + G_i + n``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
 
 REPORT_LINK_DB = 3.0  # clips locate names the phones' offsets when a link reads this far from the model
 
-__all__ = ["REPORT_LINK_DB", "RadioOffsets", "Unheard", "estimate_radio_offsets", "estimate_radio_offsets_reference",
-           "link_max_pathloss_db", "pathloss_of_beacons_db"]
+REPORT_SENSITIVITY_DB = 2.0  # clips locate names a receiver whose fitted sensitivity is this far from the configured one
+
+__all__ = ["REPORT_LINK_DB", "REPORT_SENSITIVITY_DB", "RadioOffsets", "SensitivityFit", "Unheard", "estimate_radio_offsets",
+           "estimate_radio_offsets_reference", "estimate_sensitivity_dbm", "link_max_pathloss_db", "pathloss_of_beacons_db"]
 
 
 def pathloss_of_beacons_db(rssi_dbm: np.ndarray, sender: Sequence[str], receiver: Sequence[str], tx_power_dbm: float,
@@ -45,16 +52,22 @@ def pathloss_of_beacons_db(rssi_dbm: np.ndarray, sender: Sequence[str], receiver
     return pl
 
 
-def link_max_pathloss_db(max_pathloss_db: float, names: Sequence[str], tx_offset_db: Mapping[str, float] | None = None,
+def link_max_pathloss_db(max_pathloss_db: float | Mapping[str, float], names: Sequence[str],
+                         tx_offset_db: Mapping[str, float] | None = None,
                          rx_offset_db: Mapping[str, float] | None = None) -> dict[tuple[str, str], float]:
-    """Every link's censoring threshold ``(receiver i, sender j) -> m_max + T_j + G_i``.
+    """Every link's censoring threshold ``(receiver i, sender j) -> m_max,i + T_j + G_i``.
 
-    Receiver ``i`` hears sender ``j`` while the RSSI it reports reaches the sensitivity, i.e. while
-    ``m(i ← j) ≤ m_max + T_j + G_i`` with ``m_max = P_tx − sensitivity``: a beacon not heard says the
-    path loss was above that (the engines' censored likelihood, with :class:`Unheard`)."""
+    Receiver ``i`` hears sender ``j`` while the RSSI it reports reaches its sensitivity ``S_i``, i.e.
+    while ``m(i ← j) ≤ m_max,i + T_j + G_i`` with ``m_max,i = P_tx − S_i``: a beacon not heard says the
+    path loss was above that (the engines' censored likelihood, with :class:`Unheard`).
+    ``max_pathloss_db`` is one ``m_max`` for every receiver or a mapping receiver -> ``m_max,i``."""
     tx = {n: float((tx_offset_db or {}).get(n, 0.0)) for n in names}
     rx = {n: float((rx_offset_db or {}).get(n, 0.0)) for n in names}
-    return {(i, j): float(max_pathloss_db) + tx[j] + rx[i] for i in names for j in names if i != j}
+    if isinstance(max_pathloss_db, Mapping):
+        m_max = {n: float(max_pathloss_db[n]) for n in names}
+    else:
+        m_max = {n: float(max_pathloss_db) for n in names}
+    return {(i, j): m_max[i] + tx[j] + rx[i] for i in names for j in names if i != j}
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,13 +84,24 @@ class RadioOffsets:
     the two is the one of least norm); ``n_beacons`` per member (sent + received, used);
     ``rms_residual_db`` after the fit (σ of the shadowing plus the map's error);
     ``beyond_configured_db``: when the offsets include ones the scenario set, the largest link's
-    part the fit found on top of them (None: nothing was set)."""
+    part the fit found on top of them (None: nothing was set); ``sensitivity_dbm``: the receivers
+    whose sensitivity :func:`estimate_sensitivity_dbm` could fit, and ``configured_sensitivity_dbm``
+    what the scenario assumed for every receiver."""
 
     tx_offset_db: Mapping[str, float]
     rx_offset_db: Mapping[str, float]
     n_beacons: Mapping[str, int]
     rms_residual_db: float
     beyond_configured_db: float | None = None
+    sensitivity_dbm: Mapping[str, "SensitivityFit"] = field(default_factory=dict)
+    configured_sensitivity_dbm: Mapping[str, float] = field(default_factory=dict)
+
+    def receivers_apart(self, tolerance_db: float = REPORT_SENSITIVITY_DB) -> dict[str, float]:
+        """The receivers whose fitted sensitivity is more than ``tolerance_db`` from the configured
+        one: name -> fitted ``S_i`` (dBm)."""
+        return {m: f.sensitivity_dbm for m, f in sorted(self.sensitivity_dbm.items())
+                if m in self.configured_sensitivity_dbm
+                and abs(f.sensitivity_dbm - self.configured_sensitivity_dbm[m]) > tolerance_db}
 
     def link_db(self, receiver: str, sender: str) -> float:
         return float(self.tx_offset_db[sender] + self.rx_offset_db[receiver])
@@ -167,3 +191,92 @@ def estimate_radio_offsets_reference(residual_db, sender_idx, receiver_idx, n) -
         A[r, j] += 1.0
         A[r, n + i] += 1.0
     return np.linalg.lstsq(A, np.asarray(residual_db, float), rcond=None)[0]
+
+
+@dataclass(frozen=True)
+class SensitivityFit:
+    """One receiver's fitted sensitivity ``S_i`` (dBm, on the RSSI it reports), the lapse ``λ`` (the
+    share of beacons it missed whatever their strength: collisions, scans that were busy) and the
+    link-rounds near its threshold the fit rests on (within 3 σ of ``S_i``, heard and missed)."""
+
+    sensitivity_dbm: float
+    lapse: float
+    n_heard: int
+    n_missed: int
+
+
+def _sensitivity_nll(s_dbm: float, lapse: float, expected, heard, sigma_db: float) -> float:
+    from scipy.special import log_ndtr
+
+    z = (expected - s_dbm) / sigma_db
+    p_heard_log = np.log1p(-lapse) + log_ndtr(z)
+    p_missed = lapse + (1.0 - lapse) * np.exp(log_ndtr(-z))
+    return float(-(p_heard_log[heard].sum() + np.log(p_missed[~heard]).sum()))
+
+
+def estimate_sensitivity_dbm(expected_rssi_dbm: np.ndarray, heard: np.ndarray, receiver: Sequence[str], sigma_db: float,
+                             *, min_heard: int = 30, min_missed: int = 30,
+                             max_lapse: float = 0.5) -> dict[str, SensitivityFit]:
+    """Every receiver's sensitivity from the beacons it heard and missed between known positions.
+
+    A beacon is heard while the RSSI its receiver reports, ``r̂ − n`` with ``n ~ N(0, σ²)``, reaches
+    the sensitivity ``S_i``; besides, a fraction ``λ`` of beacons is lost whatever their strength.
+    So, a probit with a lapse rate,
+
+        P(heard) = (1 − λ) Φ((r̂ − S_i) / σ),
+
+    fitted per receiver by maximum likelihood over ``(S_i, λ)`` (a 0.5 dB grid of ``S_i``, ``λ``
+    profiled on it, then a bounded refinement).
+
+    Parameters
+    ----------
+    expected_rssi_dbm : (k,) ``r̂ = P_tx + T_j + G_i − L(x_i, x_j)``, what receiver ``i`` would report
+        of sender ``j``'s beacon in a round, at their known positions (NaN: not used)
+    heard : (k,) bool, whether it heard it (a link-round: sender ``j`` sent in the round, as a team
+        mate heard it, and receiver ``i`` listened, as it heard someone)
+    receiver : (k,) the receiver of each link-round
+    sigma_db : σ, the shadowing (the radio fit's RMS residual)
+    min_heard, min_missed : a receiver is fitted only when at least this many link-rounds heard and
+        missed lie within 3 σ of its fitted ``S_i``; one that was never near its range's end says
+        nothing of it
+
+    Returns a mapping receiver -> :class:`SensitivityFit` (receivers not fitted are absent).
+    """
+    from scipy.optimize import minimize
+
+    r = np.asarray(expected_rssi_dbm, float)
+    h = np.asarray(heard, bool)
+    rcv = np.asarray(receiver, object)
+    if not (r.shape == h.shape == rcv.shape):
+        raise ValueError(f"expected_rssi_dbm, heard and receiver must have one shape, got {r.shape}, {h.shape}, {rcv.shape}")
+    if not (np.isfinite(sigma_db) and sigma_db > 0):
+        raise ValueError(f"sigma_db = {sigma_db!r} must be a positive number of dB")
+    if not (0.0 <= max_lapse < 1.0):
+        raise ValueError(f"max_lapse = {max_lapse!r} must be in [0, 1)")
+    out: dict[str, SensitivityFit] = {}
+    ok = np.isfinite(r)
+    for name in sorted(set(rcv[ok].astype(str).tolist())):
+        sel = ok & (rcv.astype(str) == name)
+        e, hh = r[sel], h[sel]
+        if hh.sum() < min_heard or (~hh).sum() < min_missed:
+            continue
+        grid = np.arange(np.floor(e.min()) - 3 * sigma_db, np.ceil(e.max()) + 3 * sigma_db + 0.5, 0.5)
+        grid = grid[(grid >= -150.0) & (grid <= 30.0)]
+        best = None
+        for s0 in grid:
+            strong = e > s0 + 3 * sigma_db  # λ profiled: the share missed where the threshold does not bite
+            lam = float(np.clip((~hh[strong]).mean() if strong.any() else 0.0, 1e-4, max_lapse))
+            nll = _sensitivity_nll(s0, lam, e, hh, sigma_db)
+            if best is None or nll < best[0]:
+                best = (nll, s0, lam)
+        if best is None:
+            continue
+        _, s0, lam0 = best
+        res = minimize(lambda x: _sensitivity_nll(x[0], x[1], e, hh, sigma_db), x0=[s0, lam0], method="L-BFGS-B",
+                       bounds=[(s0 - 1.0, s0 + 1.0), (1e-4, max_lapse)])
+        s_hat, lam_hat = (float(res.x[0]), float(res.x[1])) if res.success else (float(s0), lam0)
+        near = np.abs(e - s_hat) <= 3 * sigma_db
+        n_h, n_m = int((hh & near).sum()), int((~hh & near).sum())
+        if n_h >= min_heard and n_m >= min_missed:
+            out[name] = SensitivityFit(s_hat, lam_hat, n_h, n_m)
+    return out

@@ -31,6 +31,8 @@ A scenario folder holds a ``scenario.toml`` and the files it names (paths relati
     tx_offset_db = 3.0                        # optional: this phone transmits 3 dB above tx_power_dbm
     rx_offset_db = -4.0                       # optional: its receiver reads RSSI 4 dB low (both: a
                                               # calibration of the phone model, default 0)
+    sensitivity_dbm = -90.0                   # optional: this phone reports no beacon below -90 dBm
+                                              # (default: the scenario's sensitivity_dbm)
 
     [[members]]                               # a member with consecutive recordings (one mission
     name = "m2"                               # logged in several files): a list of recordings and
@@ -83,7 +85,7 @@ MAX_MEMBER_NAME = 64  # characters: a member's name is in file names (candidates
 TOP_KEYS = ("name", "floorplan", "cell_m", "tx_power_dbm", "alpha_db", "beacons", "truth", "members", "round_s", "rssmap",
             "description", "sensitivity_dbm", "pixel_m", "width_m")
 MEMBER_KEYS = ("name", "recording", "offset_s", "profile", "height_m", "sex", "format", "start_xy_m", "columns", "units",
-               "tx_offset_db", "rx_offset_db")
+               "tx_offset_db", "rx_offset_db", "sensitivity_dbm")
 MAX_RADIO_OFFSET_DB = 30.0  # |tx_offset_db|, |rx_offset_db|: phone models differ by up to ~10-15 dB
 BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
 TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
@@ -115,6 +117,7 @@ class MemberSpec:
     refused_keys: tuple[str, ...] = ()
     tx_offset_db: float = 0.0  # the phone transmits this many dB above the scenario's tx_power_dbm
     rx_offset_db: float = 0.0  # its receiver reports RSSI this many dB above what it received
+    sensitivity_dbm: float | None = None  # the weakest RSSI its receiver reports (None: the scenario's)
 
     @property
     def segments(self) -> tuple[tuple[Path, float], ...]:
@@ -148,6 +151,13 @@ class ScenarioSpec:
     def floorplan_options(self) -> dict:
         """Scale options of an image floor plan for :func:`clips_fusion.floorplan.load_floorplan` ({} if none)."""
         return {k: v for k, v in (("pixel_m", self.pixel_m), ("width_m", self.width_m)) if v is not None}
+
+    def receiver_sensitivity_dbm(self, member: str) -> float:
+        """The weakest RSSI ``member``'s receiver reports: its [[members]] ``sensitivity_dbm``, else the scenario's."""
+        for m in self.members:
+            if m.name == member and m.sensitivity_dbm is not None:
+                return float(m.sensitivity_dbm)
+        return float(self.sensitivity_dbm)
 
     @property
     def member_names(self) -> tuple[str, ...]:
@@ -603,6 +613,9 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
             radio = [_num(m.get(k, 0.0), k, where, problems, path, line, lo=-MAX_RADIO_OFFSET_DB, hi=MAX_RADIO_OFFSET_DB)
                      for k in ("tx_offset_db", "rx_offset_db")]
             radio = [0.0 if v is None else v for v in radio]
+            sensitivity_m = m.get("sensitivity_dbm")
+            if sensitivity_m is not None:
+                sensitivity_m = _num(sensitivity_m, "sensitivity_dbm", where, problems, path, line, lo=-150.0, hi=0.0)
             start = m.get("start_xy_m")
             if start is not None:
                 ok = (isinstance(start, list) and len(start) == 2
@@ -614,7 +627,7 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
                     start = None
             if mname is not None and rec is not None and offset is not None:
                 members.append(MemberSpec(mname, rec, offset, profile, height, sex, fmt, parts, start, columns, units,
-                                          refused, *radio))
+                                          refused, *radio, sensitivity_m))
         owners: dict[Path, list[str]] = {}
         for mem in members:
             for rpath, _ in mem.segments:
@@ -832,6 +845,35 @@ def check_beacon_members(beacons: BeaconLog, member_names: Sequence[str], path=N
     return problems.items
 
 
+def check_beacons_below_sensitivity(beacons: BeaconLog, sensitivity_dbm: Mapping[str, float],
+                                    tx_power_dbm: float, margin_db: float = 1.0) -> list[str]:
+    """Warnings for receivers that report beacons weaker than their sensitivity (``sensitivity_dbm``:
+    receiver -> dBm).  The engines read a beacon a receiver missed as a path loss above
+    ``P_tx − S`` (:mod:`clips_fusion.radio`); a receiver that hears further than that makes that
+    reading too weak, so say what to set.  Beacons less than ``margin_db`` below are let pass (RSSI is
+    reported in whole dB)."""
+    if len(beacons) == 0:
+        return []
+    items = []
+    rcv = beacons.receiver.astype(str)
+    for name in sorted(set(rcv.tolist())):
+        if name not in sensitivity_dbm:
+            continue
+        s_i = float(sensitivity_dbm[name])
+        v = beacons.rssi_dbm[rcv == name]
+        below = v < s_i - margin_db
+        if below.any():
+            items.append((name, int(below.sum()), float(v.min()), s_i))
+    if not items:
+        return []
+    each = ", ".join(f"{n} ({k} beacon(s) down to {lo:g} dBm, below its {s_i:g})" for n, k, lo, s_i in items)
+    lowest = min(lo for _, _, lo, _ in items)
+    return [f"receivers report beacons weaker than their sensitivity: {each}; a beacon a receiver missed is read as a path "
+            f"loss above tx_power_dbm - sensitivity_dbm ({tx_power_dbm - items[0][3]:g} dB for {items[0][0]}), too near for "
+            f"a phone that hears further; set sensitivity_dbm in their [[members]] tables to their weakest beacon (or the "
+            f"scenario's sensitivity_dbm = {np.floor(lowest):g})"]
+
+
 def _overlap(a: tuple[float, float], b: tuple[float, float]) -> float:
     return min(a[1], b[1]) - max(a[0], b[0])
 
@@ -1011,13 +1053,18 @@ def round_starts(t_s: np.ndarray, round_s: float) -> np.ndarray:
 
 def radio_calibration(spec: "ScenarioSpec") -> tuple[dict[str, float] | None, dict[str, float] | None, dict | None]:
     """The members' ``tx_offset_db`` and ``rx_offset_db`` and every link's censoring threshold
-    (:func:`clips_fusion.radio.link_max_pathloss_db`), or ``(None, None, None)`` when every phone is
-    at 0 dB."""
+    (:func:`clips_fusion.radio.link_max_pathloss_db`, each receiver's ``m_max = P_tx − S_i`` from its
+    own ``sensitivity_dbm``), or ``(None, None, None)`` when every phone is at 0 dB and hears to the
+    scenario's sensitivity."""
     tx = {m.name: m.tx_offset_db for m in spec.members}
     rx = {m.name: m.rx_offset_db for m in spec.members}
-    if not any(tx.values()) and not any(rx.values()):
+    own = {m.name: m.sensitivity_dbm for m in spec.members
+           if m.sensitivity_dbm is not None and m.sensitivity_dbm != spec.sensitivity_dbm}
+    if not any(tx.values()) and not any(rx.values()) and not own:
         return None, None, None
-    return tx, rx, link_max_pathloss_db(spec.tx_power_dbm - spec.sensitivity_dbm, spec.member_names, tx, rx)
+    m_max = {n: spec.tx_power_dbm - spec.receiver_sensitivity_dbm(n) for n in spec.member_names}
+    return (tx if any(tx.values()) else None, rx if any(rx.values()) else None,
+            link_max_pathloss_db(m_max, spec.member_names, tx, rx))
 
 
 def group_rounds(beacons: BeaconLog, tx_power_dbm: float, round_s: float = 1.0, *,
@@ -1267,6 +1314,9 @@ def load_scenario(
         problems.extend(items)
         if beacons is not None and all_members:  # (a member table with a problem would make its rows look foreign)
             problems.extend(check_beacon_members(beacons, spec.member_names, spec.beacons))
+            for text in check_beacons_below_sensitivity(
+                    beacons, {n: spec.receiver_sensitivity_dbm(n) for n in spec.member_names}, spec.tx_power_dbm):
+                warn(text, spec.beacons)
     truth = None
     if spec.truth is not None and not missing(spec.truth, "truth", _line_of(text, "truth")):
         truth, items = parse_truth_csv(_read_csv_text(spec.truth, "truth", problems, toml, _line_of(text, "truth")), spec.truth)

@@ -238,11 +238,26 @@ def format_radio(radio, members=()) -> str:
     off = radio.beyond_configured_db if set_ else radio.largest_link_db()
     with_set = " with the offsets scenario.toml sets" if set_ else ""
     if off <= REPORT_LINK_DB:
-        return f"radios (from the truth): every link within {REPORT_LINK_DB:g} dB of the path-loss model{with_set}"
-    return (f"radios (from the truth): the phones read apart{with_set} ({format_phones(radio, members)}: transmit + receive "
-            f"offset against the path-loss model; links up to {off:.1f} dB off read as nearer or farther); for missions "
-            "with these phones, set tx_offset_db / rx_offset_db in their [[members]] tables to these "
-            "(summary.json: radio_offsets_from_truth)")
+        text = f"radios (from the truth): every link within {REPORT_LINK_DB:g} dB of the path-loss model{with_set}"
+    else:
+        text = (f"radios (from the truth): the phones read apart{with_set} ({format_phones(radio, members)}: transmit + "
+                f"receive offset against the path-loss model; links up to {off:.1f} dB off read as nearer or farther); for "
+                "missions with these phones, set tx_offset_db / rx_offset_db in their [[members]] tables to these "
+                "(summary.json: radio_offsets_from_truth)")
+    return text + format_receivers(radio)
+
+
+def format_receivers(radio) -> str:
+    """``; receivers: bo hears down to -88.6 dBm, not -95 (...)``: the receivers whose fitted
+    sensitivity (clips_fusion.radio.estimate_sensitivity_dbm) is off the configured one ('' if none)."""
+    from clips_fusion.radio import REPORT_SENSITIVITY_DB
+
+    apart = radio.receivers_apart()
+    if not apart:
+        return ""
+    each = ", ".join(f"{m} hears down to {s:.1f} dBm, not {radio.configured_sensitivity_dbm[m]:g}" for m, s in apart.items())
+    return (f"; receivers more than {REPORT_SENSITIVITY_DB:g} dB off their sensitivity: {each} (a missed beacon is read "
+            "as a team mate beyond the receiver's range: set sensitivity_dbm in their [[members]] tables to these)")
 
 
 def locate_to(scenario, out: Path, args, settings, command: str, quiet: bool = False):
