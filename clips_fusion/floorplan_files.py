@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -240,9 +241,15 @@ def load_image_floorplan(
     if not 0 < dark_threshold < 1:
         raise ValueError(f"dark_threshold = {dark_threshold!r} must be between 0 and 1 (exclusive)")
     try:
-        with Image.open(path) as im:
-            im.load()
-            wall_px, outside_px = _image_masks(im, dark_threshold)
+        with warnings.catch_warnings(record=True) as bombs:  # PIL's "could be decompression bomb DOS attack"
+            warnings.simplefilter("always", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                im.load()
+                wall_px, outside_px = _image_masks(im, dark_threshold)
+        if any(issubclass(b.category, Image.DecompressionBombWarning) for b in bombs):
+            mpx = wall_px.size / 1e6
+            warn(f"the image is {mpx:.0f} Mpx, large for a floor plan (reading it takes ~{mpx * 5 / 1000:.1f} GB); "
+                 "downscale it (and give the matching --pixel-m / --width-m) to save time and memory", path)
     except Image.DecompressionBombError:
         raise FloorplanError(
             f"the image is too large to read safely (more than {2 * (Image.MAX_IMAGE_PIXELS or 0):,} pixels); "
@@ -285,11 +292,11 @@ def load_image_floorplan(
                  f"dark walls would give {n_dark}); invert the image if its walls are the dark lines", path)
             grid = inverted
     if not (grid == ACCESSIBLE).any():
-        raise FloorplanError(
-            "no enclosed free space found: walls must be dark lines on a light background and the building closed "
-            "(a gap in the outer wall lets the outside in); check dark_threshold and the scale",
-            path,
-        )
+        why = ("no pixel is dark enough to be a wall (walls are read below half-grey): draw the walls darker"
+               if not wall_px.any() else
+               "walls must be dark lines on a light background and the building closed (a gap in the outer wall lets "
+               "the outside in); check the scale too")
+        raise FloorplanError(f"no enclosed free space found: {why}", path)
     return FloorPlan(grid, cell_m=cell_m, name=path.stem)
 
 

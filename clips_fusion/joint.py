@@ -346,8 +346,8 @@ class JointParams:
             raise ValueError(f"branch_sigma_deg = {self.branch_sigma_deg!r} must be > 0 degrees")
         if self.branch_jitter_m is not None and not (math.isfinite(self.branch_jitter_m) and 0 <= self.branch_jitter_m <= 10):
             raise ValueError(f"branch_jitter_m = {self.branch_jitter_m!r} must be in [0, 10] m or None (one cell)")
-        if self.start_spacing_m is not None and not (math.isfinite(self.start_spacing_m) and self.start_spacing_m > 0):
-            raise ValueError(f"start_spacing_m = {self.start_spacing_m!r} must be a positive number of metres or None")
+        if self.start_spacing_m is not None and not (math.isfinite(self.start_spacing_m) and 0 < self.start_spacing_m <= 100):
+            raise ValueError(f"start_spacing_m = {self.start_spacing_m!r} must be in (0, 100] m or None")
         if self.merge_duplicates_m is not None and not (math.isfinite(self.merge_duplicates_m) and 0 < self.merge_duplicates_m <= 10):
             raise ValueError(f"merge_duplicates_m = {self.merge_duplicates_m!r} must be in (0, 10] m or None (no merging)")
         if not (math.isfinite(self.branch_parents_factor) and 1 <= self.branch_parents_factor <= 10):

@@ -254,8 +254,8 @@ class MemberSummary:
     ``distance_to_converge_m`` is measured where the member converged for good (stayed converged
     to the end); ``distance_to_first_convergence_m`` where it first converged at all.
     ``final_error_m`` is the error at the last estimate the truth covers, if that is at most
-    :data:`FINAL_TRUTH_GAP_S` before the member's last estimate (truth logs often end a moment
-    before the recording does); else None.  ``median_smoothed_error_m``: the median error of the
+    :data:`FINAL_TRUTH_GAP_S` before the member's last row (truth logs often end a moment
+    before the recording does); else None, and None when the member has no estimate at the end.  ``median_smoothed_error_m``: the median error of the
     smoothed track (:attr:`LocateResult.smoothed`) over the rounds the truth covers, the whole walk
     (the joint engine only).
     """
@@ -666,7 +666,7 @@ def summarize_member(timeline: MemberTimeline, truth: TruthLog | None, walked_m:
     err = position_errors_m(timeline, truth)
     final_err = med_after = None
     known = np.flatnonzero(np.isfinite(err))
-    if known.size and timeline.t_s[-1] - timeline.t_s[known[-1]] <= FINAL_TRUTH_GAP_S:
+    if final_xy is not None and known.size and timeline.t_s[-1] - timeline.t_s[known[-1]] <= FINAL_TRUTH_GAP_S:
         final_err = float(err[known[-1]])
     if k is not None:
         after = err[k:]

@@ -669,6 +669,24 @@ def default_cache_dir() -> Path:
     return Path(base) / "clips" / "rssmap"
 
 
+def map_floorplan_mismatch(meta: dict, cell_rc, floorplan) -> str | None:
+    """Why a map of `clips rssmap` (its ``meta`` and ``cell_rc``) is not the map of ``floorplan``, or
+    None: another cell size (the same count of cells can come from another cell size and plan), grid,
+    or other accessible cells.  A 1 m map read as a 2 m plan's gave median errors of 1.7-8.1 m
+    against 0.6-1.3 m, with no word."""
+    cell = meta.get("cell_m")
+    if cell is not None and abs(float(cell) - float(floorplan.cell_m)) > 1e-9 * max(1.0, float(cell)):
+        return (f"the RSS map was built at {float(cell):g} m cells, the floor plan is read at {floorplan.cell_m:g} m; "
+                f"build it again at this cell size (clips rssmap FLOORPLAN --cell-m {floorplan.cell_m:g})")
+    shape = meta.get("grid_shape")
+    if shape is not None and tuple(int(v) for v in shape) != tuple(floorplan.grid.shape):
+        return (f"the RSS map's grid is {tuple(int(v) for v in shape)} cells, the floor plan's {tuple(floorplan.grid.shape)}: "
+                "it is another floor plan's map; build it from this one (clips rssmap)")
+    if cell_rc is not None and not np.array_equal(np.asarray(cell_rc).reshape(-1, 2), floorplan.accessible_rc):
+        return "the RSS map's cells are not this floor plan's accessible cells: it is another plan's map; build it from this one (clips rssmap)"
+    return None
+
+
 def cached_rssmap(
     floorplan: FloorPlan,
     model: PathLossModel | None = None,

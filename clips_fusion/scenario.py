@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import difflib
 import io
 import math
 import os
@@ -219,6 +220,7 @@ class TruthLog:
     t_s: np.ndarray
     member: np.ndarray
     xy_m: np.ndarray
+    line: np.ndarray | None = None  # each row's line in truth.csv (None: not from a file)
 
     def __post_init__(self):
         t = np.asarray(self.t_s, dtype=float).reshape(-1)
@@ -227,6 +229,8 @@ class TruthLog:
         if not (xy.shape[0] == mem.shape[0] == t.shape[0]):
             raise ValueError("TruthLog: t_s, member and xy_m must have the same number of rows")
         order = np.lexsort((t, mem.astype(str)))
+        line = None if self.line is None or len(self.line) != len(t) else np.asarray(self.line, np.int64)[order]
+        object.__setattr__(self, "line", line)
         for name, a in (("t_s", t[order]), ("member", mem[order]), ("xy_m", xy[order])):
             a.setflags(write=False)
             object.__setattr__(self, name, a)
@@ -243,17 +247,39 @@ class TruthLog:
         sel = self.member == member
         return self.t_s[sel], self.xy_m[sel]
 
+    def gaps(self, member: str) -> np.ndarray:
+        """``(k, 2)`` the member's truth gaps: consecutive points more than :func:`truth_gap_s` apart
+        (a straight line across one may cross walls: it is not truth)."""
+        tt, _ = self.track(member)
+        if tt.shape[0] < 3:
+            return np.zeros((0, 2))
+        d = np.diff(tt)
+        k = np.flatnonzero(d > truth_gap_s(d))
+        return np.column_stack([tt[k], tt[k + 1]])
+
     def at(self, member: str, t_s) -> np.ndarray:
-        """Truth of ``member`` linearly interpolated at times ``t_s`` -> (..., 2); NaN outside its span."""
+        """Truth of ``member`` linearly interpolated at times ``t_s`` -> (..., 2); NaN outside its span
+        and inside its :meth:`gaps`."""
         t = np.asarray(t_s, dtype=float)
         tt, xy = self.track(member)
         out = np.full(t.shape + (2,), np.nan)
         if tt.shape[0] == 0:
             return out
         inside = (t >= tt[0]) & (t <= tt[-1])
+        for a, b in self.gaps(member):
+            inside &= ~((t > a) & (t < b))
         for k in range(2):
             out[..., k] = np.where(inside, np.interp(t, tt, xy[:, k]), np.nan)
         return out
+
+
+def truth_gap_s(intervals_s: np.ndarray) -> float:
+    """The longest interval between a member's truth points that is still interpolated: 10 × their
+    median interval, at least 5 s (waypoint truth, as ILC's, has points a median 5 s apart along
+    straight legs, so up to 50 s; a track logged at 2 Hz with a hole of 25 s does not say where the
+    walker went, and the straight line across it crossed a courtyard)."""
+    d = np.asarray(intervals_s, float)
+    return max(5.0, 10.0 * float(np.median(d))) if d.size else 5.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -314,8 +340,10 @@ def _raise_if(problems: _Problems, path) -> None:
 
 
 def _line_of(text: str, key: str, occurrence: int = 0) -> int | None:
-    """Best-effort 1-based line of the ``occurrence``-th ``key = ...`` in a TOML text."""
-    pat = re.compile(rf"^[ \t]*{re.escape(key)}[ \t]*=", re.MULTILINE)  # not \s: it would swallow blank lines
+    """Best-effort 1-based line of the ``occurrence``-th ``key = ...`` (or ``[key]`` / ``[[key]]``
+    table header) in a TOML text."""
+    k = re.escape(key)
+    pat = re.compile(rf"^[ \t]*(?:{k}[ \t]*=|\[\[?[ \t]*{k}[ \t]*\]\]?)", re.MULTILINE)  # not \s: it would swallow blank lines
     hits = list(pat.finditer(text))
     if occurrence < len(hits):
         return text.count("\n", 0, hits[occurrence].start()) + 1
@@ -504,7 +532,17 @@ def _parse_scenario_toml(text: str, path, root=None) -> tuple[ScenarioSpec, _Pro
         if "\x00" in value:  # "\u0000" in TOML: no file system takes it
             problems.add(f"{where}{key} = {value!r} holds a NUL character; write the file's path", path, line)
             return None
-        return (root / value).resolve() if not Path(value).is_absolute() else Path(value)
+        if any(ord(c) < 32 for c in value):  # "members\ben.txt": \b is a backspace in TOML's double quotes
+            problems.add(f"{where}{key} = {value!r} holds a control character: in TOML's double quotes a backslash "
+                         "starts an escape (\\b, \\n, \\t...); write the path with / (members/ben.txt) or in single "
+                         "quotes ('members\\ben.txt')", path, line)
+            return None
+        p = (root / value).resolve() if not Path(value).is_absolute() else Path(value)
+        if "\\" in value and os.sep == "/" and not p.exists():  # a scenario written on Windows
+            q = (root / value.replace("\\", "/")).resolve()
+            if q.exists():
+                return q
+        return p
 
     name = doc.get("name", root.resolve().name)
     if not isinstance(name, str):
@@ -782,6 +820,7 @@ def _parse_csv(text: str, path, columns: Sequence[str], problems: _Problems, kin
             continue
         for c in columns:
             out[c].append(vals[c])
+        out.setdefault("_line", []).append(lineno)
     if n_bad > MAX_ROW_PROBLEMS:
         problems.add(f"... and {n_bad - MAX_ROW_PROBLEMS} more bad rows ({n_bad} of {n_rows})", path)
     return out
@@ -821,7 +860,7 @@ def parse_truth_csv(text: str | None, path=None) -> tuple[TruthLog | None, list[
     if cols is None:
         return None, problems.items
     xy = np.column_stack([cols["x_m"], cols["y_m"]]) if cols["t_s"] else np.zeros((0, 2))
-    log = TruthLog(cols["t_s"], np.array(cols["member"], dtype=object), xy)
+    log = TruthLog(cols["t_s"], np.array(cols["member"], dtype=object), xy, np.asarray(cols.get("_line", []), np.int64))
     return log, problems.items
 
 
@@ -837,9 +876,13 @@ def check_beacon_members(beacons: BeaconLog, member_names: Sequence[str], path=N
         for n, c in zip(names, counts):
             n = str(n)
             if n not in known:
+                near = [m for m in member_names if m.casefold() == n.casefold()] or \
+                    difflib.get_close_matches(n, list(member_names), n=1, cutoff=0.75)
                 problems.add(
-                    f"{role} {n!r} ({c} row(s)) is not a member of the scenario; add a [[members]] table named {n!r} "
-                    f"to scenario.toml or remove its rows (members: {', '.join(member_names)})",
+                    f"{role} {n!r} ({c} row(s)) is not a member of the scenario"
+                    + (f": did you mean {near[0]!r}? fix the name in the log or in scenario.toml" if near else
+                       f"; add a [[members]] table named {n!r} to scenario.toml or remove its rows")
+                    + f" (members: {', '.join(member_names)})",
                     path,
                 )
     return problems.items
@@ -872,6 +915,26 @@ def check_beacons_below_sensitivity(beacons: BeaconLog, sensitivity_dbm: Mapping
             f"loss above tx_power_dbm - sensitivity_dbm ({tx_power_dbm - items[0][3]:g} dB for {items[0][0]}), too near for "
             f"a phone that hears further; set sensitivity_dbm in their [[members]] tables to their weakest beacon (or the "
             f"scenario's sensitivity_dbm = {np.floor(lowest):g})"]
+
+
+def drop_implausible_rssi(beacons: BeaconLog, tx_power_dbm: float) -> tuple[BeaconLog, str | None]:
+    """The log without beacons whose RSSI no path could give: exactly 0 dBm (a logger's placeholder
+    for "no value") or above ``tx_power_dbm`` (a negative path loss); and the warning saying so
+    (None when there were none).  Read as real, three such rows in sixty kept two members of a
+    small team from converging."""
+    v = beacons.rssi_dbm
+    bad = (v == 0.0) | (v > tx_power_dbm)
+    if not bad.any():
+        return beacons, None
+    keep = ~bad
+    kept = BeaconLog(beacons.t_s[keep], beacons.receiver[keep], beacons.sender[keep], v[keep])
+    zero, above = int((v == 0.0).sum()), int((v > tx_power_dbm).sum() - ((v == 0.0) & (v > tx_power_dbm)).sum())
+    what = " and ".join(x for x in (f"{zero} at exactly 0 dBm (a placeholder for no value)" if zero else "",
+                                    f"{above} above tx_power_dbm = {tx_power_dbm:g} dBm (a negative path loss)" if above else "")
+                        if x)
+    first = float(beacons.t_s[bad][0])
+    return kept, (f"dropped {int(bad.sum())} beacon(s) whose RSSI no path could give: {what}, the first at t = {_t(first)} s; "
+                  "check the logger's export (or tx_power_dbm in scenario.toml)")
 
 
 def _overlap(a: tuple[float, float], b: tuple[float, float]) -> float:
@@ -994,6 +1057,44 @@ def beacon_spans(beacons: BeaconLog) -> dict[str, tuple[float, float]]:
     return out
 
 
+def check_truth_clock(member_spans_s: Mapping[str, tuple[float, float]], truth: TruthLog,
+                      path=None) -> tuple[list[str], list[str]]:
+    """``(problems, warnings)`` for truth on another clock and truth with holes.
+
+    A member's truth that overlaps none of its recording (scenario clock) would score nothing: a
+    problem, with the shift that would start the truth at the recording's start (or the
+    milliseconds hint of :func:`clock_unit_hint`).  A gap in a member's truth (:meth:`TruthLog.gaps`)
+    is not interpolated, so positions in it are not scored: a warning."""
+    problems, warnings_ = _Problems(), []
+    spans = {n: (float(truth.track(n)[0][0]), float(truth.track(n)[0][-1])) for n in truth.names if n in member_spans_s}
+    apart = {n: s for n, s in spans.items() if _overlap(member_spans_s[n], s) < 0}
+    shifts = [s[0] - member_spans_s[n][0] for n, s in apart.items()]
+    if len(apart) > 1 and len(apart) == len(spans) and max(shifts) - min(shifts) < 2.0:  # one clock for the file
+        problems.add(f"every member's truth is about {np.median(shifts):.3f} s off its recording (e.g. {next(iter(apart))!r}: "
+                     f"truth [{_t(next(iter(apart.values()))[0])}, ...] s, recording [{_t(member_spans_s[next(iter(apart))][0])}, "
+                     f"...] s): no position would be scored; put the truth on the scenario clock (subtract "
+                     f"{np.median(shifts):.3f} s from its t_s)", path)
+        apart = {}
+    if apart:
+        factor = clock_unit_hint({n: member_spans_s[n] for n in apart}, apart)
+        for n, s in apart.items():
+            a = member_spans_s[n]
+            fix = (f"its times look {'1000 times too large' if factor < 1 else '1000 times too small'} (milliseconds "
+                   "against seconds)" if factor is not None else
+                   f"subtracting {s[0] - a[0]:.3f} s from its t_s would start it with the recording")
+            problems.add(f"truth of {n!r} covers scenario time [{_t(s[0])}, {_t(s[1])}] s but its recording covers "
+                         f"[{_t(a[0])}, {_t(a[1])}] s: no position would be scored; put the truth on the scenario clock "
+                         f"({fix})", path)
+    for n in spans:
+        g = truth.gaps(n)
+        if len(g):
+            worst = g[np.argmax(g[:, 1] - g[:, 0])]
+            warnings_.append(f"truth of {n!r} has {len(g)} gap(s) (the longest {worst[1] - worst[0]:.1f} s from t = "
+                             f"{_t(worst[0])} s), far longer than its points' spacing: positions in them are not scored "
+                             "(a straight line across one is not where the walker went)")
+    return problems.items, warnings_
+
+
 def check_truth_accessible(floorplan, truth: TruthLog, path=None) -> list[str]:
     """Problems for truth points the floor plan says nobody can stand on.
 
@@ -1028,7 +1129,7 @@ def check_truth_accessible(floorplan, truth: TruthLog, path=None) -> list[str]:
             f"truth point of {truth.member[k]!r} at t = {_t(truth.t_s[k], '.2f')} s, (x, y) = ({_t(x, '.2f')}, {_t(y, '.2f')}) m lies on an "
             f"inaccessible cell of the floor plan, farther than {floorplan.cell_m:g} m from any accessible cell; "
             "check the floor plan, cell_m and the truth coordinates (x east, y north, metres)",
-            path,
+            path, None if truth.line is None else int(truth.line[k]),
         )
     if far.size > MAX_ROW_PROBLEMS:
         problems.add(f"... and {far.size - MAX_ROW_PROBLEMS} more inaccessible truth points ({far.size} in all)", path)
@@ -1101,10 +1202,11 @@ def group_rounds(beacons: BeaconLog, tx_power_dbm: float, round_s: float = 1.0, 
 # ----------------------------------------------------------------------------- loading
 
 
-def check_rssmap_file(path: Path, n_accessible: int | None = None) -> str | None:
+def check_rssmap_file(path: Path, n_accessible: int | None = None, floorplan=None) -> str | None:
     """Why ``path`` cannot be the scenario's RSS map (None when it can), read from the file's array
     headers only: an ``.npz`` of `clips rssmap` or a ray tracer's ``.npy`` / ``.npz`` (N, N) matrix,
-    with ``n_accessible`` cells when given."""
+    with ``n_accessible`` cells when given; with ``floorplan``, a map of `clips rssmap` must also be
+    of its cell size, grid and cells (:func:`clips_fusion.rssmap.map_floorplan_mismatch`)."""
     import zipfile
 
     from numpy.lib import format as npf
@@ -1122,6 +1224,9 @@ def check_rssmap_file(path: Path, n_accessible: int | None = None) -> str | None
     try:
         if path.suffix.lower() == ".npy":
             with open(path, "rb") as fh:
+                if fh.read(2) == b"PK":
+                    return "is an .npz archive (a zip) named .npy; rename it to .npz"
+                fh.seek(0)
                 shape = shape_of(fh)
             n = shape[0] if len(shape) == 2 and shape[0] == shape[1] else None
         else:
@@ -1130,6 +1235,17 @@ def check_rssmap_file(path: Path, n_accessible: int | None = None) -> str | None
                 if "sorted_db" in names and "diag_db" in names:  # clips rssmap
                     with z.open("diag_db.npy") as fh:
                         n = shape_of(fh)[0]
+                    if floorplan is not None and n == floorplan.n_accessible:
+                        from .rssmap import map_floorplan_mismatch
+
+                        import io
+                        import json
+
+                        meta = json.loads(str(np.load(io.BytesIO(z.read("meta_json.npy"))))) if "meta_json" in names else {}
+                        rc = np.load(io.BytesIO(z.read("cell_rc.npy"))) if "cell_rc" in names else None
+                        why = map_floorplan_mismatch(meta, rc, floorplan)
+                        if why:
+                            return why
                 else:
                     arrays = [nm for nm in names if nm != "cell_rc"]
                     key = "pathloss_db" if "pathloss_db" in names else (arrays[0] if len(arrays) == 1 else None)
@@ -1258,7 +1374,7 @@ def load_scenario(
             problems.add(f"at cell_m = {spec.cell_m:g}, {why}; raise cell_m in scenario.toml (the map shrinks with the "
                          "fourth power of the cell size) or give a smaller floor plan", spec.floorplan)
     if spec.rssmap is not None and not missing(spec.rssmap, "rssmap", _line_of(text, "rssmap")):
-        why = check_rssmap_file(spec.rssmap, floorplan.n_accessible if floorplan is not None else None)
+        why = check_rssmap_file(spec.rssmap, floorplan.n_accessible if floorplan is not None else None, floorplan)
         if why:
             problems.add(why, spec.rssmap)
 
@@ -1314,6 +1430,9 @@ def load_scenario(
         problems.extend(items)
         if beacons is not None and all_members:  # (a member table with a problem would make its rows look foreign)
             problems.extend(check_beacon_members(beacons, spec.member_names, spec.beacons))
+            beacons, note = drop_implausible_rssi(beacons, spec.tx_power_dbm)
+            if note:
+                warn(note, spec.beacons)
             for text in check_beacons_below_sensitivity(
                     beacons, {n: spec.receiver_sensitivity_dbm(n) for n in spec.member_names}, spec.tx_power_dbm):
                 warn(text, spec.beacons)
@@ -1342,6 +1461,21 @@ def load_scenario(
         bspans = beacon_spans(beacons) if beacons is not None else None
         offsets = {m.name: m.offset_s for m in spec.members if not m.parts}
         problems.extend(check_clock_overlap(spans, bspans, toml, beacons_path=spec.beacons, offsets_s=offsets))
+        if truth is not None:
+            items, notes = check_truth_clock(spans, truth, spec.truth)
+            problems.extend(items)
+            for note in notes:
+                warn(note, spec.truth)
+            for i, m in enumerate(spec.members):  # an entry point the scenario's own truth contradicts
+                if m.start_xy_m is None or m.name not in truth.names:
+                    continue
+                tt, xy = truth.track(m.name)
+                at = xy[0] if spans[m.name][0] <= tt[0] else truth.at(m.name, np.array([spans[m.name][0]]))[0]
+                off = float(np.hypot(at[0] - m.start_xy_m[0], at[1] - m.start_xy_m[1])) if np.isfinite(at).all() else 0.0
+                if off > max(5.0, 2.0 * spec.cell_m):
+                    warn(f"members[{i}] ({m.name}): start_xy_m = [{m.start_xy_m[0]:g}, {m.start_xy_m[1]:g}] is {off:.1f} m from "
+                         f"where the truth has it when its recording starts ([{at[0]:.1f}, {at[1]:.1f}]); the member is "
+                         "placed at start_xy_m: fix whichever is wrong", toml, table_lines[i] if i < len(table_lines) else None)
         if bspans is not None and all(_overlap(spans[n], b) >= 0 for n, b in bspans.items() if n in spans):
             beyond = {n: b for n, b in bspans.items()
                       if n in spans and (b[0] < spans[n][0] - 1.0 or b[1] > spans[n][1] + 1.0)}
@@ -1354,7 +1488,7 @@ def load_scenario(
                     f"[{_t(spans[n][0])}, {_t(spans[n][1])}] s; those beacons are used with its last known state",
                     spec.beacons,
                 )
-        if beacons is not None:
+        if beacons is not None and not problems:  # (a member misnamed in the log is a problem already)
             for m in spec.members:
                 if len(beacons) and m.name not in beacons.names:
                     warn(f"member {m.name!r} neither hears nor is heard by anyone: it is localized by dead reckoning alone", spec.beacons)

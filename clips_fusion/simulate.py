@@ -360,6 +360,40 @@ class RunResult:
     error_set_m: np.ndarray | None = None
 
 
+MAX_SIM_CELLS_WALKED = 100_000  # cells each member walks (--distance / --cell)
+MAX_SIM_REPORTS = 10_000  # report distances (--distance / --every)
+MAX_SIM_ROUNDS_PER_CELL = 100  # beacon rounds per cell walked (--cell / --beacon-every)
+
+
+def check_cell_grid(cfg: SimConfig, cell_m: float) -> None:
+    """The run's distances on the floor plan's cells: a member walks one cell per displacement
+    event, so the metrics can only be read at whole cells (``report_every_m`` a multiple of
+    ``cell_m``) and a beacon round comes every whole number of cells, or a whole number of rounds
+    per cell; and the run must be finite in memory and time.  Raises ValueError naming what to give
+    (before, ``report_every_m`` = 1 m on 2 m cells gave rows of zeros and values under the wrong
+    distances)."""
+    def whole(x: float) -> bool:
+        return abs(x - round(x)) <= 1e-6 * max(1.0, abs(x)) and round(x) >= 1
+
+    if not whole(cfg.report_every_m / cell_m):
+        k = max(1, round(cfg.report_every_m / cell_m))
+        raise ValueError(f"report_every_m = {cfg.report_every_m:g} m is not a whole number of {cell_m:g} m cells (a member "
+                         f"moves a cell per event); give a multiple of {cell_m:g}, e.g. {k * cell_m:g}")
+    if cfg.max_distance_m / cell_m > MAX_SIM_CELLS_WALKED:
+        raise ValueError(f"max_distance_m = {cfg.max_distance_m:g} m is {cfg.max_distance_m / cell_m:.3g} cells walked, "
+                         f"more than {MAX_SIM_CELLS_WALKED:,}; give at most {MAX_SIM_CELLS_WALKED * cell_m:g} m")
+    if cfg.max_distance_m / cfg.report_every_m > MAX_SIM_REPORTS:
+        raise ValueError(f"max_distance_m / report_every_m = {cfg.max_distance_m / cfg.report_every_m:.3g} reports, more than "
+                         f"{MAX_SIM_REPORTS:,}; report less often")
+    b = cfg.beacon_every_m
+    if b is not None and not (whole(b / cell_m) or whole(cell_m / b)):
+        raise ValueError(f"beacon_every_m = {b:g} m is neither a whole number of {cell_m:g} m cells nor a whole fraction "
+                         f"of one; give e.g. {cell_m:g}, {2 * cell_m:g} or {cell_m / 2:g}")
+    if b is not None and cell_m / b > MAX_SIM_ROUNDS_PER_CELL:
+        raise ValueError(f"beacon_every_m = {b:g} m is {cell_m / b:.3g} rounds per cell, more than "
+                         f"{MAX_SIM_ROUNDS_PER_CELL}; give at least {cell_m / MAX_SIM_ROUNDS_PER_CELL:g} m")
+
+
 def _report_ticks(cfg: SimConfig, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
     n_report = int(math.floor(cfg.max_distance_m / cfg.report_every_m + 1e-9))
     dist = np.arange(n_report + 1) * cfg.report_every_m
@@ -445,6 +479,7 @@ def _simulate_run(source: MapSource, cfg: SimConfig, seed: np.random.SeedSequenc
     )
     rng_walk = np.random.default_rng(walk_seed)
     rng = np.random.default_rng(noise_seed)
+    check_cell_grid(cfg, fp.cell_m)
     dist, ticks = _report_ticks(cfg, fp.cell_m)
     n_ticks = int(ticks[-1])
     walks = team_walks(fp, rooms, cfg.n_members, n_ticks, rng_walk, planner=planner)

@@ -71,11 +71,16 @@ def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8
 
 
 @contextlib.contextmanager
-def atomic_output_dir(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_output_dir(path: str | os.PathLike, stale: tuple[str, ...] = ()) -> Iterator[Path]:
     """Build an output folder in a temporary sibling; move it into place only on success.
 
-    Files already in ``path`` that the job does not write are kept; files the job writes replace
-    their old versions only after the whole job succeeded.  On an exception nothing in ``path``
+    Files already in ``path`` that the job does not write are kept, except those matching one of
+    the ``stale`` glob patterns (the names this job writes, ``candidates_*.png``...): outputs of an
+    earlier run that this one does not write (figures after ``--no-figures``, another engine's
+    smoothed tracks, a renamed member's pictures) would sit beside this run's as if they were its;
+    they are removed, with a warning naming them.  Files the job writes replace their old versions
+    only after the whole job succeeded, and only once every one of them can be moved (a folder where
+    an output file goes is an error before anything moves).  On an exception nothing in ``path``
     changes and the temporary folder is removed.
     """
     path = Path(path)
@@ -83,17 +88,36 @@ def atomic_output_dir(path: str | os.PathLike) -> Iterator[Path]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
         yield tmp
+        files = [src for src in sorted(tmp.rglob("*")) if not src.is_dir()]
+        for src in files:  # every move must be possible before the first one
+            dst = path / src.relative_to(tmp)
+            if dst.is_dir() and not dst.is_symlink():
+                raise OutputError("is a folder where an output file goes; remove or rename it, or choose another --out",
+                                  dst)
+            for parent in dst.relative_to(path).parents:
+                if parent != Path(".") and (path / parent).exists() and not (path / parent).is_dir():
+                    raise OutputError("is a file where an output folder goes; remove or rename it, or choose another "
+                                      "--out", path / parent)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     path.mkdir(parents=True, exist_ok=True)
     mask = _umask()
-    for src in sorted(tmp.rglob("*")):
-        if src.is_dir():
-            continue
+    written = set()
+    for src in files:
         if src.stat().st_mode & 0o077 == 0:  # written via mkstemp: give it the usual mode
             os.chmod(src, 0o666 & ~mask)
         dst = path / src.relative_to(tmp)
         dst.parent.mkdir(parents=True, exist_ok=True)
         os.replace(src, dst)
+        written.add(dst.name)
     shutil.rmtree(tmp, ignore_errors=True)
+    old = sorted({q for pat in stale for q in path.glob(pat) if q.is_file() and q.name not in written})
+    if old:
+        from .errors import warn
+
+        for q in old:
+            with contextlib.suppress(OSError):
+                q.unlink()
+        warn(f"removed {len(old)} file(s) an earlier run wrote that this one does not ({', '.join(q.name for q in old)}), "
+             "so the folder holds this run's outputs only", path)

@@ -332,8 +332,9 @@ def test_a_truth_point_at_an_absurd_place_is_printed_readably(tmp_path, small_sc
     with open(d / "truth.csv", "a") as fh:
         fh.write("9.0,ana,1e300,1.0\n")
     problems = scenario_problems(d)
-    assert any(p.startswith(f"{d / 'truth.csv'}: truth point of 'ana' at t = 9.00 s, (x, y) = (1e+300, 1.00) m lies on an "
-                            "inaccessible cell") for p in problems), problems
+    n = len((d / "truth.csv").read_text().splitlines())  # the row's line (since the eighteenth session)
+    assert any(p.startswith(f"{d / 'truth.csv'}:{n}: truth point of 'ana' at t = 9.00 s, (x, y) = (1e+300, 1.00) m lies "
+                            "on an inaccessible cell") for p in problems), problems
 
 
 @pytest.mark.parametrize("command", ["pdr", "simulate", "demo"])

@@ -78,6 +78,8 @@ import sys
 import time
 from pathlib import Path
 
+from pdr.errors import OutputError
+
 HELP = "locate a team offline from its recordings and beacons (scenario folder -> positions, figures)"
 
 
@@ -285,11 +287,38 @@ def locate_to(scenario, out: Path, args, settings, command: str, quiet: bool = F
         },
         "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    with atomic_output_dir(out) as tmp:
+    for name in LOCATE_OUTPUTS:  # a folder where an output file goes: said before the work, not after it
+        if "*" not in name and (out / name).is_dir():
+            raise OutputError("is a folder where an output file goes; remove or rename it, or choose another --out",
+                              out / name)
+    check_inputs_kept(scenario, out)
+    with atomic_output_dir(out, stale=LOCATE_OUTPUTS) as tmp:
         result = run_locate(scenario, settings, progress=progress)
         run_info["settings"]["engine_used"] = result.engine
         write_outputs(tmp, result, scenario, run_info, figures=not getattr(args, "no_figures", False))
     return result
+
+
+# every file clips locate (and clips demo) may write in --out; one an earlier run wrote that this run
+# does not is removed (pdr.atomic.atomic_output_dir), so --out holds one run's outputs
+LOCATE_OUTPUTS = ("positions.csv", "smoothed.csv", "errors.csv", "summary.json", "run.json", "tracks.png",
+                  "smoothed.png", "fcr.png", "errors.png", "candidates_*.png")
+
+
+def check_inputs_kept(scenario, out: Path) -> None:
+    """Refuse an --out whose outputs would replace one of the scenario's inputs (--out the scenario
+    folder, with the truth saved as positions.csv), before any work."""
+    spec = scenario.spec
+    inputs = [getattr(spec, k, None) for k in ("toml_path", "floorplan", "beacons", "truth", "rssmap")]
+    for m in getattr(spec, "members", ()):
+        inputs += [r for r, _ in m.segments] + [m.profile]
+    inputs = {Path(p).resolve() for p in inputs if p is not None}
+    out = Path(out).resolve()
+    for name in LOCATE_OUTPUTS:
+        hits = [p for p in inputs if p.parent == out and (p.name == name or ("*" in name and p.match(name)))]
+        if hits:
+            raise OutputError(f"--out {out} would replace this scenario input with its {hits[0].name}; choose another "
+                              "--out (a folder of its own)", hits[0])
 
 
 def out_of_memory_advice(scenario, engine: str) -> str:

@@ -67,6 +67,9 @@ from .info import add_recording_arguments, load_from_args
 HELP = "dead-reckon a recording: steps, stride, heading, turns, trajectory (CSV + PNG)"
 
 
+
+PDR_OUTPUTS = ("steps.csv", "trajectory.csv", "turns.csv", "trajectory.png", "run.json")  # an earlier run's are removed
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_recording_arguments(parser)
     g = parser.add_mutually_exclusive_group()
@@ -121,7 +124,7 @@ def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict, wal
     from clips_fusion.plots_pdr import trajectory_png
 
     tr = res.track
-    with atomic_output_dir(out_dir) as tmp:
+    with atomic_output_dir(out_dir, stale=PDR_OUTPUTS) as tmp:
         bridged = res.steps.bridged if len(res.steps.bridged) else np.zeros(len(res.steps.t_s), bool)
         (tmp / "steps.csv").write_text(_csv("t,stride_m,speed_mps,bridged", (
             (f"{t:.3f}", _f(s, 4), _f(v, 4), str(int(b)))

@@ -105,6 +105,9 @@ def run(args) -> int:
     from clips_fusion.floorplan_files import IMAGE_SUFFIXES
 
     out = check_output_file(args.out, example="map.npz")
+    if out.suffix.lower() == ".npy":  # an .npz under a matrix's name: clips locate would read it as a .npy matrix
+        raise ClipsError(f"--out {args.out}: the RSS map is an .npz archive, not a .npy matrix; name it "
+                         f"{out.with_suffix('.npz').name}")
     for option, given in (("FLOORPLAN", args.floorplan), ("--matrix", args.matrix)):
         if given is not None and out.exists() and Path(given).exists() and out.resolve() == Path(given).resolve():
             raise FormatError(f"--out is the {option} file itself; choose another file for the map", out)

@@ -297,12 +297,18 @@ def run(args) -> int:
     if args.rssmap is not None:
         from ..rssmap import RssMap
 
-        n_map = RssMap.load(args.rssmap).n
+        from ..rssmap import map_floorplan_mismatch
+
+        loaded = RssMap.load(args.rssmap)
+        n_map = loaded.n
         if n_map != fp.n_accessible:
             raise ClipsError(
                 f"the RSS map has {n_map} points but the floor plan has {fp.n_accessible} accessible cells; "
                 "build the map from this floor plan (clips rssmap)", args.rssmap,
             )
+        why = map_floorplan_mismatch(loaded.meta, loaded.cell_rc, fp)
+        if why:  # (simulate's own option is --cell)
+            raise ClipsError(why, args.rssmap)
     try:
         noise = DrNoise.parse(args.dr_noise)
         from ..simulate import ENGINES
@@ -329,11 +335,15 @@ def run(args) -> int:
             converge_radius_m=args.converge_radius,
             cell_capacity=args.cell_capacity,
         )
+        from ..simulate import check_cell_grid
+
         plan = {}
         for kind in kinds:
             cfgs = sweep_configs(kind, base, teams=teams, alphas=alphas, anchor_counts=anchor_counts)
             if kind == "table" and args.no_rss:
                 cfgs = [c for c in cfgs if not c.use_rss]
+            for c in cfgs:
+                check_cell_grid(c, fp.cell_m)
             plan[kind] = cfgs
     except ValueError as e:
         raise ClipsError(_in_flag_terms(str(e))) from None
@@ -364,7 +374,9 @@ def run(args) -> int:
         "args": {k: v for k, v in vars(args).items() if not k.startswith("_")},
     }
     if args.out:
-        with atomic_output_dir(args.out) as tmp:
+        # a sweep or figure of an earlier run this one does not make is removed (atomic_output_dir)
+        stale = ("alpha.csv", "team.csv", "anchors.csv", "table.csv", "run.json", "fig1[5-8]_*.png", "table3_*.png")
+        with atomic_output_dir(args.out, stale=stale) as tmp:
             for kind, groups in results.items():
                 atomic_write_text(tmp / f"{kind}.csv", _rows_csv([r for rows in groups for r in rows]))
             atomic_write_text(tmp / "run.json", json.dumps({**params, "paper": PAPER}, indent=2, default=str) + "\n")

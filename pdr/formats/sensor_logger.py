@@ -306,7 +306,13 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         offset = offset or 0.0
     for fname, t in parsed.items():
         sensor, _ = FILES[fname]
-        s = _series(t, sensor, offset)
+        try:
+            s = _series(t, sensor, offset)
+        except FormatError as e:  # as above: the step sensor's file is required, another damaged one skipped
+            if fname == required:
+                raise
+            C.skip_damaged(e, members[fname].split("/")[-1], sensor, b.label(members[fname]))
+            continue
         if s is not None:
             sensors[sensor] = s
             found.append(members[fname].split("/")[-1])
