@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import DataError, warn
+from .carry import estimate_heading_by_part
 from .heading import HEADING_NEEDS, Heading, estimate_heading
 from .map_matching import MatchedTrack, WalkableMask, map_match
 from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
@@ -202,7 +203,13 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     heading_rec, notes = heading_sensors(recording)
     for note in notes:
         warn(note, recording.source or None)
-    if any(heading_rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
+    cuts = carry_cuts(heading_rec, heading_source, heading_options)
+    if len(cuts):
+        warn(f"the phone's carry changed {len(cuts)} time(s) (gravity turned for good in the phone's frame at t = "
+             f"{', '.join(f'{c - recording.t_start_s:.0f}' for c in cuts)} s into the recording): the heading is "
+             "estimated for each part on its own", recording.source or None)
+        heading = estimate_heading_by_part(heading_rec, cuts, heading_source, **(heading_options or {}))
+    elif any(heading_rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
         heading = estimate_heading(heading_rec, heading_source, **(heading_options or {}))
     elif heading_source != "auto":
         raise DataError(f"heading source {heading_source!r} needs {HEADING_NEEDS[heading_source]}; this recording has "
@@ -252,6 +259,22 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
                      heading=heading, turns=turns, track=m_track, displacements=m_events,
                      distance_m=float(np.sum(m_stride)), cadence_hz=cadence, stride_source=stride_source,
                      frame="floorplan", map_matched=mt, dead_reckoned=track)
+
+
+def carry_cuts(recording: Recording, heading_source: str = "auto", heading_options=None) -> np.ndarray:
+    """Where the heading is estimated part by part (:mod:`pdr.carry`): the carry changes of the
+    recording's accelerometer, when it has an absolute heading to anchor each part (magnetometer or
+    rotation vector) and the caller did not fix the carrying (``forward_axis``,
+    ``placement_offset_deg``) or ask for the gyroscope alone; else none."""
+    from .carry import carry_changes
+
+    opts = heading_options or {}
+    acc = recording.specific_force()
+    if (acc is None or heading_source == "gyro" or opts.get("forward_axis", "auto") != "auto"
+            or opts.get("placement_offset_deg", 0.0) != 0.0
+            or not (recording.has(MAGNETOMETER) or recording.has(ROTATION_VECTOR))):
+        return np.zeros(0)
+    return carry_changes(acc.t_s, acc.values)
 
 
 def sensor_gap_warning(recording: Recording, steps, params: StepParams) -> str | None:
