@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import DataError, warn
 from .carry import estimate_heading_by_part
+from .stairs import STAIR_TREAD_M
 from .heading import HEADING_NEEDS, Heading, estimate_heading
 from .map_matching import MatchedTrack, WalkableMask, map_match
 from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
@@ -66,6 +67,11 @@ class PdrResult:
         ``distance_m`` are the matched ones.
     dead_reckoned : Track or None
         When map-matched: the plain dead-reckoned track (from (0, 0)) it started from.
+    on_stairs : ndarray (n,) of bool or None
+        Steps on stairs by the barometer (:mod:`pdr.stairs`; their stride is one tread,
+        :data:`pdr.stairs.STAIR_TREAD_M`), None without a barometer.
+    climb_m : tuple (up, down) or None
+        Metres climbed and descended on those stairs (the barometer's altitude change over them).
     """
 
     steps: Steps
@@ -82,6 +88,8 @@ class PdrResult:
     frame: str = "start"
     map_matched: MatchedTrack | None = None
     dead_reckoned: Track | None = None
+    on_stairs: np.ndarray | None = None
+    climb_m: tuple[float, float] | None = None
 
 
 def smooth_cadence(cadence_hz: np.ndarray, n_steps: int = 9) -> np.ndarray:
@@ -194,6 +202,9 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     if gap_text:
         warn(gap_text, recording.source or None)
     stride, stride_source = stride_per_step(steps.cadence_hz, profile, height_m, sex)
+    on_stairs, climb = stairs_of(recording, steps)
+    if on_stairs is not None and on_stairs.any():  # the profile is for level walking: a step on stairs is a tread
+        stride = np.where(on_stairs, np.minimum(stride, STAIR_TREAD_M), stride)
     speed = stride * np.asarray(steps.cadence_hz, float)
 
     heading: Heading | None = None
@@ -240,7 +251,7 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     if walkable is None:
         return PdrResult(steps=steps, stride_m=stride, speed_mps=speed, step_heading_rad=step_h, heading=heading,
                          turns=turns, track=track, displacements=events, distance_m=float(np.sum(stride)),
-                         cadence_hz=cadence, stride_source=stride_source)
+                         cadence_hz=cadence, stride_source=stride_source, on_stairs=on_stairs, climb_m=climb)
     map_h = step_h
     if heading is not None and heading.source.startswith("smoothed") and "slope_prior" not in (heading_options or {}):
         # the particle filter learns the heading offset (a slow random walk) itself: it is given the
@@ -258,7 +269,21 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
                      step_heading_rad=np.radians(mt.heading_deg[1:]),
                      heading=heading, turns=turns, track=m_track, displacements=m_events,
                      distance_m=float(np.sum(m_stride)), cadence_hz=cadence, stride_source=stride_source,
-                     frame="floorplan", map_matched=mt, dead_reckoned=track)
+                     frame="floorplan", map_matched=mt, dead_reckoned=track, on_stairs=on_stairs, climb_m=climb)
+
+
+def stairs_of(recording: Recording, steps) -> tuple[np.ndarray | None, tuple[float, float] | None]:
+    """The steps on stairs by the recording's barometer (:func:`pdr.stairs.stair_steps`) and the
+    metres climbed and descended on them; ``(None, None)`` without a barometer."""
+    from .recording import PRESSURE
+    from .stairs import stair_steps
+
+    p = recording.get(PRESSURE)
+    if p is None or len(p) < 3 or not len(steps.t_s):
+        return None, None
+    on, rise = stair_steps(steps.t_s, p.t_s, p.values[:, 0])
+    r = np.where(on, np.nan_to_num(rise), 0.0)
+    return on, (float(r[r > 0].sum()), float(-r[r < 0].sum()))
 
 
 def carry_cuts(recording: Recording, heading_source: str = "auto", heading_options=None) -> np.ndarray:

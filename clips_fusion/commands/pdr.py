@@ -59,6 +59,7 @@ from pdr.formats import longest_part
 from pdr.heading import SOURCES
 from pdr.map_matching import WalkableMask
 from pdr.pipeline import PdrResult, run_pdr
+from pdr.stairs import STAIR_TREAD_M
 from pdr.stride import load_profile
 
 from . import check_number, check_output_dir, check_seed
@@ -116,6 +117,8 @@ def summary(rec, res: PdrResult) -> dict:
         "distance_m": round(res.distance_m, 3),
         "turns": int(len(res.turns)),
         "cadence_hz": None if res.cadence_hz is None else round(res.cadence_hz, 4),
+        **({"steps_on_stairs": int(res.on_stairs.sum()), "climbed_m": round(res.climb_m[0], 1),
+            "descended_m": round(res.climb_m[1], 1)} if res.on_stairs is not None else {}),
     }
 
 
@@ -247,6 +250,9 @@ def run(args) -> int:
         tr = res.track
         print(f"{rec.source or rec.format}: {rec.format}, {rec.duration_s:.1f} s")
         print(f"  {summ['steps']} steps at {cad}, {res.distance_m:.1f} m walked ({stride})")
+        if summ.get("steps_on_stairs"):
+            print(f"  {summ['steps_on_stairs']} steps on stairs by the barometer (up {summ['climbed_m']:.1f} m, down "
+                  f"{summ['descended_m']:.1f} m), each taken as one {STAIR_TREAD_M:g} m tread")
         print(f"  {summ['turns']} turn{'' if summ['turns'] == 1 else 's'}, heading from {'none' if res.heading is None else res.heading.source}")
         if res.map_matched is not None:
             mt = res.map_matched
