@@ -944,7 +944,7 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
                      anchor_window_s: float = 60.0, walking_direction: str = "auto",
                      gait_lead_deg: float = 90.0, gait_window_s: float = 20.0,
                      min_gait_offset_deg: float = 15.0, gravity: str = "lowpass",
-                     slope_prior: bool = False) -> Heading:
+                     slope_prior: bool = False, still_bias: bool = True, gap_segments: bool = True) -> Heading:
     """Walking heading of a recording (clockwise from north).
 
     Parameters
@@ -1007,6 +1007,13 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         keeps the plain line, which follows a real gyroscope drift under a fast-swinging compass
         (module notes).
 
+    still_bias : bool
+        ``gyro`` source only: learn the gyroscope's yaw-rate bias at the walk's stops
+        (:func:`still_yaw_bias`); False: integrate the raw rate.
+    gap_segments : bool
+        ``smoothed`` source only: fit each stretch between the gyroscope's gaps (longer than
+        :data:`GYRO_GAP_S`) on its own (:func:`smooth_by_segment`); False: one fit across them.
+
     Returns
     -------
     Heading on a ``fusion_hz`` grid.
@@ -1039,8 +1046,9 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         raise ValueError(f"min_gait_offset_deg must be in [0, 180] degrees, got {min_gait_offset_deg!r}")
     if not (isinstance(anchor_window_s, (int, float)) and 5.0 <= anchor_window_s <= 3600.0):
         raise ValueError(f"anchor_window_s must be in [5, 3600] s, got {anchor_window_s!r}")
-    if not isinstance(slope_prior, (bool, np.bool_)):
-        raise ValueError(f"slope_prior must be True or False, got {slope_prior!r}")
+    for name, flag in (("slope_prior", slope_prior), ("still_bias", still_bias), ("gap_segments", gap_segments)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {flag!r}")
     block = int(round(fs_hz / fusion_hz))
     if block < 1 or abs(block * fusion_hz - fs_hz) > 1e-6 * fs_hz:
         raise ValueError(f"fusion_hz must divide fs_hz = {fs_hz:g} by an integer, got {fusion_hz!r}")
@@ -1142,7 +1150,7 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         return _out(z, np.full(n_out, sigma_abs), source, disturbed, None)
 
     rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
-    if source == "gyro" and acc is not None:  # nothing absolute to learn the bias from: the stops tell it
+    if source == "gyro" and acc is not None and still_bias:  # nothing absolute to learn the bias from: the stops tell it
         rate = rate - still_yaw_bias(grid, acc_g, rate, fs_hz)
     dpsi_fine = np.concatenate([[0.0], 0.5 * (rate[1:] + rate[:-1]) / fs_hz])  # trapezoid per fine step
     # cumulative yaw averaged per block, like the block-mean times and compass vectors; the
@@ -1172,7 +1180,8 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         smooth = partial(smooth_heading, fs_hz=fusion_hz, window_s=anchor_window_s, gate_rad=gate,
                          bias_sigma_rad_s=math.radians(p.initial_bias_sigma_deg_s) if slope_prior else None,
                          abs_sigma_rad=math.radians(p.compass_sigma_deg))
-        segment = segment_index(t_out, sensor_gaps(recording.sensors[GYROSCOPE].t_s, GYRO_GAP_S))
+        segment = (segment_index(t_out, sensor_gaps(recording.sensors[GYROSCOPE].t_s, GYRO_GAP_S)) if gap_segments
+                   else np.zeros(len(t_out), np.int64))
         h, s, used = smooth_by_segment(smooth, cum_b, z, usable, segment)
         return _out(h, s, "smoothed", disturbed, used)
     h, s, accepted = fuse_heading(dt, dpsi, z, usable, p)

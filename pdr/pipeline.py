@@ -130,7 +130,8 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
             heading_source: str = "auto", heading_options: dict | None = None,
             turn_params: TurnParams | None = None, corridor_dirs_deg=None, max_snap_deg: float = 20.0,
             stride_sigma_frac: float = 0.05, walkable: WalkableMask | None = None,
-            start_xy_m=None, map_options: dict | None = None) -> PdrResult:
+            start_xy_m=None, map_options: dict | None = None, split_carry: bool = True,
+            use_barometer: bool = True) -> PdrResult:
     """Dead-reckon a recording.
 
     Parameters
@@ -147,6 +148,12 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     heading_source : str
         See :func:`pdr.heading.estimate_heading`; ``"auto"`` is the zero-phase gyro/absolute
         smoother for a recording, ``"fused"`` the causal Kalman filter.
+    split_carry : bool
+        Estimate the heading of each part on its own where the phone's carry changed
+        (:mod:`pdr.carry`); False: one heading for the whole recording.
+    use_barometer : bool
+        Take the steps on stairs by the barometer as treads (:mod:`pdr.stairs`); False: every step
+        is a level one.
     heading_options : dict, optional
         Further keyword arguments of :func:`pdr.heading.estimate_heading` (``forward_axis``,
         ``placement_offset_deg``, ``declination_deg``, ``params`` ...).  With ``walkable`` and
@@ -202,7 +209,7 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     if gap_text:
         warn(gap_text, recording.source or None)
     stride, stride_source = stride_per_step(steps.cadence_hz, profile, height_m, sex)
-    on_stairs, climb = stairs_of(recording, steps)
+    on_stairs, climb = stairs_of(recording, steps) if use_barometer else (None, None)
     if on_stairs is not None and on_stairs.any():  # the profile is for level walking: a step on stairs is a tread
         stride = np.where(on_stairs, np.minimum(stride, STAIR_TREAD_M), stride)
     speed = stride * np.asarray(steps.cadence_hz, float)
@@ -214,7 +221,7 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     heading_rec, notes = heading_sensors(recording)
     for note in notes:
         warn(note, recording.source or None)
-    cuts = carry_cuts(heading_rec, heading_source, heading_options)
+    cuts = carry_cuts(heading_rec, heading_source, heading_options) if split_carry else np.zeros(0)
     if len(cuts):
         warn(f"the phone's carry changed {len(cuts)} time(s) (gravity turned for good in the phone's frame at t = "
              f"{', '.join(f'{c - recording.t_start_s:.0f}' for c in cuts)} s into the recording): the heading is "
@@ -276,14 +283,14 @@ def stairs_of(recording: Recording, steps) -> tuple[np.ndarray | None, tuple[flo
     """The steps on stairs by the recording's barometer (:func:`pdr.stairs.stair_steps`) and the
     metres climbed and descended on them; ``(None, None)`` without a barometer."""
     from .recording import PRESSURE
-    from .stairs import stair_steps
+    from .stairs import flight_climbs_m, stair_steps
 
     p = recording.get(PRESSURE)
     if p is None or len(p) < 3 or not len(steps.t_s):
         return None, None
-    on, rise = stair_steps(steps.t_s, p.t_s, p.values[:, 0])
-    r = np.where(on, np.nan_to_num(rise), 0.0)
-    return on, (float(r[r > 0].sum()), float(-r[r < 0].sum()))
+    on, _ = stair_steps(steps.t_s, p.t_s, p.values[:, 0])
+    c = flight_climbs_m(steps.t_s, on, p.t_s, p.values[:, 0])
+    return on, (float(c[c > 0].sum()), float(-c[c < 0].sum()))
 
 
 def carry_cuts(recording: Recording, heading_source: str = "auto", heading_options=None) -> np.ndarray:

@@ -25,7 +25,7 @@ PRESSURE_SMOOTH_S = 2.0
 STAIR_WINDOW_S = 4.0
 MIN_STAIR_STEPS = 4
 
-__all__ = ["STAIR_TREAD_M", "altitude_m", "stair_steps"]
+__all__ = ["STAIR_TREAD_M", "altitude_m", "flight_climbs_m", "stair_steps"]
 
 
 def altitude_m(pressure_hpa: np.ndarray, reference_hpa: float | None = None) -> np.ndarray:
@@ -35,6 +35,35 @@ def altitude_m(pressure_hpa: np.ndarray, reference_hpa: float | None = None) -> 
     if not (np.isfinite(p0) and p0 > 0):
         raise ValueError(f"reference pressure {p0!r} hPa must be a positive number")
     return 44330.8 * (1.0 - (np.maximum(p, 1e-9) / p0) ** 0.190263)
+
+
+def _smoothed_altitude(pressure_t_s, pressure_hpa):
+    tp = np.asarray(pressure_t_s, float).reshape(-1)
+    p = np.asarray(pressure_hpa, float).reshape(-1)
+    ok = np.isfinite(tp) & np.isfinite(p) & (p > 0)
+    tp, p = tp[ok], p[ok]
+    if tp.size < 3:
+        return None, None
+    grid = np.arange(tp[0], tp[-1], 0.1)
+    h = np.interp(grid, tp, altitude_m(p))
+    k = max(1, int(round(PRESSURE_SMOOTH_S / 0.1)))
+    return grid, np.convolve(np.pad(h, (k // 2, k - 1 - k // 2), mode="edge"), np.ones(k) / k, mode="valid")
+
+
+def flight_climbs_m(step_t_s: np.ndarray, on_stairs: np.ndarray, pressure_t_s: np.ndarray, pressure_hpa: np.ndarray,
+                    window_s: float = STAIR_WINDOW_S) -> np.ndarray:
+    """The altitude change (m, + up) over each flight: each run of steps on stairs, from half a
+    window before its first step to half a window after its last (the rise per step of
+    :func:`stair_steps` reads a window, so the flight's first and last steps are only partly in it)."""
+    t = np.asarray(step_t_s, float).reshape(-1)
+    on = np.asarray(on_stairs, bool).reshape(-1)
+    grid, h = _smoothed_altitude(pressure_t_s, pressure_hpa)
+    if grid is None or not on.any():
+        return np.zeros(0)
+    edges = np.flatnonzero(np.diff(np.r_[0, on.astype(np.int8), 0])).reshape(-1, 2)
+    a = np.clip(t[edges[:, 0]] - window_s / 2, grid[0], grid[-1])
+    b = np.clip(t[edges[:, 1] - 1] + window_s / 2, grid[0], grid[-1])
+    return np.interp(b, grid, h) - np.interp(a, grid, h)
 
 
 def stair_steps(step_t_s: np.ndarray, pressure_t_s: np.ndarray, pressure_hpa: np.ndarray, *,
@@ -51,16 +80,11 @@ def stair_steps(step_t_s: np.ndarray, pressure_t_s: np.ndarray, pressure_hpa: np
     if not (window_s > 0 and min_rise_m > 0 and min_steps >= 1):
         raise ValueError(f"window_s = {window_s!r}, min_rise_m = {min_rise_m!r} must be > 0 and min_steps = "
                          f"{min_steps!r} >= 1")
-    ok = np.isfinite(tp) & np.isfinite(p) & (p > 0)
-    tp, p = tp[ok], p[ok]
     rise = np.full(t.size, np.nan)
     on = np.zeros(t.size, bool)
-    if t.size == 0 or tp.size < 3 or tp[-1] - tp[0] < window_s:
+    grid, h = _smoothed_altitude(tp, p)
+    if t.size == 0 or grid is None or grid[-1] - grid[0] < window_s:
         return on, rise
-    grid = np.arange(tp[0], tp[-1], 0.1)
-    h = np.interp(grid, tp, altitude_m(p))
-    k = max(1, int(round(PRESSURE_SMOOTH_S / 0.1)))
-    h = np.convolve(np.pad(h, (k // 2, k - 1 - k // 2), mode="edge"), np.ones(k) / k, mode="valid")
     lo, hi = t - window_s / 2, t + window_s / 2
     inside = (lo >= grid[0]) & (hi <= grid[-1])
     n_w = np.searchsorted(t, hi, side="right") - np.searchsorted(t, lo, side="left")
