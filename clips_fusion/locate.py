@@ -356,6 +356,45 @@ def choose_engine(engine: str, n_members: int) -> str:
     return "joint" if n_members <= AUTO_JOINT_MAX_MEMBERS else "clips"
 
 
+TOGETHER_MIN_MEMBERS = 4  # team_started_together: teams this large (a team of 3 together was fixed right)
+TOGETHER_RADIUS_M = 10.0
+TOGETHER_WINDOW_S = 20.0
+
+
+def team_started_together(rounds: Sequence[BeaconRound], names: Sequence[str], *, window_s: float = TOGETHER_WINDOW_S,
+                          radius_m: float = TOGETHER_RADIUS_M) -> bool:
+    """Whether every pair of members heard each other in the first ``window_s`` of beacon rounds, the
+    median of each pair's first three path losses below the open-space loss at ``radius_m``
+    (:class:`clips_fusion.rssmap.PathLossModel`, no walls: 69.6 dB at 10 m): the team entered
+    together.  (The audit's teams that started within 4 m: first path losses 40-70 dB; the demo's,
+    whose members start in rooms apart: 90-115 dB.)
+
+    Why it matters (eighteenth session, an audit's teams of five on building48 whose walks start
+    within 4 m, seven seeds): the joint engine's fractional BP counts the co-located members' same
+    evidence around the team graph's loops, and it fixed 13 of 35 member runs 25-60 m off (none
+    within 50 m and 3 m); the paper's engine on the same teams converged 34 with no wrong fix (on
+    four of the seeds 14 of 20 met both goals).  A smaller edge weight (ρ = 0.3) fixed two of them but cost the
+    ILC check 2 of 5 goals (seed 1), so ``clips locate --engine auto`` runs the paper's engine for
+    such teams."""
+    from .rssmap import PathLossModel
+
+    if len(names) < 2 or not rounds:
+        return False
+    m = PathLossModel()
+    limit = m.pl0_db + m.exponent_db * np.log10(radius_m)
+    t0 = rounds[0].t_s
+    seen: dict[frozenset, list[float]] = {}
+    for r in rounds:
+        if r.t_s - t0 > window_s:
+            break
+        for rcv, row in r.pathloss_db.items():
+            for snd, v in row.items():
+                if rcv != snd and rcv in names and snd in names:
+                    seen.setdefault(frozenset((rcv, snd)), []).append(float(v))
+    pairs = [frozenset((a, b)) for i, a in enumerate(names) for b in names[i + 1:]]
+    return all(p in seen and float(np.median(seen[p][:3])) <= limit for p in pairs)
+
+
 def make_engine(floorplan, rssmap, alpha_db: float, members: Sequence[str], settings: LocateSettings, t0_s: float = 0.0,
                 max_pathloss_db: float | None = None):
     """Build the team engine (:func:`choose_engine`: :class:`clips_fusion.team.TeamLocalizer` or
@@ -887,7 +926,14 @@ def run_locate(
     chosen = choose_engine(settings.engine, len(names))
     if settings.fit_radios and settings.use_rss and chosen != "joint":
         raise ValueError(f"fit_radios needs the joint engine's smoothed tracks; the {chosen} engine has none")
-    if settings.engine == "auto":
+    together = (settings.engine == "auto" and chosen == "joint" and not settings.engine_options and not settings.fit_radios
+                and len(names) >= TOGETHER_MIN_MEMBERS and team_started_together(rounds, names))
+    if together:  # the joint engine fixes such a team wrongly (choose_engine's notes); the paper's does not
+        chosen = "clips"
+        settings = replace(settings, engine="clips")
+        say("engine", f"clips (auto: the {len(names)} members started together, within ~{TOGETHER_RADIUS_M:g} m by their "
+                      "first beacons, where the joint engine is known to fix the team wrongly)")
+    elif settings.engine == "auto":
         rule = "at most" if chosen == "joint" else "more than"
         say("engine", f"{chosen} (auto: {len(names)} members, {rule} {AUTO_JOINT_MAX_MEMBERS})")
     else:
@@ -912,6 +958,15 @@ def run_locate(
         paths=paths if settings.between_events else None,
     )
     timings["team_s"] = time.perf_counter() - t0
+    edge = compass_offsets_at_the_edge(engine)
+    if edge:
+        from pdr.errors import warn
+
+        grid = getattr(engine.params, "heading_offsets_deg", ())
+        warn(f"{', '.join(f'{m} ({d:+.0f} deg)' for m, d in edge.items())}: the compass offset the joint engine settled "
+             f"on is at the edge of the {min(grid):g}..{max(grid):g} deg it searches, so the phone's compass may be rotated "
+             "further and the fix may be wrong; check how the phone was carried, or widen the search (--joint-option "
+             "heading_offsets_deg=[-90,-60,-30,0,30,60,90])", spec.toml_path)
     if settings.fit_radios and settings.use_rss:
         fitted = radio_offsets_at(scenario, rssmap, smoothed_positions(res.smoothed))
         if fitted is not None:
@@ -927,6 +982,35 @@ def run_locate(
              "the first pass is the result")
     radio = radio_offsets_from_truth(scenario, rssmap) if settings.use_rss else None
     return replace(res, timings_s=MappingProxyType(timings), engine=chosen, radio=radio)
+
+
+EDGE_OFFSET_MARGIN_DEG = 3.0  # compass_offsets_at_the_edge: this near the grid's edge, or beyond it
+
+
+def compass_offsets_at_the_edge(engine) -> dict[str, float]:
+    """Members of the joint engine whose compass offset δ (the belief-weighted circular mean over
+    their hypotheses at the end) lies within :data:`EDGE_OFFSET_MARGIN_DEG` of the largest
+    ``heading_offsets_deg`` or beyond it: a phone rotated further than the engine searches fits no
+    hypothesis, and the engine settles on the nearest (audit: a 90° offset converged 18 m off).
+    Empty for the paper's engine."""
+    members = getattr(engine, "members", None)
+    params = getattr(engine, "params", None)
+    grid = getattr(params, "heading_offsets_deg", None)
+    if not isinstance(members, Mapping) or not grid or max(abs(g) for g in grid) == 0:
+        return {}
+    edge = max(abs(g) for g in grid) - EDGE_OFFSET_MARGIN_DEG
+    out = {}
+    for name, m in members.items():
+        hyps = getattr(m, "hyps", None)
+        if hyps is None or not len(getattr(hyps, "delta", ())):
+            continue
+        logw = np.asarray(m.belief if m.belief is not None and len(m.belief) == len(hyps.delta) else np.zeros(len(hyps.delta)),
+                          float)
+        w = np.exp(logw - np.max(logw))
+        d = float(np.degrees(np.angle(np.sum(w * np.exp(1j * np.asarray(hyps.delta, float))))))
+        if abs(d) >= edge:
+            out[name] = d
+    return out
 
 
 FIT_RADIOS_MAX_SPREAD_M = 3.0  # fit_radios: smoothed positions used only where the hypotheses agree this well

@@ -235,3 +235,50 @@ def test_a_misnamed_member_in_the_log_and_a_misspelt_table_get_their_hint_and_li
     n = len(toml.splitlines()) + 2
     assert any(p.startswith(f"{d2 / 'scenario.toml'}:{n}: unknown key 'member': did you mean 'members'?")
                for p in scenario_problems(d2))
+
+
+def test_a_team_that_started_together_is_told_by_its_first_beacons():
+    from types import MappingProxyType
+
+    from clips_fusion.locate import team_started_together
+    from clips_fusion.scenario import BeaconRound
+
+    names = ("a", "b", "c", "d")
+
+    def rounds(pl):
+        return [BeaconRound(float(t), MappingProxyType({r: MappingProxyType({s: pl(r, s, t) for s in names if s != r})
+                                                        for r in names})) for t in range(0, 40, 2)]
+
+    assert team_started_together(rounds(lambda r, s, t: 50.0 + t), names)  # 50-54 dB: within a few metres
+    assert not team_started_together(rounds(lambda r, s, t: 95.0), names)  # rooms apart (the demo's 90-115 dB)
+    far_pair = rounds(lambda r, s, t: 95.0 if {r, s} == {"a", "d"} else 50.0)
+    assert not team_started_together(far_pair, names)  # every pair must be close
+    assert not team_started_together([], names)
+
+
+def test_auto_runs_the_papers_engine_for_a_team_that_started_together(small_scenario, monkeypatch):
+    import clips_fusion.locate as L
+    from clips_fusion.scenario import load_scenario
+
+    sc = load_scenario(small_scenario)
+    monkeypatch.setattr(L, "TOGETHER_MIN_MEMBERS", 3)
+    monkeypatch.setattr(L, "team_started_together", lambda rounds, names, **kw: True)
+    said = []
+    res = L.run_locate(sc, L.LocateSettings(n_snapshots=1), progress=lambda stage, x: said.append((stage, x)))
+    assert res.engine == "clips" and any(s == "engine" and "started together" in str(x) for s, x in said)
+    res = L.run_locate(sc, L.LocateSettings(n_snapshots=1, engine="joint"))
+    assert res.engine == "joint"  # asked for: kept
+
+
+def test_a_compass_offset_at_the_edge_of_the_search_is_named():
+    from types import SimpleNamespace as NS
+
+    from clips_fusion.locate import compass_offsets_at_the_edge
+
+    params = NS(heading_offsets_deg=(-30.0, -15.0, 0.0, 15.0, 30.0))
+    members = {"ana": NS(hyps=NS(delta=np.radians([-40.0, -35.0, 10.0])), belief=np.array([0.0, -1.0, -30.0])),
+               "ben": NS(hyps=NS(delta=np.radians([5.0, -5.0])), belief=None),
+               "eli": NS(hyps=NS(delta=np.radians([28.0])), belief=np.array([0.0]))}
+    edge = compass_offsets_at_the_edge(NS(members=members, params=params))
+    assert set(edge) == {"ana", "eli"} and edge["ana"] == pytest.approx(-38.7, abs=0.5)
+    assert compass_offsets_at_the_edge(NS(params=None)) == {}  # the paper's engine: nothing to say

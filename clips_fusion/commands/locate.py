@@ -20,7 +20,9 @@ held for 3 events; the joint engine also asks that no rigid shift of the whole t
 
 It dead-reckons each member (displacement events every cell_m walked), then runs a team engine over
 the events in time order.  --engine auto (the default) picks the joint engine for a team of up to 12
-members and the paper's beyond (its memory grows with the number of pairs of members):
+members and the paper's beyond (its memory grows with the number of pairs of members), and the
+paper's for a team of four or more that started together (every pair's first beacons within ~10 m:
+there the joint engine fixed 13 of 35 members 25-60 m off, the paper's none):
   joint  keeps, per member, hypotheses of where the walk started and how the phone's compass is
          rotated (-30 to +30 degrees by 15, refined by +-5 degrees every 20 m walked), scores them
          against the walls and every beacon heard or missed so far, jointly for the whole team
@@ -90,7 +92,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--round-s", type=float, default=None, metavar="S", help="beacon round length in seconds (default: the scenario's round_s, else 1)")
     parser.add_argument("--alpha-db", type=float, default=None, metavar="DB", help="RSS matching slack (default: the scenario's alpha_db)")
     parser.add_argument("--engine", choices=("auto", "clips", "joint"), default="auto",
-                        help="auto (default): joint for a team of up to 12 members, clips beyond; clips: the paper's "
+                        help="auto (default): joint for a team of up to 12 members, clips beyond and for a team of 4+ that "
+                             "started together; clips: the paper's "
                              "engine, candidate cells per member (scales to large teams); joint: track hypotheses "
                              "(start, compass offset) of the whole team scored with every beacon so far (survives "
                              "rotated compasses; a pair matrix of up to 16 MB per pair of members)")
