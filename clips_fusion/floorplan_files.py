@@ -87,7 +87,8 @@ def warn_if_disconnected(fp: FloorPlan, path=None) -> None:
     if fp.n_accessible - sizes[0] >= max(2, 0.05 * fp.n_accessible):
         shown = ", ".join(f"{s:,}" for s in sizes[:3]) + (", ..." if n > 3 else "")
         warn(f"the accessible cells form {n} separate areas ({shown} cells) that nobody can walk between; if they "
-             "should connect, a door is drawn closed", path)
+             "should connect, a door is drawn closed; if one is outside the building (a courtyard or light well "
+             "drawn white), fill it dark or make it transparent in the image", path)
 
 
 # --------------------------------------------------------------------------------------------

@@ -92,6 +92,7 @@ BEACON_COLUMNS = ("t_s", "receiver", "sender", "rssi_dbm")
 TRUTH_COLUMNS = ("t_s", "member", "x_m", "y_m")
 RSSI_RANGE_DBM = (-150.0, 30.0)  # what a Wi-Fi receiver can plausibly report
 MAX_ROW_PROBLEMS = 10  # per CSV file; the rest are counted
+UNRECORDED_WARN_S = 10.0  # a member's consecutive recordings this far apart get a warning (stood still?)
 
 
 # ----------------------------------------------------------------------------- data types
@@ -1079,9 +1080,11 @@ def check_truth_clock(member_spans_s: Mapping[str, tuple[float, float]], truth: 
         factor = clock_unit_hint({n: member_spans_s[n] for n in apart}, apart)
         for n, s in apart.items():
             a = member_spans_s[n]
+            shift = s[0] - a[0]
             fix = (f"its times look {'1000 times too large' if factor < 1 else '1000 times too small'} (milliseconds "
                    "against seconds)" if factor is not None else
-                   f"subtracting {s[0] - a[0]:.3f} s from its t_s would start it with the recording")
+                   f"{'subtracting' if shift > 0 else 'adding'} {abs(shift):.3f} s {'from' if shift > 0 else 'to'} its "
+                   "t_s would start it with the recording, or the recording's offset_s is off")
             problems.add(f"truth of {n!r} covers scenario time [{_t(s[0])}, {_t(s[1])}] s but its recording covers "
                          f"[{_t(a[0])}, {_t(a[1])}] s: no position would be scored; put the truth on the scenario clock "
                          f"({fix})", path)
@@ -1416,6 +1419,10 @@ def load_scenario(
                             f"ends ({_t(end)} s); consecutive recordings must follow each other: fix their offset_s",
                             toml, line,
                         )
+                    elif start - end > UNRECORDED_WARN_S:
+                        warn(f"member {m.name!r}: {start - end:.0f} s pass between recording {k} and {k + 1} (scenario time "
+                             f"{_t(end)} to {_t(start)} s); the member is taken to stand still then, and a walk in that "
+                             "time is lost to its dead reckoning", toml, line)
         profiles[m.name] = None
         if m.profile is not None and not missing(m.profile, f"members[{i}] ({m.name}): profile", line):
             try:
@@ -1461,8 +1468,9 @@ def load_scenario(
         bspans = beacon_spans(beacons) if beacons is not None else None
         offsets = {m.name: m.offset_s for m in spec.members if not m.parts}
         problems.extend(check_clock_overlap(spans, bspans, toml, beacons_path=spec.beacons, offsets_s=offsets))
-        if truth is not None:
-            items, notes = check_truth_clock(spans, truth, spec.truth)
+        if truth is not None:  # (a member whose recording misses its own beacons has its offset_s problem already)
+            off_clock = {n for n, b in (bspans or {}).items() if n in spans and _overlap(spans[n], b) < 0}
+            items, notes = check_truth_clock({n: s for n, s in spans.items() if n not in off_clock}, truth, spec.truth)
             problems.extend(items)
             for note in notes:
                 warn(note, spec.truth)

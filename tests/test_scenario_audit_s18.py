@@ -282,3 +282,30 @@ def test_a_compass_offset_at_the_edge_of_the_search_is_named():
     edge = compass_offsets_at_the_edge(NS(members=members, params=params))
     assert set(edge) == {"ana", "eli"} and edge["ana"] == pytest.approx(-38.7, abs=0.5)
     assert compass_offsets_at_the_edge(NS(params=None)) == {}  # the paper's engine: nothing to say
+
+
+def test_unrecorded_time_between_a_members_files_is_said(small_scenario, tmp_path):
+    import tomllib
+
+    from clips_fusion.scenario import load_scenario, scenario_toml_text
+
+    d = copy(small_scenario, tmp_path)
+    doc = tomllib.loads((d / "scenario.toml").read_text())
+    m = doc["members"][0]
+    sc = load_scenario(d)
+    dur = sc.recordings[m["name"]].t_end_s - sc.recordings[m["name"]].t_start_s
+    m["recording"] = [m["recording"], m["recording"]]
+    m["offset_s"] = [m["offset_s"], m["offset_s"] + dur + 30.0]
+    members = doc.pop("members")
+    (d / "scenario.toml").write_text(scenario_toml_text(doc, members))
+    with pytest.warns(UserWarning, match=r"3\d s pass between recording 1 and 2 .* taken to stand still"):
+        load_scenario(d)
+
+
+def test_a_recording_off_its_own_beacons_does_not_blame_the_truth(small_scenario, tmp_path):
+    d = copy(small_scenario, tmp_path)
+    toml = (d / "scenario.toml").read_text()
+    first = next(ln for ln in toml.splitlines() if ln.startswith("offset_s"))
+    (d / "scenario.toml").write_text(toml.replace(first, "offset_s = 0.0", 1))
+    problems = scenario_problems(d)
+    assert any("offset_s" in p for p in problems) and not [p for p in problems if "truth of" in p], problems
