@@ -958,6 +958,13 @@ def run_locate(
         paths=paths if settings.between_events else None,
     )
     timings["team_s"] = time.perf_counter() - t0
+    off = smoothed_off_the_plan(res.smoothed, scenario.floorplan)
+    if off:
+        from pdr.errors import warn
+
+        warn(f"{', '.join(f'{m} ({100 * f:.0f} %)' for m, f in off.items())}: the smoothed track lies off the floor plan's "
+             f"accessible cells for more than {100 * OFF_PLAN_WARN_SHARE:.0f} % of its rounds, so the engine placed the "
+             "walk where nobody can walk: treat its fix as wrong (try --engine clips)", spec.toml_path)
     edge = compass_offsets_at_the_edge(engine)
     if edge:
         from pdr.errors import warn
@@ -982,6 +989,26 @@ def run_locate(
              "the first pass is the result")
     radio = radio_offsets_from_truth(scenario, rssmap) if settings.use_rss else None
     return replace(res, timings_s=MappingProxyType(timings), engine=chosen, radio=radio)
+
+
+OFF_PLAN_WARN_SHARE = 0.2  # smoothed_off_the_plan: a member's smoothed track off the accessible cells this often
+
+
+def smoothed_off_the_plan(smoothed: Mapping[str, object] | None, floorplan) -> dict[str, float]:
+    """Members whose smoothed track (the joint engine's) lies on no accessible cell at more than
+    :data:`OFF_PLAN_WARN_SHARE` of its rounds: name -> share.  A track that walks through walls and
+    out of the building is a wrong placement whatever its spread says (an audit's team that started
+    together: 40-50 % of the rounds off the grid at a spread of 0.0-0.4 m)."""
+    out = {}
+    for name, tr in (smoothed or {}).items():
+        xy = np.asarray(getattr(tr, "xy_m", np.zeros((0, 2))), float)
+        ok = np.isfinite(xy).all(axis=1)
+        if ok.sum() < 5:
+            continue
+        share = float(np.mean(floorplan.cell_index_at_xy(xy[ok]) < 0))
+        if share > OFF_PLAN_WARN_SHARE:
+            out[name] = share
+    return out
 
 
 EDGE_OFFSET_MARGIN_DEG = 3.0  # compass_offsets_at_the_edge: this near the grid's edge, or beyond it

@@ -309,3 +309,18 @@ def test_a_recording_off_its_own_beacons_does_not_blame_the_truth(small_scenario
     (d / "scenario.toml").write_text(toml.replace(first, "offset_s = 0.0", 1))
     problems = scenario_problems(d)
     assert any("offset_s" in p for p in problems) and not [p for p in problems if "truth of" in p], problems
+
+
+def test_a_smoothed_track_off_the_plan_is_named():
+    from types import SimpleNamespace as NS
+
+    from clips_fusion.floorplan import parse_text_grid
+    from clips_fusion.locate import smoothed_off_the_plan
+
+    fp = parse_text_grid("\n".join(["1" * 10] * 10), cell_m=2.0)  # 20 x 20 m
+    inside = np.column_stack([np.linspace(1, 19, 20), np.full(20, 5.0)])
+    outside = inside.copy()
+    outside[:8, 1] = -30.0  # 40 % of the rounds out of the building
+    off = smoothed_off_the_plan({"a": NS(xy_m=inside), "b": NS(xy_m=outside)}, fp)
+    assert set(off) == {"b"} and off["b"] == pytest.approx(0.4)
+    assert smoothed_off_the_plan(None, fp) == {}
