@@ -56,7 +56,11 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
             fh.flush()
             os.fsync(fh.fileno())
         # mkstemp creates 0600; a result file gets the usual mode (0666 less the umask)
-        os.chmod(tmp, 0o666 & ~_umask())
+        try:  # replacing a file keeps its mode (a profile kept private stays private)
+            mode = stat.S_IMODE(os.stat(path).st_mode)
+        except OSError:
+            mode = 0o666 & ~_umask()
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

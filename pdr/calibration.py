@@ -51,9 +51,9 @@ from typing import Iterable
 
 import numpy as np
 
-from .errors import DataError, ProfileError
+from .errors import DataError, ProfileError, warn
 from .recording import Recording
-from .stride import STRIDE_MAX_M, STRIDE_MIN_M, StrideProfile, StrideRow
+from .stride import STRIDE_MAX_M, STRIDE_MIN_M, StrideProfile, StrideRow, static_stride_m
 
 
 @dataclass(frozen=True)
@@ -206,12 +206,20 @@ def straight_gps_segments(t_s, xy_m, *, tolerance_m: float = 3.0, min_length_m: 
     return np.asarray(ab, float).reshape(-1, 2), np.asarray(lengths, float), skipped
 
 
-def pool_laps(laps, max_rows: int = 3, min_row_m: float = 20.0) -> list[StrideRow]:
+MIN_ROW_CADENCE_GAP_HZ = 0.1  # pool_laps: rows nearer in cadence than this are one row
+
+
+def pool_laps(laps, max_rows: int = 3, min_row_m: float = 20.0,
+              min_cadence_gap_hz: float = MIN_ROW_CADENCE_GAP_HZ) -> list[StrideRow]:
     """Pool laps into at most ``max_rows`` profile rows of increasing cadence.
 
     The laps, sorted by cadence, are cut into groups of about equal total distance (so each row
     rests on as much walking as the others); a group shorter than ``min_row_m`` is merged into its
-    neighbour.  A row is (Σ distance, Σ steps, Σ walking time).
+    neighbour, and so are neighbours whose cadences (Σ steps / Σ time) are less than
+    ``min_cadence_gap_hz`` apart: the slope between two rows of one pace is the strides' noise, and
+    the profile extends it beyond them (an audit's 200 m walk at one pace made rows at 1.79 / 1.79
+    / 1.80 Hz and a curve from 0.54 m at 1.65 Hz to 0.91 m at 1.90 Hz, for a walker of 0.725 m).
+    A row is (Σ distance, Σ steps, Σ walking time).
     """
     if not (isinstance(max_rows, int) and 1 <= max_rows <= 20):
         raise ValueError(f"max_rows must be an integer in [1, 20], got {max_rows!r}")
@@ -240,8 +248,57 @@ def pool_laps(laps, max_rows: int = 3, min_row_m: float = 20.0) -> list[StrideRo
                 del groups[i]
                 merged = True
                 break
+
+    def cadence(g):
+        return sum(lp.steps for lp in g) / max(sum(lp.walking_time_s for lp in g), 1e-9)
+
+    merged = True
+    while merged and len(groups) > 1:  # one pace is one row
+        merged = False
+        for i in range(len(groups) - 1):
+            if cadence(groups[i + 1]) - cadence(groups[i]) < min_cadence_gap_hz:
+                groups[i] = sorted(groups[i] + groups[i + 1], key=lambda lp: lp.cadence_hz)
+                del groups[i + 1]
+                merged = True
+                break
     return [StrideRow(round(sum(lp.distance_m for lp in g), 4), sum(lp.steps for lp in g),
                       round(sum(lp.walking_time_s for lp in g), 4)) for g in groups]
+
+
+MIN_CALIBRATION_STEPS = 20  # profile_doubts: fewer steps in all than this make a stride of +-10 %
+MAX_STATIC_RATIO = 1.4  # profile_doubts: a stride this far from the static stride of the walker's height
+
+
+def profile_doubts(profile: StrideProfile, laps) -> list[str]:
+    """What to warn of in a fitted profile (an audit of the calibration workflow found each made
+    and used silently): too few steps in all (a 5 m walk: 6 steps, a stride 17 % long); laps of
+    one pace only (one stride at every cadence); strides that fall as the cadence rises (no walker's
+    do: walks of two people pooled); strides far from the static stride of the stored height (a
+    known distance given wrong)."""
+    out = []
+    steps = sum(lp.steps for lp in laps)
+    metres = sum(lp.distance_m for lp in laps)
+    if steps < MIN_CALIBRATION_STEPS or metres < 20.0:
+        out.append(f"the calibration rests on {steps} steps over {metres:.0f} m: a step more or less is a stride "
+                   f"{100 / max(steps, 1):.0f} % off; walk at least {MIN_CALIBRATION_STEPS} steps (20 m) per pace")
+    rows = sorted(profile.rows, key=lambda r: r.cadence_hz)
+    if len(rows) == 1 and len(laps) > 1:
+        out.append(f"the laps are of one pace ({rows[0].cadence_hz:.2f} Hz): the profile gives one stride, "
+                   f"{rows[0].stride_m:.3f} m, at every cadence; walk laps at a slow and a fast pace too")
+    for a, b in zip(rows, rows[1:]):
+        if b.stride_m < 0.97 * a.stride_m:
+            out.append(f"the stride falls from {a.stride_m:.3f} m at {a.cadence_hz:.2f} Hz to {b.stride_m:.3f} m at "
+                       f"{b.cadence_hz:.2f} Hz, which no walker's does: are these walks of more than one person? "
+                       "calibrate each walker on their own walks")
+            break
+    if profile.height_m is not None:
+        ref = static_stride_m(profile.height_m, profile.sex)
+        worst = max(rows, key=lambda r: abs(np.log(r.stride_m / ref)), default=None)
+        if worst is not None and not (1 / MAX_STATIC_RATIO <= worst.stride_m / ref <= MAX_STATIC_RATIO):
+            out.append(f"a stride of {worst.stride_m:.3f} m at {worst.cadence_hz:.2f} Hz is {worst.stride_m / ref:.1f} "
+                       f"times the static stride of a {profile.height_m:g} m walker ({ref:.3f} m); check the "
+                       "distances given (--distance-m) and the height")
+    return out
 
 
 def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | None = None, name: str = "user",
@@ -361,4 +418,6 @@ def calibrate_profile(recordings: Iterable[Recording], *, distance_m: float | No
     except ProfileError as e:
         raise ProfileError(f"the calibration gives an implausible profile row: {e.message}") from None
     profile = StrideProfile(name=name, height_m=height_m, sex=sex, rows=tuple(rows))
+    for text in profile_doubts(profile, all_laps):
+        warn(text)
     return profile, CalibrationReport(tuple(all_laps), skipped["short"], skipped["curved"], skipped["few_steps"])

@@ -255,6 +255,12 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
                                 stride_sigma_frac=stride_sigma_frac, cell_m=cell_m)
     cad = np.asarray(steps.cadence_hz, float)
     cadence = float(np.nanmedian(cad)) if len(cad) and np.isfinite(cad).any() else None
+    if profile is not None and profile.rows and cadence is not None:
+        lo, hi = min(r.cadence_hz for r in profile.rows), max(r.cadence_hz for r in profile.rows)
+        if not (lo - PROFILE_CADENCE_MARGIN_HZ <= cadence <= hi + PROFILE_CADENCE_MARGIN_HZ):
+            warn(f"the walk's cadence ({cadence:.2f} Hz) lies outside the stride profile's {lo:.2f}-{hi:.2f} Hz "
+                 f"({profile.name!r}): its strides there are extrapolated; is it this walker's profile? calibrate laps "
+                 "at this pace too", recording.source or None)
     if walkable is None:
         return PdrResult(steps=steps, stride_m=stride, speed_mps=speed, step_heading_rad=step_h, heading=heading,
                          turns=turns, track=track, displacements=events, distance_m=float(np.sum(stride)),
@@ -277,6 +283,9 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
                      heading=heading, turns=turns, track=m_track, displacements=m_events,
                      distance_m=float(np.sum(m_stride)), cadence_hz=cadence, stride_source=stride_source,
                      frame="floorplan", map_matched=mt, dead_reckoned=track, on_stairs=on_stairs, climb_m=climb)
+
+
+PROFILE_CADENCE_MARGIN_HZ = 0.15  # run_pdr warns of a walk this far outside its profile's cadences
 
 
 def stairs_of(recording: Recording, steps) -> tuple[np.ndarray | None, tuple[float, float] | None]:

@@ -49,11 +49,12 @@ K_FEMALE = 0.673 / (5.5 * FT_M)  # stride / height, Table II
 STATIC_STRIDE_MALE_M = 0.737
 STATIC_STRIDE_FEMALE_M = 0.673
 
-# What a lap can plausibly be: a walker takes 0.3-4.5 steps/s with strides of 0.2-2.5 m.
+# What a row can plausibly be: a walker takes 0.3-4.5 steps/s with strides of 0.2-2.5 m (a row
+# pools laps: days of calibration walks are 1,000 km at most).
 _LIMITS = {
-    "distance_m": (1.0, 10_000.0),
-    "steps": (1, 100_000),
-    "lap_time_s": (0.5, 36_000.0),
+    "distance_m": (1.0, 1_000_000.0),
+    "steps": (1, 10_000_000),
+    "lap_time_s": (0.5, 3_600_000.0),
     "stride_m": (STRIDE_MIN_M, STRIDE_MAX_M),
     "cadence_hz": (0.3, 4.5),
 }

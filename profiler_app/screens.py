@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
@@ -25,7 +26,7 @@ class ConfirmQuit(ModalScreen[str]):
     def compose(self) -> ComposeResult:
         with Vertical(id="dialog"):
             yield Static("Unsaved changes", id="dialog-title")
-            yield Static(self.detail, id="dialog-detail")
+            yield Static(Text(self.detail), id="dialog-detail")  # plain text: a path may hold "[/b]"
             with Horizontal(id="dialog-buttons"):
                 yield Button("Save & quit (s)", id="save", variant="primary", compact=True)
                 yield Button("Discard (d)", id="discard", variant="error", compact=True)

@@ -43,7 +43,7 @@ def test_static_stride_is_the_papers_at_the_papers_heights():
 @pytest.mark.parametrize(
     "args, msg",
     [
-        ((0.0, 10, 10.0), r"distance_m = 0 is outside the plausible range \[1, 10000\]"),
+        ((0.0, 10, 10.0), r"distance_m = 0 is outside the plausible range \[1, 1e\+06\]"),
         ((100.0, 0, 60.0), r"steps = 0 is outside"),
         ((100.0, 3, 60.0), r"stride_m = 33.33 is outside the plausible range \[0.2, 2.5\]"),
         ((100.0, 120, 5.0), r"cadence_hz = 24 is outside"),

@@ -225,6 +225,9 @@ def load_recording(
         An hour or more without any sample stays in the recording (see :func:`longest_part`).
     """
     p = C.check_exists(path)
+    if not (p.is_dir() or p.is_file()):  # a pipe, socket or device: reading it could wait for ever
+        raise FormatError("is not a regular file or folder (a pipe, socket or device); save the recording to a file "
+                          "and give that", p)
     if p.is_dir() and format not in _BUNDLE_FORMATS:
         # a folder holding one recording file (a cloud download, an unzipped mail attachment) stands for it
         lone = _lone_file(p, forced=format is not None)
