@@ -477,9 +477,38 @@ class ProfilerApp(App):
     def action_reset_stopwatch(self) -> None:
         self.main.query_one(Stopwatch).reset()
 
+    def _form_snapshot(self) -> dict:
+        """The lap form's inputs and speed buttons as the user left them (before an edit or redo
+        filled them with a row's values)."""
+        snap = {}
+        for w in self.main.query(Input):
+            if w.id:
+                snap[("input", w.id)] = (w.value, w.disabled)
+        for w in self.main.query(RadioButton):
+            if w.id:
+                snap[("radio", w.id)] = w.value
+        return snap
+
+    def _restore_form(self, snap: dict | None, keep_cleared: tuple[str, ...] = ()) -> None:
+        """Put the form back as :meth:`_form_snapshot` found it (``keep_cleared``: inputs left empty)."""
+        if not snap:
+            return
+        for (kind, wid), v in snap.items():
+            try:
+                if kind == "radio" and v:
+                    self.main.query_one(f"#{wid}", RadioButton).value = True
+                elif kind == "input" and wid not in keep_cleared:
+                    w = self.main.query_one(f"#{wid}", Input)
+                    w.value, w.disabled = v
+            except Exception:  # noqa: BLE001 - a widget gone from the form: nothing to restore
+                continue
+
     def action_cancel_edit(self) -> None:
         if self.editing is not None:
             self.editing = None
+            self._restore_form(getattr(self, "_before_edit", None))  # the user's own values, not the row's
+            self._before_edit = None
+            self._refresh_target()
             self._refresh_pending()
             self.say("edit cancelled")
 
@@ -497,6 +526,9 @@ class ProfilerApp(App):
             index = self.editing
             self.profile = self.profile.replace_row(index, row)
             verb = "replaced"
+        if self.editing is not None:  # the distance and speed the user had before the edit come back
+            self._restore_form(getattr(self, "_before_edit", None), keep_cleared=("lap_time", "steps", "lap_recording"))
+            self._before_edit = None
         self.editing = None
         for widget_id in ("lap_time", "steps", "lap_recording"):
             self.main.query_one(f"#{widget_id}", Input).value = ""
@@ -527,6 +559,8 @@ class ProfilerApp(App):
             self._refresh_title()
             self.say(f"row {index + 1} deleted ({row.steps} steps in {row.lap_time_s:.1f} s); ^s to keep the change")
             return
+        if self.editing is None:  # a second edit keeps the values from before the first
+            self._before_edit = self._form_snapshot()
         self.editing = index
         self.main.query_one("#distance", Input).value = f"{row.distance_m:g}"
         if action == "edit":

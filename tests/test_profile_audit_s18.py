@@ -93,3 +93,43 @@ def test_the_quit_dialog_shows_a_path_with_brackets_as_text():
             assert "ana[/b].json" in text
 
     asyncio.run(run())
+
+
+def test_an_edit_cancelled_puts_back_the_users_own_values(tmp_path):
+    """Was: Esc left the edited row's 50 m in the form, and the next 100 m lap was stored as 50 m."""
+    import asyncio
+
+    from pdr.stride import load_profile, save_profile
+    from profiler_app.app import ProfilerApp
+    from profiler_app.table import ProfileTable
+
+    p = tmp_path / "ana.json"
+    save_profile(StrideProfile(name="ana", rows=(StrideRow(50, 70, 38.0), StrideRow(50, 62, 28.0))), p)
+
+    async def fill(pilot, sel, value):
+        w = pilot.app.query_one(sel)
+        w.focus()
+        w.value = value
+        await pilot.pause()
+
+    async def run():
+        app = ProfilerApp(p)
+        async with app.run_test(size=(80, 24)) as pilot:
+            await fill(pilot, "#distance", "100")
+            await pilot.click(ProfileTable)
+            await pilot.press("e")
+            await pilot.pause()
+            assert app.query_one("#distance").value == "50"  # the row's values, to edit
+            await pilot.press("escape")
+            await pilot.pause()
+            assert app.query_one("#distance").value == "100" and app.query_one("#steps").value == ""
+            await fill(pilot, "#lap_time", "75")
+            await fill(pilot, "#steps", "135")
+            await pilot.press("ctrl+n")
+            await pilot.pause()
+            await pilot.press("ctrl+s")
+            await pilot.pause()
+
+    asyncio.run(run())
+    rows = load_profile(p).rows
+    assert len(rows) == 3 and any(r.distance_m == 100 and r.steps == 135 for r in rows)
