@@ -143,43 +143,65 @@ def cell(v) -> str:
     return " / ".join(str(int(x)) for x in v)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+def case_arguments(ap: argparse.ArgumentParser) -> None:
+    """--floors, --seeds and --jobs of the benchmarks that run demo-generator teams case by case."""
     ap.add_argument("--floors", default="building48,corridors48,building100",
                     help="bundled plans or hall / lwing (default building48,corridors48,building100)")
     ap.add_argument("--seeds", default="1,2,3", help="comma-separated seeds (default 1,2,3)")
-    ap.add_argument("--phone-sigma-db", type=float, default=4.0, help="σ of each phone's T and G, dB (default 4)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (default 2)")
-    args = ap.parse_args(argv)
+
+
+def floors_and_seeds(ap: argparse.ArgumentParser, args) -> tuple[list[str], list[int]]:
+    """The checked --floors and --seeds (ap.error names what is wrong)."""
+    from clips_fusion.demo_scenario import FLOORPLANS
+
     floors = [f.strip() for f in args.floors.split(",") if f.strip()]
     try:
         seeds = [int(s) for s in args.seeds.split(",")]
     except ValueError:
         ap.error(f"--seeds {args.seeds!r}: give comma-separated integers, e.g. 1,2,3")
-    if not (0 <= args.phone_sigma_db <= 15):
-        ap.error(f"--phone-sigma-db {args.phone_sigma_db!r} must be in [0, 15] dB")
-    from bench_locate_synth import write_generated_floors
-
-    from clips_fusion.demo_scenario import FLOORPLANS
-
+    if args.jobs < 1:
+        ap.error(f"--jobs {args.jobs!r} must be at least 1")
     known = {p.stem for p in FLOORPLANS.glob("*.txt")} | {"hall", "lwing", "hospital"}
     bad = [f for f in floors if f not in known]
     if bad:
         ap.error(f"unknown floors {bad}; choose from {', '.join(sorted(known))}")
+    return floors, seeds
+
+
+def run_cases(run_case, floors, seeds, extra, n_jobs: int, prefix: str, describe) -> list[dict]:
+    """``run_case((floor, seed, extra, tmp, generated))`` for every floor and seed in ``n_jobs``
+    worker processes (the generated floors written to a temporary folder first); ``describe(r)``
+    is each case's line on stderr."""
     import multiprocessing as mp
 
-    with tempfile.TemporaryDirectory(prefix="clips-bench-radio-") as tmp:
+    from bench_locate_synth import write_generated_floors
+
+    results = []
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
         generated = write_generated_floors(Path(tmp))
-        jobs = [(f, s, args.phone_sigma_db, tmp, generated) for f in floors for s in seeds]
-        print(f"{len(jobs)} cases (teams of {N_MEMBERS}), phones' T and G ~ N(0, {args.phone_sigma_db:g} dB); "
-              f"{args.jobs} job(s)", flush=True)
-        results = []
-        with mp.get_context("fork").Pool(args.jobs, maxtasksperchild=1) as pool:
+        jobs = [(f, s, extra, tmp, generated) for f in floors for s in seeds]
+        with mp.get_context("fork").Pool(n_jobs, maxtasksperchild=1) as pool:
             for r in pool.imap(run_case, jobs):
                 results.append(r)
-                print(f"  {r['floor']}, seed {r['seed']} ({r['seconds']:.0f} s; phones T+G {r['phones']}; rehearsal fit "
-                      f"{r['fit_rms_db']:.2f} dB, --fit-radios {r['self_rms_db']:.2f} dB RMS per link): "
+                print(f"  {r['floor']}, seed {r['seed']} ({r['seconds']:.0f} s; {describe(r)}): "
                       + "; ".join(f"{k} {cell(v[[0, 3, 4]])}" for k, v in r["rows"].items()), file=sys.stderr, flush=True)
+    return results
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    case_arguments(ap)
+    ap.add_argument("--phone-sigma-db", type=float, default=4.0, help="σ of each phone's T and G, dB (default 4)")
+    args = ap.parse_args(argv)
+    floors, seeds = floors_and_seeds(ap, args)
+    if not (0 <= args.phone_sigma_db <= 15):
+        ap.error(f"--phone-sigma-db {args.phone_sigma_db!r} must be in [0, 15] dB")
+    print(f"{len(floors) * len(seeds)} cases (teams of {N_MEMBERS}), phones' T and G ~ N(0, {args.phone_sigma_db:g} dB); "
+          f"{args.jobs} job(s)", flush=True)
+    results = run_cases(run_case, floors, seeds, args.phone_sigma_db, args.jobs, "clips-bench-radio-",
+                        lambda r: f"phones T+G {r['phones']}; rehearsal fit {r['fit_rms_db']:.2f} dB, --fit-radios "
+                                  f"{r['self_rms_db']:.2f} dB RMS per link")
     n = N_MEMBERS * len(results)
     print(f"\nmembers converged / within 50 m / median error <= 3 m after / both goals / wrong fixes, of {n} "
           f"({len(floors)} floors x {len(seeds)} seeds, teams of {N_MEMBERS})")

@@ -32,9 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -45,7 +43,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_radio_offsets import N_MEMBERS, cell, config, goals, locate  # noqa: E402
+from bench_radio_offsets import N_MEMBERS, case_arguments, cell, config, floors_and_seeds, goals, locate, run_cases  # noqa: E402
 
 ROWS = ("every receiver at -95 dBm", "receivers differ, not calibrated", "calibrated on a rehearsal", "calibration exact")
 
@@ -99,44 +97,17 @@ def run_case(job) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--floors", default="building48,corridors48,building100",
-                    help="bundled plans or hall / lwing (default building48,corridors48,building100)")
-    ap.add_argument("--seeds", default="1,2,3", help="comma-separated seeds (default 1,2,3)")
+    case_arguments(ap)
     ap.add_argument("--spread-db", type=float, default=7.0,
                     help="each receiver's sensitivity is -95 dBm + U(-spread, +spread) (default 7)")
-    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (default 2)")
     args = ap.parse_args(argv)
-    floors = [f.strip() for f in args.floors.split(",") if f.strip()]
-    try:
-        seeds = [int(s) for s in args.seeds.split(",")]
-    except ValueError:
-        ap.error(f"--seeds {args.seeds!r}: give comma-separated integers, e.g. 1,2,3")
+    floors, seeds = floors_and_seeds(ap, args)
     if not (0 <= args.spread_db <= 20):
         ap.error(f"--spread-db {args.spread_db!r} must be in [0, 20] dB")
-    if args.jobs < 1:
-        ap.error(f"--jobs {args.jobs!r} must be at least 1")
-    from bench_locate_synth import write_generated_floors
-
-    from clips_fusion.demo_scenario import FLOORPLANS
-
-    known = {p.stem for p in FLOORPLANS.glob("*.txt")} | {"hall", "lwing", "hospital"}
-    bad = [f for f in floors if f not in known]
-    if bad:
-        ap.error(f"unknown floors {bad}; choose from {', '.join(sorted(known))}")
-    import multiprocessing as mp
-
-    with tempfile.TemporaryDirectory(prefix="clips-bench-sensitivity-") as tmp:
-        generated = write_generated_floors(Path(tmp))
-        jobs = [(f, s, args.spread_db, tmp, generated) for f in floors for s in seeds]
-        print(f"{len(jobs)} cases (teams of {N_MEMBERS}), receivers' sensitivity -95 dBm + U(-{args.spread_db:g}, "
-              f"+{args.spread_db:g}); {args.jobs} job(s)", flush=True)
-        results = []
-        with mp.get_context("fork").Pool(args.jobs, maxtasksperchild=1) as pool:
-            for r in pool.imap(run_case, jobs):
-                results.append(r)
-                print(f"  {r['floor']}, seed {r['seed']} ({r['seconds']:.0f} s; sensitivities {r['sensitivities']}; "
-                      f"fitted {r['fitted']}): " + "; ".join(f"{k} {cell(v[[0, 3, 4]])}" for k, v in r["rows"].items()),
-                      file=sys.stderr, flush=True)
+    print(f"{len(floors) * len(seeds)} cases (teams of {N_MEMBERS}), receivers' sensitivity -95 dBm + "
+          f"U(-{args.spread_db:g}, +{args.spread_db:g}); {args.jobs} job(s)", flush=True)
+    results = run_cases(run_case, floors, seeds, args.spread_db, args.jobs, "clips-bench-sensitivity-",
+                        lambda r: f"sensitivities {r['sensitivities']}; fitted {r['fitted']}")
     n = N_MEMBERS * len(results)
     print(f"\nmembers converged / within 50 m / median error <= 3 m after / both goals / wrong fixes, of {n} "
           f"({len(floors)} floors x {len(seeds)} seeds, teams of {N_MEMBERS})")
