@@ -255,7 +255,8 @@ class MemberSummary:
     to the end); ``distance_to_first_convergence_m`` where it first converged at all.
     ``final_error_m`` is the error at the last estimate the truth covers, if that is at most
     :data:`FINAL_TRUTH_GAP_S` before the member's last row (truth logs often end a moment
-    before the recording does); else None, and None when the member has no estimate at the end.  ``median_smoothed_error_m``: the median error of the
+    before the recording does); else None, and None when the member has no estimate at the end.
+    ``median_smoothed_error_m``: the median error of the
     smoothed track (:attr:`LocateResult.smoothed`) over the rounds the truth covers, the whole walk
     (the joint engine only).
     """
@@ -373,9 +374,9 @@ def team_started_together(rounds: Sequence[BeaconRound], names: Sequence[str], *
     within 4 m, seven seeds): the joint engine's fractional BP counts the co-located members' same
     evidence around the team graph's loops, and it fixed 13 of 35 member runs 25-60 m off (none
     within 50 m and 3 m); the paper's engine on the same teams converged 34 with no wrong fix (on
-    four of the seeds 14 of 20 met both goals).  A smaller edge weight (ρ = 0.3) fixed two of them but cost the
-    ILC check 2 of 5 goals (seed 1), so ``clips locate --engine auto`` runs the paper's engine for
-    such teams."""
+    four of the seeds 14 of 20 met both goals).  A smaller edge weight (ρ = 0.3) fixed two of them
+    but cost the ILC check 2 of 5 goals (seed 1), so ``clips locate --engine auto`` runs the paper's
+    engine for such teams."""
     from .rssmap import PathLossModel
 
     if len(names) < 2 or not rounds:
@@ -998,7 +999,7 @@ def smoothed_off_the_plan(smoothed: Mapping[str, object] | None, floorplan) -> d
     """Members whose smoothed track (the joint engine's) lies on no accessible cell at more than
     :data:`OFF_PLAN_WARN_SHARE` of its rounds: name -> share.  A track that walks through walls and
     out of the building is a wrong placement whatever its spread says (an audit's team that started
-    together: 40-50 % of the rounds off the grid at a spread of 0.0-0.4 m)."""
+    together: 21-80 % of the rounds off the accessible cells at a spread of 0.0-0.4 m)."""
     out = {}
     for name, tr in (smoothed or {}).items():
         xy = np.asarray(getattr(tr, "xy_m", np.zeros((0, 2))), float)

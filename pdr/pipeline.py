@@ -236,6 +236,9 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
     elif not had_heading:
         warn("no gyroscope, magnetometer or rotation vector: every step is drawn due north; "
              "the distance is still valid", recording.source or None)
+    elif not notes or not any("drawn due north" in n for n in notes):
+        warn("no heading sensor is left to use: every step is drawn due north; the distance is still valid",
+             recording.source or None)
     t0 = recording.t_start_s
     if heading is not None:
         step_h = heading.at(steps.t_s)
