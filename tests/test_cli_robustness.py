@@ -355,7 +355,7 @@ def _profile(kind: str, tmp: Path):
         err = r"unsupported profile version 2 \(this clips reads version 1\)"
     elif kind == "negative_steps":
         obj["rows"] = [{"distance_m": 100, "steps": -127, "lap_time_s": 74.5}]
-        err = r"row 1: steps = -127 is outside the plausible range \[1, 100000\]"
+        err = r"row 1: steps = -127 is outside the plausible range \[1, 1e\+07\]"
     elif kind == "negative_stride":
         obj["rows"] = [{"distance_m": 100, "steps": 127, "lap_time_s": 74.5, "stride_m": -0.787}]
         err = r"row 1: stride_m = -0\.787 disagrees with distance/steps/lap time \(0\.7874\)"
