@@ -226,9 +226,9 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
         warn(f"the phone's carry changed {len(cuts)} time(s) (gravity turned for good in the phone's frame at t = "
              f"{', '.join(f'{c - recording.t_start_s:.0f}' for c in cuts)} s into the recording): the heading is "
              "estimated for each part on its own", recording.source or None)
-        heading = estimate_heading_by_part(heading_rec, cuts, heading_source, **(heading_options or {}))
+        heading = heading_of(heading_rec, cuts, heading_source, heading_options)
     elif any(heading_rec.has(n) for n in (GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR)):
-        heading = estimate_heading(heading_rec, heading_source, **(heading_options or {}))
+        heading = heading_of(heading_rec, cuts, heading_source, heading_options)
     elif heading_source != "auto":
         raise DataError(f"heading source {heading_source!r} needs {HEADING_NEEDS[heading_source]}; this recording has "
                         f"{', '.join(sorted(recording.sensors)) or 'no sensors'}; choose another source (auto uses what "
@@ -273,8 +273,8 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
         # the particle filter learns the heading offset (a slow random walk) itself: it is given the
         # gyroscope's shape, not a slope fitted to correlated field errors (pdr.heading notes,
         # slope_prior); heading, turns and the dead-reckoned track stay the plain ones
-        map_h = estimate_heading(recording, heading_source, **{**(heading_options or {}), "slope_prior": True}
-                                 ).at(steps.t_s)
+        map_opts = {**(heading_options or {}), "slope_prior": True}
+        map_h = heading_of(heading_rec, cuts, heading_source, map_opts).at(steps.t_s)
         if corridor_dirs_deg is not None and len(map_h):
             map_h = snap_heading(map_h, corridor_dirs_deg, max_snap_deg)
     mt = map_match(steps.t_s, stride, map_h, walkable, start_xy_m, t0_s=t0,
@@ -289,6 +289,15 @@ def run_pdr(recording: Recording, profile: StrideProfile | None = None, *, heigh
 
 
 PROFILE_CADENCE_MARGIN_HZ = 0.15  # run_pdr warns of a walk this far outside its profile's cadences
+
+
+def heading_of(recording: Recording, cuts: np.ndarray, heading_source: str, heading_options) -> Heading:
+    """The recording's heading: part by part between the carry changes ``cuts`` (:mod:`pdr.carry`),
+    else whole (:func:`pdr.heading.estimate_heading`)."""
+    opts = heading_options or {}
+    if len(cuts):
+        return estimate_heading_by_part(recording, cuts, heading_source, **opts)
+    return estimate_heading(recording, heading_source, **opts)
 
 
 def stairs_of(recording: Recording, steps) -> tuple[np.ndarray | None, tuple[float, float] | None]:
