@@ -92,16 +92,22 @@ def link_rms_db(radio, true_tx, true_rx, names) -> float:
                                   for i in seen for j in seen if i != j]))) if len(seen) > 1 else float("nan")
 
 
-def set_offsets(folder: Path, tx: dict, rx: dict) -> None:
-    """Write ``tx_offset_db`` / ``rx_offset_db`` into every [[members]] table of ``folder``'s scenario.toml."""
+def set_member_keys(folder: Path, keys_of, comment: str) -> None:
+    """Rewrite ``folder``'s scenario.toml with ``keys_of(name) -> {key: value}`` added to each [[members]] table."""
     import tomllib
 
     from clips_fusion.scenario import scenario_toml_text
 
     doc = tomllib.loads((folder / "scenario.toml").read_text())
-    members = [{**m, "tx_offset_db": round(tx.get(m["name"], 0.0), 3), "rx_offset_db": round(rx.get(m["name"], 0.0), 3)}
-               for m in doc.pop("members")]  # a phone the fit left out (too few beacons) stays at 0 dB
-    (folder / "scenario.toml").write_text(scenario_toml_text(doc, members, "calibrated: tx_offset_db / rx_offset_db"))
+    members = [{**m, **keys_of(m["name"])} for m in doc.pop("members")]
+    (folder / "scenario.toml").write_text(scenario_toml_text(doc, members, comment))
+
+
+def set_offsets(folder: Path, tx: dict, rx: dict) -> None:
+    """Write ``tx_offset_db`` / ``rx_offset_db`` into every [[members]] table of ``folder``'s scenario.toml
+    (a phone the fit left out, with too few beacons, stays at 0 dB)."""
+    set_member_keys(folder, lambda n: {"tx_offset_db": round(tx.get(n, 0.0), 3), "rx_offset_db": round(rx.get(n, 0.0), 3)},
+                    "calibrated: tx_offset_db / rx_offset_db")
 
 
 def run_case(job) -> dict:

@@ -43,7 +43,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_radio_offsets import N_MEMBERS, case_arguments, cell, config, floors_and_seeds, goals, locate, run_cases  # noqa: E402
+from bench_radio_offsets import (  # noqa: E402
+    N_MEMBERS, case_arguments, cell, config, floors_and_seeds, goals, locate, run_cases, set_member_keys,
+)
 
 ROWS = ("every receiver at -95 dBm", "receivers differ, not calibrated", "calibrated on a rehearsal", "calibration exact")
 
@@ -56,13 +58,8 @@ def sensitivities(seed: int, spread_db: float) -> tuple[float, ...]:
 
 def set_sensitivities(folder: Path, sens: dict) -> None:
     """Write ``sensitivity_dbm`` into the [[members]] tables of ``folder``'s scenario.toml for the members in ``sens``."""
-    import tomllib
-
-    from clips_fusion.scenario import scenario_toml_text
-
-    doc = tomllib.loads((folder / "scenario.toml").read_text())
-    members = [{**m, **({"sensitivity_dbm": round(sens[m["name"]], 1)} if m["name"] in sens else {})} for m in doc.pop("members")]
-    (folder / "scenario.toml").write_text(scenario_toml_text(doc, members, "calibrated: sensitivity_dbm"))
+    set_member_keys(folder, lambda n: {"sensitivity_dbm": round(sens[n], 1)} if n in sens else {},
+                    "calibrated: sensitivity_dbm")
 
 
 def run_case(job) -> dict:
