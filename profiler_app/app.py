@@ -51,7 +51,7 @@ from pdr.stride import MPH_MPS, StrideProfile, StrideRow, load_profile, profile_
 
 from . import usage
 from .fields import FieldError, parse_height_m, parse_number, parse_speed_mps, parse_steps
-from .screens import ConfirmQuit
+from .screens import ConfirmQuit, HelpScreen
 from .stopwatch import Stopwatch
 from .table import ProfileTable
 
@@ -86,8 +86,11 @@ class ProfilerApp(App):
     CSS_PATH = "profiler.tcss"
     TITLE = "clips profile"
     ENABLE_COMMAND_PALETTE = False
+    HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (80, "-wide")]  # profiler.tcss: rows wrap below 80 columns
+    VERTICAL_BREAKPOINTS = [(0, "-short"), (24, "-tall")]  # no title bar below 24 lines
 
     BINDINGS = [
+        Binding("f1", "help", "Help", priority=True),
         Binding("ctrl+t", "toggle_stopwatch", "Start/stop", priority=True),
         Binding("ctrl+n", "add_row", "Add lap", priority=True),
         Binding("ctrl+s", "save", "Save", priority=True),
@@ -114,39 +117,50 @@ class ProfilerApp(App):
         yield Header()
         with TabbedContent(initial="lap"):
             with TabPane("Lap·F2", id="lap"):
-                with Horizontal(classes="row"):
-                    yield Label("Name ")
-                    yield Input(placeholder="walker", id="name", compact=True)
-                    yield Label(" Height ")
-                    yield Input(placeholder="1.70 m", id="height", compact=True, tooltip="metres, or 5.83 ft, 170 cm")
-                    yield Label(" Sex ")
-                    yield Select([("m", "m"), ("f", "f")], prompt="–", id="sex", compact=True)
-                    yield Label(" Distance ")
-                    yield Input(f"{DEFAULT_DISTANCE_M:g}", id="distance", compact=True)
-                    yield Label(" m")
-                with Horizontal(classes="row"):
-                    yield Label("Speed mph ")
-                    with RadioSet(id="speed", compact=True):
-                        for mph in SPEEDS_MPH:
-                            yield RadioButton(str(mph), id=f"mph-{mph}", value=(mph == 3), compact=True)
-                        yield RadioButton("custom", id="mph-custom", compact=True)
-                    yield Input(placeholder="3.5 mph", id="custom_speed", compact=True, disabled=True)
+                # rows of fields; below 80 columns a row's groups wrap onto two lines (profiler.tcss)
+                with Horizontal(id="meta", classes="row wraps"):
+                    with Horizontal(classes="group"):
+                        yield Label("Name ")
+                        yield Input(placeholder="walker", id="name", compact=True)
+                    with Horizontal(classes="group"):
+                        yield Label(" Height ")
+                        yield Input(placeholder="1.70 m", id="height", compact=True, tooltip="metres, or 5.83 ft, 170 cm")
+                    with Horizontal(classes="group"):
+                        yield Label(" Sex ")
+                        yield Select([("m", "m"), ("f", "f")], prompt="–", id="sex", compact=True)
+                    with Horizontal(classes="group"):
+                        yield Label(" Distance ")
+                        yield Input(f"{DEFAULT_DISTANCE_M:g}", id="distance", compact=True)
+                        yield Label(" m")
+                with Horizontal(id="pace", classes="row wraps"):
+                    with Horizontal(classes="group"):
+                        yield Label("Speed mph ", classes="wide-only")
+                        yield Label("mph ", classes="narrow-only")
+                        with RadioSet(id="speed", compact=True):
+                            for mph in SPEEDS_MPH:
+                                yield RadioButton(str(mph), id=f"mph-{mph}", value=(mph == 3), compact=True)
+                            yield RadioButton("custom", id="mph-custom", compact=True)
+                    with Horizontal(classes="group"):
+                        yield Input(placeholder="3.5 mph", id="custom_speed", compact=True, disabled=True)
                 yield Static("", id="target")
-                with Horizontal(classes="row"):
+                with Horizontal(id="watch", classes="row"):
                     yield Label("Lap ")
                     yield Stopwatch(id="stopwatch")
                     yield Button("Start ^t", id="startstop", compact=True, variant="success")
                     yield Button("Reset", id="reset", compact=True)
                     yield Static("", classes="spacer")
                     yield Button("Add lap ^n", id="add", compact=True, variant="primary")
-                with Horizontal(classes="row"):
-                    yield Label("Lap time ")
-                    yield Input(placeholder="s", id="lap_time", compact=True)
-                    yield Label(" s  Steps ")
-                    yield Input(placeholder="count", id="steps", compact=True)
-                    yield Label("  or count in ")
-                    yield Input(placeholder="lap recording path", id="lap_recording", compact=True)
-                    yield Button("Count", id="count", compact=True)
+                with Horizontal(id="lap_fields", classes="row wraps"):
+                    with Horizontal(classes="group"):
+                        yield Label("Lap time ")
+                        yield Input(placeholder="s", id="lap_time", compact=True)
+                        yield Label(" s  Steps ")
+                        yield Input(placeholder="count", id="steps", compact=True)
+                    with Horizontal(classes="group"):
+                        yield Label("  or count in ", classes="wide-only")
+                        yield Label("or count in ", classes="narrow-only")
+                        yield Input(placeholder="lap recording path", id="lap_recording", compact=True)
+                        yield Button("Count", id="count", compact=True)
                 with Horizontal(classes="row"):
                     yield ProgressBar(total=usage.STAGES, id="count_progress", show_eta=False)
                     yield Static("", id="count_status")
@@ -205,12 +219,15 @@ class ProfilerApp(App):
         self.main.query_one("#name", Input).focus()
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
-        # while the quit question is open, the form's keys do nothing behind it
-        if isinstance(self.screen, ConfirmQuit) and action in self._FORM_ACTIONS:
+        # while the quit question or the help page is open, the form's keys do nothing behind it
+        if isinstance(self.screen, (ConfirmQuit, HelpScreen)) and action in self._FORM_ACTIONS:
             return False
         return True
 
-    _FORM_ACTIONS = frozenset({"toggle_stopwatch", "add_row", "save", "quit", "show_tab", "cancel_edit"})
+    _FORM_ACTIONS = frozenset({"toggle_stopwatch", "add_row", "save", "quit", "show_tab", "cancel_edit", "help"})
+
+    def action_help(self) -> None:
+        self.push_screen(HelpScreen())
 
     # ---------------------------------------------------------------- reading the form
     def _value(self, widget_id: str) -> str:

@@ -11,8 +11,9 @@ the profile to a recorded walk beside the static stride (the paper's Tables I-II
 
 Input:  PROFILE.json (optional, created when absent); recordings in any format pdr reads.
 Output: PROFILE.json, written atomically; an unreadable existing file is refused, never replaced.
-Keys:   ^t stopwatch, ^n add lap, ^s save, ^q quit (asks when there are unsaved changes),
-        F2/F3/F4 tabs; mouse clicks work everywhere.  Fits an 80x24 terminal.
+Keys:   F1 help, ^t stopwatch, ^n add lap, ^s save, ^q quit (asks when there are unsaved
+        changes), F2/F3/F4 tabs; mouse clicks work everywhere.  Made for 80x24; down to 60x20
+        the rows wrap and the table's keys stand for its buttons.
 
 Examples:
   clips profile ana.json                 # new profile (or continue an existing one)

@@ -1,0 +1,90 @@
+"""The stride-profile app on small terminals and its help page (F1)."""
+
+from __future__ import annotations
+
+import pytest
+from test_profiler_app import FakeClock, sync, text, type_into
+from textual.widgets import Button, Input, RadioButton, Select
+
+from pdr.stride import load_profile
+from profiler_app.app import ProfilerApp
+from profiler_app.screens import HELP_TEXT, HelpScreen
+from profiler_app.stopwatch import Stopwatch
+from profiler_app.table import ProfileTable
+
+CONTROLS = (Input, Button, Select, RadioButton, Stopwatch, ProfileTable)
+
+
+def shown(widget) -> bool:
+    """Displayed: neither the widget nor any container above it has ``display: none``."""
+    node = widget
+    while node is not None and hasattr(node, "display"):
+        if not node.display:
+            return False
+        node = node.parent
+    return True
+
+
+def off_screen(app) -> list[str]:
+    """The Lap tab's displayed controls that are not whole on the screen (id and region)."""
+    screen = app.screen.region
+    bad = []
+    for w in app.screen.query("#lap *"):
+        if isinstance(w, CONTROLS) and shown(w):
+            r = w.region
+            if r.width < 3 or r.height < 1 or not screen.contains_region(r):
+                bad.append(f"{w.id}: {r}")
+    return bad
+
+
+@pytest.mark.parametrize("size", [(80, 24), (79, 24), (70, 22), (60, 20)])
+@sync
+async def test_every_control_of_the_lap_tab_is_on_screen(tmp_path, size):
+    app = ProfilerApp(tmp_path / "p.json")
+    async with app.run_test(size=size) as pilot:
+        await pilot.pause()
+        assert off_screen(app) == []
+        hidden = sorted(w.id for w in app.screen.query("#lap *") if isinstance(w, CONTROLS) and not shown(w))
+        # below 80 columns only the table's buttons go; its keys e / r / d stand for them
+        assert hidden == ([] if size[0] >= 80 else ["delete", "edit", "redo"])
+
+
+@sync
+async def test_a_lap_entered_on_a_60x20_terminal(tmp_path):
+    path = tmp_path / "ana.json"
+    app = ProfilerApp(path)
+    async with app.run_test(size=(60, 20)) as pilot:
+        app.query_one(Stopwatch).clock = FakeClock()
+        await type_into(pilot, "#name", "ana")
+        await type_into(pilot, "#distance", "50")
+        await pilot.click("#mph-custom")
+        await pilot.press(*"3.5")
+        assert "50 m at 3.50 mph" in text(app, "#target")
+        await type_into(pilot, "#lap_time", "32")
+        await type_into(pilot, "#steps", "70")
+        await pilot.click("#add")
+        assert len(app.profile.rows) == 1
+        await pilot.press("ctrl+s")
+    row = load_profile(path).rows[0]
+    assert (row.distance_m, row.steps, row.lap_time_s) == (50.0, 70, 32.0)
+
+
+@sync
+async def test_f1_shows_the_help_and_the_form_waits_behind_it(tmp_path):
+    app = ProfilerApp(tmp_path / "p.json")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await type_into(pilot, "#lap_time", "30")
+        await type_into(pilot, "#steps", "60")
+        await pilot.press("f1")
+        await pilot.pause()
+        assert isinstance(app.screen, HelpScreen)
+        await pilot.press("ctrl+n", "f3")  # the form's keys do nothing behind the help
+        await pilot.pause()
+        assert len(app.profile.rows) == 0
+        assert app.query_one("TabbedContent").active == "lap"
+        await pilot.press("escape")
+        await pilot.pause()
+        assert not isinstance(app.screen, HelpScreen)
+        await pilot.press("ctrl+n")
+        assert len(app.profile.rows) == 1
+    assert "F1" in HELP_TEXT and "clips pdr WALK --profile" in HELP_TEXT
