@@ -21,10 +21,14 @@ File format (JSON, UTF-8)::
                "stride_m": 0.787, "speed_mps": 1.342, "cadence_hz": 1.705}]}
 
 ``stride_m``, ``speed_mps`` and ``cadence_hz`` are derived from the other three and checked on load.
+Other top-level keys (a user's notes, a newer tool's fields) are kept as they are and written back
+on save (``StrideProfile.extra``); a key that looks like a misspelt known one is a warning, and so
+is an unknown key in a row (rows are rebuilt from their three measured values, so it is not kept).
 """
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import os
@@ -35,10 +39,12 @@ from typing import Iterable
 import numpy as np
 
 from .atomic import atomic_write_text
-from .errors import ProfileError
+from .errors import ProfileError, warn
 
 PROFILE_FORMAT = "clips-stride-profile"
 PROFILE_VERSION = 1
+PROFILE_KEYS = ("format", "version", "name", "height_m", "sex", "rows")  # what to_json writes
+ROW_KEYS = ("distance_m", "steps", "lap_time_s", "stride_m", "speed_mps", "cadence_hz")
 FT_M = 0.3048
 MPH_MPS = 0.44704
 STRIDE_MIN_M = 0.2
@@ -146,9 +152,12 @@ class StrideProfile:
     height_m: float | None = None
     sex: str | None = None
     rows: tuple[StrideRow, ...] = field(default_factory=tuple)
+    # top-level JSON keys this version does not use, kept as read and written back: ((key, value), ...)
+    extra: tuple[tuple[str, object], ...] = field(default=(), compare=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "rows", tuple(self.rows))
+        object.__setattr__(self, "extra", tuple((str(k), v) for k, v in self.extra if k not in PROFILE_KEYS))
         if self.sex is not None:
             object.__setattr__(self, "sex", _norm_sex(self.sex))
         if self.height_m is not None:
@@ -260,6 +269,7 @@ class StrideProfile:
             "height_m": self.height_m,
             "sex": self.sex,
             "rows": [r.to_json() for r in self.rows],
+            **dict(self.extra),
         }
 
 
@@ -285,10 +295,19 @@ def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfi
     name = obj.get("name", "user")
     if not isinstance(name, str):
         raise bad(f'"name" must be a string, got {name!r}')
+    extra = tuple((k, v) for k, v in obj.items() if k not in PROFILE_KEYS)
+    for key, _ in extra:
+        near = difflib.get_close_matches(key, PROFILE_KEYS, n=1, cutoff=0.75)
+        if near:
+            warn(f"unknown key {key!r} (did you mean {near[0]!r}?); it is kept in the file but not used", path)
     rows = []
     for k, r in enumerate(rows_in):
         if not isinstance(r, dict):
             raise bad(f"row {k + 1} must be an object")
+        unknown = [key for key in r if key not in ROW_KEYS]
+        if unknown:
+            warn(f"row {k + 1}: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))} "
+                 "not used, and not written back when the profile is saved again", path)
         try:
             row = StrideRow(float(r["distance_m"]), r["steps"], float(r["lap_time_s"]))
         except KeyError as e:
@@ -301,7 +320,7 @@ def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfi
                 raise bad(f"row {k + 1}: {key} = {r[key]!r} disagrees with distance/steps/lap time ({derived:.4f})")
         rows.append(row)
     try:
-        return StrideProfile(name=name, height_m=height, sex=obj.get("sex"), rows=tuple(rows))
+        return StrideProfile(name=name, height_m=height, sex=obj.get("sex"), rows=tuple(rows), extra=extra)
     except ProfileError as e:
         raise bad(e.message) from None
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 from pathlib import Path
 
 from rich.text import Text
@@ -196,9 +197,13 @@ class ProfilerApp(App):
 
     def on_mount(self) -> None:
         self.sub_title = str(self.path)
+        doubts: list[str] = []
         if self.path.exists():
             try:
-                self.profile = load_profile(self.path)
+                with warnings.catch_warnings(record=True) as caught:  # shown in the app, not on its terminal
+                    warnings.simplefilter("always")
+                    self.profile = load_profile(self.path)
+                doubts = [getattr(w.message, "message", str(w.message)) for w in caught]
                 self.saved = self.profile
             except ClipsError as e:
                 self.load_error = str(e)
@@ -213,7 +218,8 @@ class ProfilerApp(App):
         if self.load_error:
             self.say(f"{self.load_error}. The file is left untouched and will not be overwritten.", error=True)
         elif self.saved:
-            self.say(f"opened {self.path}: {len(self.profile.rows)} laps")
+            # not styled as an error: the form's first field check would clear it
+            self.say(f"opened {self.path}: {len(self.profile.rows)} laps" + "".join(f"; warning: {d}" for d in doubts))
         else:
             self.say(f"new profile; ^s creates {self.path}")
         self.main.query_one("#name", Input).focus()
@@ -299,7 +305,7 @@ class ProfilerApp(App):
         if meta is None:
             return None, errors
         try:
-            return StrideProfile(rows=self.profile.rows, **meta), []
+            return StrideProfile(rows=self.profile.rows, extra=self.profile.extra, **meta), []
         except ClipsError as e:
             return None, [FieldError("profile", e.message)]
 

@@ -88,3 +88,56 @@ async def test_f1_shows_the_help_and_the_form_waits_behind_it(tmp_path):
         await pilot.press("ctrl+n")
         assert len(app.profile.rows) == 1
     assert "F1" in HELP_TEXT and "clips pdr WALK --profile" in HELP_TEXT
+
+
+# --------------------------------------------------------------------------- keys the profile does not use
+def write_profile(path, **top):
+    import json
+
+    obj = {"format": "clips-stride-profile", "version": 1, "name": "ana", "height_m": 1.7, "sex": "f",
+           "rows": [{"distance_m": 100, "steps": 140, "lap_time_s": 80.0}]}
+    obj.update(top)
+    path.write_text(json.dumps(obj), encoding="utf-8")
+    return path
+
+
+def test_keys_a_profile_does_not_use_are_kept_when_it_is_saved_again(tmp_path):
+    import json
+
+    from pdr.stride import save_profile
+
+    p = write_profile(tmp_path / "ana.json", device="Pixel 7", calibrated={"by": "bob", "laps": [1, 2]})
+    prof = load_profile(p)
+    save_profile(prof.with_row(prof.rows[0]), p)
+    obj = json.loads(p.read_text(encoding="utf-8"))
+    assert obj["device"] == "Pixel 7" and obj["calibrated"] == {"by": "bob", "laps": [1, 2]}
+    assert len(obj["rows"]) == 2 and obj["format"] == "clips-stride-profile"
+
+
+def test_a_misspelt_key_and_a_rows_unknown_key_are_warnings(tmp_path):
+    from pdr.errors import ClipsWarning
+
+    p = write_profile(tmp_path / "ana.json", heigth_m=1.80, notes="windy day")
+    with pytest.warns(ClipsWarning, match=r"'heigth_m' \(did you mean 'height_m'\?\)") as got:
+        prof = load_profile(p)
+    assert not any("notes" in str(w.message) for w in got)  # a note is not a misspelling
+    assert prof.height_m == 1.7
+    p = write_profile(tmp_path / "bob.json", rows=[{"distance_m": 100, "steps": 140, "lap_time_s": 80.0, "note": "wet"}])
+    with pytest.warns(ClipsWarning, match=r"row 1: unknown key 'note'.*not written back"):
+        load_profile(p)
+
+
+@sync
+async def test_the_app_keeps_unused_keys_and_shows_doubts(tmp_path):
+    import json
+
+    p = write_profile(tmp_path / "ana.json", device="Pixel 7", heigth_m=1.8)
+    app = ProfilerApp(p)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        assert "did you mean 'height_m'" in text(app, "#message")
+        await type_into(pilot, "#lap_time", "60")
+        await type_into(pilot, "#steps", "120")
+        await pilot.press("ctrl+n", "ctrl+s")
+    obj = json.loads(p.read_text(encoding="utf-8"))
+    assert len(obj["rows"]) == 2 and obj["device"] == "Pixel 7" and obj["heigth_m"] == 1.8
