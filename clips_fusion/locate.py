@@ -1276,7 +1276,8 @@ def write_outputs(out_dir: Path, result: LocateResult, scenario: Scenario, run_i
     if figures:
         from . import plots_locate
 
-        written += plots_locate.write_figures(out_dir, result, scenario.floorplan, scenario.truth)
+        label = plots_locate.run_label(scenario.spec.name, result.engine, run_info.get("settings"))
+        written += plots_locate.write_figures(out_dir, result, scenario.floorplan, scenario.truth, label=label)
     info = dict(run_info)
     info["timings_s"] = {k: round(v, 3) for k, v in result.timings_s.items()}
     info["files"] = sorted(p.name for p in written) + ["run.json"]
