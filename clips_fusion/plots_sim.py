@@ -23,6 +23,10 @@ def figure_png(fig: Figure, dpi: int = 120) -> bytes:
     return buf.getvalue()
 
 
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+_STYLES = ("-", "--", "-.", ":")
+
+
 def _new(title: str, xlabel: str, ylabel: str) -> tuple[Figure, object]:
     fig = Figure(figsize=(6.4, 4.2))
     ax = fig.add_subplot(1, 1, 1)
@@ -43,9 +47,10 @@ def plot_alpha(groups: Sequence[Sequence[SummaryRow]], metric: str = "fcr") -> F
     for rows in groups:
         r0 = rows[0]
         by_team.setdefault(r0.config.n_members, []).append((r0.config.alpha_db, getattr(r0, metric)))
-    for n, pts in sorted(by_team.items()):
-        pts.sort()
-        ax.plot([a for a, _ in pts], [100 * v for _, v in pts], marker="o", label=f"{n} node{'s' if n > 1 else ''}")
+    for k, (n, pts) in enumerate(sorted(by_team.items())):
+        pts.sort()  # a marker and a line style of its own: equal curves (all at 100 %) stay apart
+        ax.plot([a for a, _ in pts], [100 * v for _, v in pts], marker=_MARKERS[k % len(_MARKERS)],
+                ls=_STYLES[k % len(_STYLES)], mfc="none", label=f"{n} node{'s' if n > 1 else ''}")
     ax.set_ylim(0, 105)
     ax.legend(fontsize=8)
     return fig
@@ -66,12 +71,17 @@ def plot_fcr_vs_distance(groups: Sequence[Sequence[SummaryRow]], label: str = "t
 
 def plot_anchors(groups: Sequence[Sequence[SummaryRow]], distance_m: float | None = None) -> Figure:
     """FCR against the number of mobile anchors at one distance (Fig. 18), with the paper's points."""
-    fig, ax = _new("FCR against known-position members (mobile anchors)", "anchors", "FCR (%)")
-    xs, ys = [], []
+    xs, ys, at = [], [], []
     for rows in groups:
         row = rows[0] if distance_m is None else min(rows, key=lambda r: abs(r.distance_m - distance_m))
         xs.append(row.config.n_anchors)
         ys.append(100 * row.fcr)
+        at.append(row.distance_m)
+    where = f" after {at[0]:g} m" if at and all(a == at[0] for a in at) else ""
+    fig, ax = _new(f"FCR against known-position members (mobile anchors){where}", "anchors", "FCR (%)")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # a count of members
     ax.plot(xs, ys, marker="o", label="clips")
     paper = PAPER["fig18_fcr"]
     ax.plot(range(len(paper)), [100 * v for v in paper], marker="s", ls="--", label="paper (Fig. 18)")

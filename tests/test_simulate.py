@@ -218,6 +218,11 @@ def test_plots_render_every_figure():
     for fig in figs:
         assert figure_png(fig).startswith(b"\x89PNG")
     assert [line.get_label() for line in figs[0].axes[0].get_lines()] == ["2 nodes", "5 nodes"]
+    # equal curves stay apart (a marker and line style each); anchors are counted in whole members
+    assert len({(ln.get_marker(), ln.get_linestyle()) for ln in figs[1].axes[0].get_lines()}) == 2
+    figs[4].canvas.draw()
+    assert all(float(t).is_integer() for t in figs[4].axes[0].get_xticks())
+    assert "after 0 m" in figs[4].axes[0].get_title()
     with pytest.raises(ValueError, match="metric"):
         plot_alpha(alpha, "error")
 
