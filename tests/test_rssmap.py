@@ -325,3 +325,19 @@ def test_cli_progress_into_a_log_has_no_carriage_returns(tmp_path, run_clips):
     assert code == 0
     assert "\r" not in err and "100%" in err
     assert len(err.splitlines()) <= 20
+
+
+def test_cli_draws_the_plan_as_read_and_the_path_loss_from_one_cell(tmp_path, run_clips):
+    src = tmp_path / "plan.txt"
+    src.write_text("WWWWWWWW\nW111111W\nW11W111W\nW111111W\nWWWWWWWW\n")
+    out, png = tmp_path / "map.npz", tmp_path / "plan.png"
+    code, stdout, _ = run_clips("rssmap", src, "--out", out, "--png", png, "--png-from", "3,5", "--quiet")
+    assert code == 0 and png.read_bytes().startswith(b"\x89PNG")
+    assert "path loss from (3.0, 5.0) m" in stdout  # the accessible cell nearest (3, 5): its centre
+    png.unlink()
+    code, stdout, _ = run_clips("rssmap", src, "--out", out, "--png", png, "--quiet")  # up to date: still drawn
+    assert code == 0 and "up to date" in stdout and png.exists()
+    for bad, said in ((["--png-from", "3,5"], "needs --png"), (["--png", tmp_path / "p.jpg"], "name it p.png"),
+                      (["--png", png, "--png-from", "3"], "two numbers"), (["--png", src], "is a PNG")):
+        code, _, err = run_clips("rssmap", src, "--out", out, *bad)
+        assert code == 2 and said in err and "Traceback" not in err

@@ -13,6 +13,9 @@ the straight line between cell centres; or, with --matrix, from a ray tracer's (
 
 Output: MAP.npz.  It is a cache: when MAP.npz already holds the map of the same floor plan,
 cell size and parameters, nothing is rebuilt (use --force to rebuild).  Progress goes to stderr.
+With --png PICTURE.png, also a picture to check the plan was read right: its walls, accessible
+and inaccessible cells, and the path loss from one cell (--png-from X,Y in metres; default the
+accessible cell nearest the plan's centre) to every other.
 
 Memory: N (N-1) values (4 bytes with float32, 2 with float16) plus N^2 2-byte ranks; 10,000
 accessible cells take about 0.6 GB (float32) or 0.4 GB (float16).
@@ -21,6 +24,7 @@ Examples:
   clips rssmap floor.txt --out floor_map.npz
   clips rssmap geojson_map.json --cell-m 2 --wall-db 5 --dtype float16 --out site2_F4.npz
   clips rssmap floor.png --width-m 60 --matrix raytraced.npz --out floor_map.npz
+  clips rssmap floor.png --width-m 60 --out floor_map.npz --png floor_map.png --png-from 12,30
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.errors import ClipsError, FloorplanError, FormatError, InputNotFoundError
+from pdr.errors import ClipsError, FloorplanError, FormatError, InputNotFoundError, warn
 
 from . import check_output_file
 
@@ -56,6 +60,10 @@ def add_arguments(parser) -> None:
         help="storage of the dB values (default float32; float16 halves the values' memory)",
     )
     parser.add_argument("--matrix", metavar="FILE", default=None, help="use a ray tracer's matrix (.npy/.npz) instead of the model")
+    parser.add_argument("--png", metavar="PICTURE.png", default=None,
+                        help="also draw the plan as read and the path loss from one cell (a check of the plan)")
+    parser.add_argument("--png-from", metavar="X,Y", default=None,
+                        help="--png: the cell the path loss is drawn from, metres (default: nearest the centre)")
     parser.add_argument("--force", action="store_true", help="rebuild even when --out is up to date")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -105,6 +113,14 @@ def run(args) -> int:
     from clips_fusion.floorplan_files import IMAGE_SUFFIXES
 
     out = check_output_file(args.out, example="map.npz")
+    png = None if args.png is None else check_output_file(args.png, option="--png", example="map.png")
+    if png is not None and png.suffix.lower() != ".png":
+        raise ClipsError(f"--png {args.png}: the picture is a PNG; name it {png.with_suffix('.png').name}")
+    if png is not None and png.resolve() == Path(args.floorplan).resolve():
+        raise FormatError("--png is the FLOORPLAN file itself; choose another file for the picture", png)
+    png_from = None if args.png_from is None else _parse_xy(args.png_from, "--png-from")
+    if png_from is not None and png is None:
+        raise ClipsError("--png-from needs --png PICTURE.png (where to draw the path loss from it)")
     if out.suffix.lower() == ".npy":  # an .npz under a matrix's name: clips locate would read it as a .npy matrix
         raise ClipsError(f"--out {args.out}: the RSS map is an .npz archive, not a .npy matrix; name it "
                          f"{out.with_suffix('.npz').name}")
@@ -155,6 +171,8 @@ def run(args) -> int:
                               out) from None
         if old is not None and old.meta.get("cache_key") == key:
             print(f"{out}: up to date ({old.n} cells, {old.nbytes / 1e6:.1f} MB); --force rebuilds it")
+            if png is not None:
+                _picture(png, fp, old, png_from)
             return 0
     progress = _Progress(not args.quiet)
     t0 = time.perf_counter()
@@ -174,7 +192,46 @@ def run(args) -> int:
         f"{out}: {rmap.n} accessible cells, {rmap.dtype.name} dB, {rmap.nbytes / 1e6:.1f} MB in memory, "
         f"built in {dt:.1f} s ({'ray-tracer matrix ' + str(args.matrix) if args.matrix else 'P.1238 + %g dB/wall' % model.wall_loss_db})"
     )
+    if png is not None:
+        _picture(png, fp, rmap, png_from)
     return 0
+
+
+def _parse_xy(text: str, option: str) -> tuple[float, float]:
+    parts = text.replace(";", ",").split(",")
+    try:
+        x, y = (float(v) for v in parts)
+    except ValueError:
+        raise ClipsError(f"{option} {text!r}: give two numbers in metres, x east and y north, e.g. {option} 12.5,30") from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise ClipsError(f"{option} {text!r}: give finite coordinates in metres")
+    return x, y
+
+
+def _picture(png: Path, fp, rmap, from_xy) -> None:
+    """The plan as read, with the path loss from one accessible cell to every other (an atomic PNG)."""
+    from clips_fusion.plots_floor import floorplan_figure
+
+    cells = fp.cell_xy_m
+    if rmap.n != cells.shape[0]:
+        raise FormatError(f"the map has {rmap.n} cells and the plan {cells.shape[0]}; rebuild it with --force", png)
+    target = np.mean(cells, axis=0) if from_xy is None else np.asarray(from_xy, float)
+    v = int(np.argmin(np.hypot(*(cells - target).T)))
+    far = float(np.hypot(*(cells[v] - target)))
+    if from_xy is not None and far > 2 * fp.cell_m:
+        warn(f"--png-from {from_xy[0]:g},{from_xy[1]:g} is {far:.1f} m from the nearest accessible cell; "
+             f"drawing from ({cells[v, 0]:.1f}, {cells[v, 1]:.1f}) m")
+    fig = floorplan_figure(fp, cell_values=rmap.column(v), truth_xy_m=cells[v], cmap="viridis_r",
+                           value_label=f"path loss (dB) from the star at ({cells[v, 0]:.1f}, {cells[v, 1]:.1f}) m")
+    fig.axes[0].set_title(f"{fp.name or png.stem}: {fp.n_accessible:,} accessible cells of {fp.cell_m:g} m "
+                          f"(coloured: accessible, grey: inaccessible, dark: walls)", fontsize=9)
+    from pdr.atomic import atomic_write_bytes
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    atomic_write_bytes(png, buf.getvalue())
+    print(f"{png}: the floor plan as read, path loss from ({cells[v, 0]:.1f}, {cells[v, 1]:.1f}) m")
 
 
 def _build(args, rm, fp, model, dtype, key, progress):
