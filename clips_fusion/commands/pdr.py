@@ -124,7 +124,7 @@ def summary(rec, res: PdrResult) -> dict:
 
 def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict, walkable=None) -> None:
     from clips_fusion import __version__
-    from clips_fusion.plots_pdr import trajectory_png
+    from clips_fusion.plots_pdr import trajectory_png, truth_in_track_frame
 
     tr = res.track
     with atomic_output_dir(out_dir, stale=PDR_OUTPUTS) as tmp:
@@ -137,8 +137,19 @@ def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict, wal
             encoding="utf-8")
         (tmp / "turns.csv").write_text(_csv("t,delta_deg", (
             (f"{t:.3f}", f"{d:.2f}") for t, d in zip(res.turns.t_s, res.turns.delta_deg))), encoding="utf-8")
-        (tmp / "trajectory.png").write_bytes(trajectory_png(res, title=rec.source.split("/")[-1] or rec.format,
-                                                                walkable=walkable))
+        wp_t = rec.truth.waypoints_t_s if rec.truth is not None else None
+        gps = rec.meta.get("truth_source") == "gps"  # GPS fixes: local metres about the first fix, never the plan's
+        src = [p for p in str(rec.source or "").replace("\\", "/").split("/") if p]
+        name = ("/".join(src[-2:]) if len(src) > 1 and src[-1].lower() in ("data", "export", "recording", "raw data.csv")
+                else (src[-1] if src else rec.format))  # a generic folder name ("data") keeps its parent
+        (tmp / "trajectory.png").write_bytes(trajectory_png(
+            res, title=name, walkable=walkable,
+            truth_xy_m=truth_in_track_frame(tr.t_s, tr.x_m, tr.y_m, wp_t, None if wp_t is None else rec.truth.waypoints_xy_m,
+                                            map_frame=res.frame == "floorplan" and not gps),
+            truth_label="ground truth (GPS fixes as waypoints)" if gps else "ground truth (waypoints)",
+            floorplan_name=Path(args_dict["floorplan"]).name if args_dict.get("floorplan") else None,
+            profile_name=Path(args_dict["profile"]).name if args_dict.get("profile") else None,
+            recording_note=f"{rec.format}, {rec.duration_s:.1f} s"))
         run = {"clips_version": __version__, "command": "pdr", "arguments": args_dict, "summary": summ,
                "stride_source": res.stride_source, "heading_source": None if res.heading is None else res.heading.source,
                "conventions": "x east, y north (m) from (0, 0); heading clockwise from north (deg); t on the recording clock (s)"}
