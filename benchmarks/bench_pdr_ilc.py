@@ -49,7 +49,8 @@ and stride scale), as ``run_pdr`` does it: the mean track of ``--map-runs`` inde
 ensemble of seed s, i.e. runs with seeds 4s … 4s+3 (``--map-runs 1``: the single filter of
 seed s).  The floor plan is the site's own
 ``geojson_map.json`` (walkable = outline minus shops), rasterised at 0.5 m with each cell tested
-at its centre (``clips pdr --floorplan`` does the same); the walk starts at its first waypoint
+at its centre (``clips pdr --floorplan`` does the same; ``--mask-supersample k``: walkable when any
+of k x k points is); the walk starts at its first waypoint
 (moved to the nearest walkable cell centre when that cell is not walkable, counted in the table
 title), and no later waypoint is used.  The track is smoothed over the whole walk (the particle
 genealogy: later *sensor* data shape earlier positions), and the distance is the matched
@@ -80,11 +81,11 @@ from scipy import signal
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from clips_fusion.floorplan_files import MAP_SUPERSAMPLE, load_walkable_mask  # noqa: E402
 from pdr.calibration import calibrate_profile  # noqa: E402
 from pdr.errors import ClipsError  # noqa: E402
 from pdr.formats import load_recording  # noqa: E402
 from pdr.heading import estimate_heading, wrap_pi  # noqa: E402
-from pdr.map_matching import WalkableMask  # noqa: E402
 from pdr.pipeline import MAP_N_RUNS, run_pdr  # noqa: E402
 from pdr.resample import uniform_grid  # noqa: E402
 
@@ -218,17 +219,15 @@ SEED_VARIANTS: dict[str, dict] = {}
 MAP_OPTIONS: dict = {"n_runs": MAP_N_RUNS}
 
 
-def load_mask(data_dir):
-    """The site's walkable mask (0.5 m cells, centre-tested) from geojson_map.json beside the
-    path files, or None when it is absent."""
-    from clips_fusion.floorplan import ACCESSIBLE
-    from clips_fusion.floorplan_files import load_floorplan
-
+def load_mask(data_dir, supersample: int = MAP_SUPERSAMPLE):
+    """The site's walkable mask for map matching from geojson_map.json beside the path files, or
+    None when it is absent: :func:`clips_fusion.floorplan_files.load_walkable_mask`, as ``clips pdr
+    --floorplan`` builds it (0.5 m cells; ``supersample`` 1, the default: each tested at its
+    centre; k > 1: walkable when any of its k x k points is)."""
     geo = Path(data_dir).parent / "geojson_map.json"
     if not geo.exists():
         return None
-    fp = load_floorplan(geo, cell_m=0.5, supersample=1)
-    return WalkableMask(fp.grid == ACCESSIBLE, fp.cell_m, fp.origin_x_m, fp.origin_y_m)
+    return load_walkable_mask(geo, supersample=supersample)
 
 
 def map_start(mask, r):
@@ -312,7 +311,12 @@ def main(argv=None):
                     "(comma-separated; '' for none; default 1,2)")
     ap.add_argument("--map-runs", type=int, default=MAP_N_RUNS, help="independent particle filters averaged per "
                     f"walk (map_match's n_runs; default {MAP_N_RUNS}, as run_pdr; 1: a single filter)")
+    ap.add_argument("--mask-supersample", type=int, default=MAP_SUPERSAMPLE, help="sample points per cell side of the "
+                    f"0.5 m walkable mask, a cell walkable when any is (default {MAP_SUPERSAMPLE}, as clips pdr: the "
+                    "cell centre only)")
     args = ap.parse_args(argv)
+    if not 1 <= args.mask_supersample <= 16:
+        ap.error(f"--mask-supersample {args.mask_supersample}: must be an integer in [1, 16]")
     if args.data is None:
         if not DEFAULT_DATA.exists():
             print(f"skipped: {DEFAULT_DATA} is absent (the real data lives in ../shared/data beside a checkout)")
@@ -346,16 +350,16 @@ def main(argv=None):
     print(f"ILC 2.0 {floor.parent.name}/{floor.name}: {n} walks, {sum(polyline_m(r.truth.waypoints_xy_m) for r in recs):.0f} m of waypoint "
           f"polyline; medians over evaluated walks (distance, end point) and over waypoint segments of "
           f"≥ {args.min_segment_m:g} m (heading; see the module docstring for the definitions)\n")
-    mask = None if args.no_map else load_mask(args.data)
+    mask = None if args.no_map else load_mask(args.data, args.mask_supersample)
     MAP_OPTIONS["n_runs"] = args.map_runs
     for seed in (int(x) for x in args.map_seeds.split(",") if x.strip()):
         SEED_VARIANTS[f"  the same, particle-filter seed {seed}"] = {"seed": seed}
     if mask is not None:
         moved = sum(map_start(mask, r)[1] for r in recs)
         print(f"map-aided rows (+ map): floor plan {Path(args.data).parent / 'geojson_map.json'} at {mask.cell_m:g} m "
-              f"cells ({int(mask.walkable.sum())} walkable); start = first waypoint ({moved} moved to the nearest "
-              f"walkable cell); track = mean of {args.map_runs} particle filter(s) (n_runs); the other rows use no "
-              f"map\n")
+              f"cells, {args.mask_supersample}x{args.mask_supersample} point(s) each ({int(mask.walkable.sum())} walkable); "
+              f"start = first waypoint ({moved} moved to the nearest walkable cell); track = mean of {args.map_runs} "
+              "particle filter(s) (n_runs); the other rows use no map\n")
     even = [i for i in range(n) if i % 2 == 0]
     odd = [i for i in range(n) if i % 2 == 1]
     splits = [("even→odd: calibrate on the walks at even positions, evaluate the odd ones", [(even, odd)]),

@@ -46,6 +46,9 @@ M_PER_DEG = 111319.49
 MAX_FLOOR_SPAN_M = 5000.0  # a GeoJSON outline wider than this is not a floor: its units are wrong
 MIN_FLOOR_SPAN_M = 2.0  # ... nor one narrower than this, read as metres
 MAX_GRID_CELLS = 25_000_000  # a GeoJSON floor at a cell size that would make a larger grid is refused
+#: Sample points per cell side of a GeoJSON map's walkable mask for map matching
+#: (:func:`load_walkable_mask`): 1, the cell centre only (measured against 2 and 4 there).
+MAP_SUPERSAMPLE = 1
 
 
 def load_floorplan(path, cell_m: float = 2.0, **options) -> FloorPlan:
@@ -528,19 +531,57 @@ def walkable_mask(fp: FloorPlan):
 
 
 def load_walkable_mask(path, map_cell_m: float | None = None, *, pixel_m: float | None = None,
-                       width_m: float | None = None):
-    """Any floor plan :func:`load_floorplan` reads, as a walkable mask for map-aided dead reckoning
-    (:func:`pdr.map_matching.map_match`): GeoJSON and images at ``map_cell_m`` (default 0.5 m;
-    GeoJSON cells tested at their centre: a 2 m grid's walls are 2 m thick), text grids at their
-    own cell size (``map_cell_m``, default 2 m).  ``pixel_m`` / ``width_m`` give an image's scale
-    (see :func:`load_image_floorplan`); they are ignored for the other kinds."""
+                       width_m: float | None = None, supersample: int = MAP_SUPERSAMPLE):
+    """Any floor plan :func:`load_floorplan` reads, as a walkable mask for map-aided dead reckoning.
+
+    The one place where the mask of :func:`pdr.map_matching.map_match` is built from a file
+    (``clips pdr --floorplan``, ``clips locate``'s map-matched entry, ``bench_pdr_ilc.py``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A text grid, an image or an ILC GeoJSON map (see :func:`load_floorplan`).
+    map_cell_m : float, optional
+        Cell size, metres, in [0.05, 10].  Default: 0.5 m for GeoJSON and images; a text grid is
+        read at its own cell size (default 2 m).
+    pixel_m, width_m : float, optional
+        An image's scale (see :func:`load_image_floorplan`); ignored for the other kinds.
+    supersample : int
+        GeoJSON only: each cell is tested at ``supersample x supersample`` points and is walkable
+        when **any** of them is walkable ground (:func:`load_geojson_floorplan`), 1 to 16;
+        default :data:`MAP_SUPERSAMPLE` (1: the cell centre only).
+
+    Returns
+    -------
+    pdr.map_matching.WalkableMask
+
+    Raises
+    ------
+    ValueError
+        ``map_cell_m`` outside [0.05, 10] m or ``supersample`` not an integer in [1, 16].
+
+    Notes
+    -----
+    With the centre only, a cell whose centre lies on a shop is shut although part of it is
+    floor, so a passage narrower than about two cells can close; with ``supersample > 1`` every
+    cell holding some floor is open, which widens each corridor by up to a cell.  Measured on ILC
+    2.0 site2/F4 (26 walks, 0.5 m cells), the waypoint polylines enter non-walkable cells 13 times
+    (9.1 m of 1,101 m) with 1, 6 times (5.2 m) with 2 and 4 times (4.2 m) with 4 x 4 points; they
+    cross the GeoJSON's shops themselves on 6 segments (7.9 m: waypoints cut corners).  Yet the
+    map-matched heading error (``bench_pdr_ilc.py``, leave-one-out, ensemble seeds 0-2) is
+    7.0 / 6.6 / 6.5 deg with 1, 7.2 / 7.2 / 7.1 deg with 2 and 7.1 / 7.6 / 7.6 deg with 4 points
+    (seeds 0-5: mean 7.03 deg with 1, 7.38 deg with 4): the wider corridors say less about the
+    heading, so the centre test stays the default.
+    """
     if map_cell_m is not None and not (math.isfinite(map_cell_m) and 0.05 <= map_cell_m <= 10):
         raise ValueError(f"map_cell_m = {map_cell_m!r} must be between 0.05 and 10 m")
+    if isinstance(supersample, bool) or not (isinstance(supersample, (int, np.integer)) and 1 <= supersample <= 16):
+        raise ValueError(f"supersample = {supersample!r} must be an integer in [1, 16]")
     suffix = Path(path).suffix.lower()
     if suffix in TEXT_SUFFIXES:
         fp = load_floorplan(path, cell_m=2.0 if map_cell_m is None else map_cell_m)
     elif suffix in GEOJSON_SUFFIXES:
-        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, supersample=1)
+        fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, supersample=int(supersample))
     elif suffix in IMAGE_SUFFIXES:
         fp = load_floorplan(path, cell_m=0.5 if map_cell_m is None else map_cell_m, pixel_m=pixel_m, width_m=width_m)
     else:

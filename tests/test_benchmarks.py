@@ -70,6 +70,31 @@ def test_the_ilc_benchmarks_take_any_floor_folder_and_refuse_one_that_is_not(scr
     assert ("geojson_map.json" if script != "bench_pdr_ilc.py" else "no ILC path files") in err[1]
 
 
+def test_the_pdr_benchmark_builds_its_mask_as_clips_pdr_does(tmp_path):
+    """``bench_pdr_ilc.load_mask`` is ``load_walkable_mask`` (the ``clips pdr --floorplan`` mask)."""
+    import json
+
+    import numpy as np
+
+    from clips_fusion.floorplan_files import load_walkable_mask
+
+    bench = _load(BENCH / "bench_pdr_ilc.py")
+    (tmp_path / "path_data_files").mkdir()
+    assert bench.load_mask(tmp_path / "path_data_files") is None
+    k = 1.0 / 111319.49
+    ring = [[0, 0], [20 * k, 0], [20 * k, 10 * k], [0, 10 * k], [0, 0]]
+    shop = [[8 * k, 0], [12 * k, 0], [12 * k, 4.8 * k], [8 * k, 4.8 * k], [8 * k, 0]]
+    feats = [{"geometry": {"type": "Polygon", "coordinates": [r]}} for r in (ring, shop)]
+    (tmp_path / "geojson_map.json").write_text(json.dumps({"features": feats}))
+    for ss in (1, 4):
+        got = bench.load_mask(tmp_path / "path_data_files", ss)
+        ref = load_walkable_mask(tmp_path / "geojson_map.json", supersample=ss)
+        assert np.array_equal(got.walkable, ref.walkable) and got.cell_m == ref.cell_m == 0.5
+        assert (got.origin_x_m, got.origin_y_m) == (ref.origin_x_m, ref.origin_y_m)
+    assert np.array_equal(bench.load_mask(tmp_path / "path_data_files").walkable,
+                          load_walkable_mask(tmp_path / "geojson_map.json").walkable)
+
+
 def test_ilc_floor_folder_check_and_label(tmp_path):
     ilc = _load(BENCH / "bench_locate_ilc.py")
     floor = tmp_path / "site7" / "B1"

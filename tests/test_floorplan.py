@@ -17,7 +17,7 @@ from clips_fusion.floorplan import (
     parse_text_grid,
     rooms_and_corridors,
 )
-from clips_fusion.floorplan_files import close_diagonal_gaps
+from clips_fusion.floorplan_files import MAP_SUPERSAMPLE, close_diagonal_gaps, load_walkable_mask
 from pdr.errors import ClipsWarning, FloorplanError, InputNotFoundError
 
 from conftest import shared_path
@@ -252,6 +252,28 @@ def test_geojson_supersampling_keeps_a_corridor_narrower_than_a_cell(tmp_path):
         load_floorplan(p, supersample=0)
     with pytest.raises(ValueError, match="min_walkable_fraction"):
         load_floorplan(p, min_walkable_fraction=0.0)
+
+
+def test_walkable_mask_supersampling_opens_a_passage_between_cell_centres(tmp_path):
+    """The map-matching mask's ``supersample``: a 0.4 m passage (y 4.8 .. 5.2) through a 4 m thick
+    block lies between the 0.5 m cells' centres (y 4.75, 5.25): shut when only centres are tested
+    (the default), open with 4 x 4 points; wider elsewhere, never narrower."""
+    p = _geojson(tmp_path, [(8, 0, 12, 4.8), (8, 5.2, 12, 10)])
+    from pdr.map_matching import segment_walkable
+
+    with pytest.warns(ClipsWarning, match="2 separate areas"):  # the loader says the passage is shut
+        centre = load_walkable_mask(p)
+    assert MAP_SUPERSAMPLE == 1
+    with pytest.warns(ClipsWarning, match="2 separate areas"):
+        assert np.array_equal(centre.walkable, load_walkable_mask(p, supersample=1).walkable)
+    four = load_walkable_mask(p, supersample=4)
+    assert centre.cell_m == four.cell_m == 0.5
+    assert not segment_walkable(centre, 2.0, 5.0, 18.0, 5.0)[0]
+    assert segment_walkable(four, 2.0, 5.0, 18.0, 5.0)[0]
+    assert (four.walkable >= centre.walkable).all()
+    for bad in (0, 17, 2.0, True, None):
+        with pytest.raises(ValueError, match="supersample"):
+            load_walkable_mask(p, supersample=bad)
 
 
 def test_ilc_geojson_walk_polylines_lie_on_accessible_cells():
