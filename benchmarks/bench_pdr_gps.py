@@ -22,6 +22,13 @@ Metrics of the evaluated half (PDR distance = Σ stride of the steps inside the 
 Baseline: the static stride ``static_stride_m()`` (no height, no sex: the mean of the paper's
 0.737 m and 0.673 m), in the same run, on the same steps.
 
+Heading (second table): on each straight GPS piece of the whole walk (≥ 25 m,
+:func:`pdr.calibration.straight_gps_segments`), the angle between the dead-reckoned displacement
+over the piece's time span and the GPS chord; median and largest |error| over the pieces, for the
+default heading (the magnetometer's hard-iron offset fitted from the walk and removed when the
+walk and the gyroscope show it, :mod:`pdr.magnetometer`) against the same with the readings as
+they are (``hard_iron="off"``, the baseline), for the smoothed heading and the compass alone.
+
 Run:  python benchmarks/bench_pdr_gps.py [--data FOLDER]
 """
 
@@ -120,7 +127,37 @@ def main(argv=None) -> int:
     for name, (e_fix, e_dp, e_seg, l_fix, l_dp, l_seg, d) in rows:
         print(f"{name:34s} {d:7.0f} {l_fix:8.0f} {100 * e_fix:+8.1f}% {l_dp:6.0f} {100 * e_dp:+6.1f}% "
               f"{l_seg:10.0f} {100 * e_seg:+10.1f}%")
+    heading_table(rec)
     return 0
+
+
+def piece_heading_errors_deg(track, t, xy) -> np.ndarray:
+    """The dead-reckoned direction minus the GPS chord's on each straight GPS piece (module notes)."""
+    ab, _, _ = straight_gps_segments(t, xy)
+    out = []
+    for a, b in ab:
+        g = np.array([np.interp(b, t, xy[:, k]) - np.interp(a, t, xy[:, k]) for k in (0, 1)])
+        p = np.array([np.interp(b, track.t_s, v) - np.interp(a, track.t_s, v) for v in (track.x_m, track.y_m)])
+        out.append(np.degrees(np.angle(np.exp(1j * (np.arctan2(*p) - np.arctan2(*g))))))
+    return np.array(out)
+
+
+def heading_table(rec) -> None:
+    t, xy = rec.truth.waypoints_t_s, rec.truth.waypoints_xy_m
+    print()
+    hdr = f"{'heading (straight GPS pieces ≥ 25 m)':44s} {'pieces':>6s} {'median |e|':>10s} {'max |e|':>8s} {'mean e':>7s}"
+    print(hdr)
+    print("-" * len(hdr))
+    for source in ("smoothed", "compass"):
+        for hard_iron, name in (("auto", "clips (hard iron removed when shown)"), ("off", "readings as they are (baseline)")):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                res = run_pdr(rec, None, heading_source=source, heading_options={"hard_iron": hard_iron})
+            e = piece_heading_errors_deg(res.track, t, xy)
+            iron = res.heading.hard_iron
+            note = f" b = {np.linalg.norm(iron.offset_ut):.1f} µT" if iron is not None and iron.accepted else ""
+            print(f"{source + ': ' + name + note:44s} {len(e):6d} {np.median(np.abs(e)):9.1f}° {np.max(np.abs(e)):7.1f}° "
+                  f"{np.mean(e):+6.1f}°")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,12 @@ switched off (the baseline, the same run):
   share of the walk; baseline ``split_carry=False``;
 * *gyroscope alone*: six 130 m laps (~13 min) with stops at both ends, accelerometer + gyroscope
   only; the median heading error per step; baseline ``heading_options={"still_bias": False}``;
+* *uncalibrated magnetometer*: two laps of a 40 × 25 m loop (260 m) with a hard-iron offset of
+  10-25 µT in a random direction (the phone's own magnetism, never calibrated away) and no rotation
+  vector (the Samsung of ../shared/data/sensorlogger-eth logs none), in the hand and in a pocket;
+  the median heading error per step and the end-point error; baseline
+  ``heading_options={"hard_iron": "off"}``; and a calibrated phone past six steel columns of
+  25 µT (a building's field, not the phone's), where the fit must not be taken;
 * *stairs*: 30 m level, a 6 m flight at 0.5 m/s rising 0.17 m a step, 20 m level, with a 10 Hz
   barometer (0.02 hPa noise); the steps taken as stairs of those on the flight, and the metres
   climbed against the truth; baseline ``use_barometer=False``.  (No distance here: the
@@ -39,7 +45,7 @@ sys.path.insert(0, str(ROOT))
 from pdr.pipeline import run_pdr  # noqa: E402
 from pdr.recording import Recording, SensorSeries  # noqa: E402
 from pdr.steps import StepParams  # noqa: E402
-from pdr.synth import synthesize_walk  # noqa: E402
+from pdr.synth import MagDisturbance, synthesize_walk  # noqa: E402
 
 TURNS = [(0, 0), (0, 40), (30, 40), (30, 10), (10, 10)]
 
@@ -98,6 +104,35 @@ def gyro_alone(seed: int):
     return out
 
 
+LOOP = [(0, 0), (0, 40), (25, 40), (25, 0), (0, 0), (0, 40), (25, 40), (25, 0), (0, 0)]
+NO_RV = ("accelerometer", "gyroscope", "magnetometer")
+
+
+def heading_error_deg(r, w) -> float:
+    k = np.searchsorted(w.truth_t_s, r.steps.t_s).clip(0, len(w.truth_t_s) - 1)
+    return float(np.median(np.abs((np.degrees(r.step_heading_rad) - w.heading_deg[k] + 180.0) % 360.0 - 180.0)))
+
+
+def hard_iron(seed: int, placement: str):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=3)
+    b = rng.uniform(10.0, 25.0) * v / np.linalg.norm(v)
+    w = synthesize_walk(LOOP, 1.3, placement=placement, hard_iron_ut=tuple(b), seed=seed, include=NO_RV)
+    out = []
+    for mode in ("auto", "off"):
+        r = pdr(w.recording, heading_options={"hard_iron": mode})
+        out.append(f"{heading_error_deg(r, w):.1f} deg, end {end_m(r, (0, 0)):.1f} m")
+    return out
+
+
+def steel_columns(seed: int):
+    cols = [MagDisturbance(x, y, 3.0, (25.0 * np.cos(k + seed), 25.0 * np.sin(k + seed), 10.0))
+            for k, (x, y) in enumerate([(0, 12), (0, 30), (12, 40), (25, 28), (25, 10), (12, 0)])]
+    w = synthesize_walk(LOOP, 1.3, mag_disturbance=cols, seed=seed, include=NO_RV)
+    return [f"{heading_error_deg(r, w):.1f} deg, end {end_m(r, (0, 0)):.1f} m"
+            for r in (pdr(w.recording, heading_options={"hard_iron": m}) for m in ("auto", "off"))]
+
+
 def stairs(seed: int):
     w = synthesize_walk([(0, 0), (0, 30), (0, 36), (0, 56)], [1.3, 0.5, 1.3], seed=seed, jitter_s=0)
     wp_t = w.recording.truth.waypoints_t_s
@@ -134,6 +169,9 @@ def main(argv=None) -> int:
              ("hand -> swinging", lambda s: carry_change(s, "hand", "swinging")),
              ("hand -> bag", lambda s: carry_change(s, "hand", "bag")),
              ("gyroscope alone, 13 min: median heading error", gyro_alone),
+             ("hard iron 10-25 uT, hand: heading / end error", lambda s: hard_iron(s, "hand")),
+             ("hard iron 10-25 uT, pocket", lambda s: hard_iron(s, "pocket")),
+             ("calibrated phone, 6 steel columns (no offset)", steel_columns),
              ("a flight of stairs with a barometer", stairs)]
     print(f"{'condition':48s} {'seed':>4s}  {'clips':32s}  baseline (the measure off)")
     print("-" * 120)

@@ -110,8 +110,14 @@ def estimate_heading_by_part(recording: Recording, t_cut_s: np.ndarray, source: 
     absolute heading (magnetometer or rotation vector): the gyroscope alone would restart each part
     from north.  A part too short for a heading raises :class:`~pdr.errors.DataError`, as the whole
     would."""
-    from .heading import Heading, estimate_heading
+    from .heading import Heading, estimate_heading, hard_iron_of, without_hard_iron
 
+    iron = None
+    if options.get("hard_iron", "auto") == "auto":  # the phone's offset: one fit over the whole walk
+        iron = hard_iron_of(recording, **{k: options[k] for k in ("fs_hz", "fusion_hz", "gravity_cutoff_hz") if k in options})
+        if iron is not None and iron.accepted:
+            recording = without_hard_iron(recording, iron)
+        options = {**options, "hard_iron": "off"}
     parts = [estimate_heading(r, source, **options) for r in split_recording(recording, t_cut_s)]
     cat = {}
     for name in ("t_s", "heading_rad", "sigma_rad"):
@@ -126,4 +132,4 @@ def estimate_heading_by_part(recording: Recording, t_cut_s: np.ndarray, source: 
     sources = list(dict.fromkeys(h.source for h in parts))
     placements = [h.placement or "?" for h in parts]
     return Heading(cat["t_s"], cat["heading_rad"], cat["sigma_rad"], "/".join(sources), cat["disturbed"], cat["accepted"],
-                   " → ".join(placements), cat["walking_offset_rad"])
+                   " → ".join(placements), cat["walking_offset_rad"], iron)

@@ -112,7 +112,7 @@ import numpy as np
 from scipy import signal
 
 from .errors import DataError
-from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording
+from .recording import GYROSCOPE, MAGNETOMETER, ROTATION_VECTOR, Recording, SensorSeries
 from .resample import resample_linear, segment_index, sensor_gaps, uniform_grid
 from . import walking_direction as wd
 from .walking_direction import FLAT_MIN_UP
@@ -126,6 +126,9 @@ _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
 
 
 # --- circular helpers ------------------------------------------------------------------------
+HARD_IRON_MAX_POINTS = 4000  # estimate_heading fits the hard-iron offset on at most this many block means
+
+
 def wrap_pi(angle_rad):
     """Wrap to (−π, π]."""
     a = np.asarray(angle_rad, dtype=float)
@@ -189,6 +192,9 @@ class Heading:
     walking_offset_rad : ndarray (n,) or None
         The walking direction minus the forward axis' heading that was added (source
         ``"…+gait"``), else ``None``.
+    hard_iron : pdr.magnetometer.HardIron or None
+        The magnetometer's hard-iron fit (``accepted``: its offset was removed before the compass
+        and the field checks), when the recording has a magnetometer and it was looked at.
     """
 
     t_s: np.ndarray
@@ -199,6 +205,7 @@ class Heading:
     accepted: np.ndarray | None = None
     placement: str | None = None
     walking_offset_rad: np.ndarray | None = None
+    hard_iron: object | None = None
 
     @property
     def heading_deg(self) -> np.ndarray:
@@ -937,6 +944,85 @@ def _walking_offset(recording, grid, up, up_tilt, acc_g, fwd, fs_hz, block, mode
     return placement, np.arctan2(_block_mean(np.sin(d), block), _block_mean(np.cos(d), block))
 
 
+def _cumulative_yaw_blocks(rate_rad_s: np.ndarray, fs_hz: float, block: int) -> np.ndarray:
+    """The yaw rate integrated (trapezoid per fine step) and averaged per block, from 0 (rad), like
+    the block-mean times and compass vectors; the filter's increment u_k is the difference between
+    consecutive blocks."""
+    dpsi_fine = np.concatenate([[0.0], 0.5 * (rate_rad_s[1:] + rate_rad_s[:-1]) / fs_hz])
+    cum = _block_mean(np.cumsum(dpsi_fine), block)
+    return cum - cum[0]
+
+
+def hard_iron_of(recording: Recording, *, fs_hz: float = 50.0, fusion_hz: float = 10.0,
+                 gravity_cutoff_hz: float = 0.5):
+    """The magnetometer's hard-iron fit of a whole recording (:mod:`pdr.magnetometer`), checked
+    against its gyroscope: a :class:`~pdr.magnetometer.HardIron`, or None without a magnetometer
+    and an accelerometer (or with too little data).  The offset is the phone's: one for the whole
+    recording, whatever parts it is cut into later (:func:`pdr.carry.estimate_heading_by_part`)."""
+    acc = recording.specific_force()
+    mag = recording.get(MAGNETOMETER)
+    gyro = recording.get(GYROSCOPE)
+    if acc is None or mag is None or not len(acc) or not len(mag):
+        return None
+    used = [s for s in (acc, mag, gyro) if s is not None and len(s)]
+    t0, t1 = max(float(s.t_s[0]) for s in used), min(float(s.t_s[-1]) for s in used)
+    block = int(round(fs_hz / fusion_hz))
+    if not t1 > t0:
+        return None
+    grid = uniform_grid(t0, t1, fs_hz)
+    if len(grid) < 2 * block:
+        return None
+    acc_g = resample_linear(acc, grid)
+    up = gravity_up(grid, acc_g, gravity_cutoff_hz)
+    up_tilt, cum = up, None
+    if gyro is not None and len(gyro) > 1:
+        gyro_g = resample_linear(gyro, grid)
+        cum = _cumulative_yaw_blocks(gyro_yaw_rate(up, gyro_g), fs_hz, block)
+        if float(np.abs(up.mean(axis=0))[2]) < FLAT_MIN_UP:  # as estimate_heading: an up that follows a swing
+            up_tilt = gravity_up_gyro(grid, acc_g, gyro_g, gravity_cutoff_hz)
+    return _checked_hard_iron(_block_mean(up_tilt, block), _block_mean(resample_linear(mag, grid), block),
+                              _pick_axis(up, "auto"), cum, fusion_hz)
+
+
+def without_hard_iron(recording: Recording, iron) -> Recording:
+    """The recording with the fitted offset ``iron.offset_ut`` taken off every magnetometer reading."""
+    from dataclasses import replace as _replace
+
+    mag = recording.sensors[MAGNETOMETER]
+    sensors = dict(recording.sensors)
+    sensors[MAGNETOMETER] = SensorSeries(mag.t_s, mag.values - np.asarray(iron.offset_ut, float)[None, :])
+    return _replace(recording, sensors=sensors)
+
+
+def _checked_hard_iron(up_b: np.ndarray, mag_b: np.ndarray, fwd: np.ndarray, gyro_cum: np.ndarray | None,
+                       rate_hz: float):
+    """:func:`pdr.magnetometer.fit_hard_iron` on the block means, kept only when the gyroscope
+    agrees (its turns closer to the corrected compass' by ``MAX_GYRO_RATIO``), or without a
+    gyroscope when the field's spread dropped to ``MAX_SPREAD_RATIO_NO_GYRO`` (module notes there)."""
+    from dataclasses import replace as _replace
+
+    from . import magnetometer as mg
+
+    step = max(1, len(mag_b) // HARD_IRON_MAX_POINTS)  # an hour-long walk: a few thousand readings do
+    iron = mg.fit_hard_iron(up_b[::step], mag_b[::step])
+    if not iron.accepted:
+        return iron
+    if gyro_cum is None:
+        if iron.spread_after_ut <= mg.MAX_SPREAD_RATIO_NO_GYRO * iron.spread_before_ut:
+            return iron
+        why = (f"without a gyroscope to check it, the field's spread went from {iron.spread_before_ut:.1f} to "
+               f"{iron.spread_after_ut:.1f} µT only")
+    else:
+        lag = max(1, int(round(mg.GYRO_LAG_S * rate_hz)))
+        raw = mg.gyro_agreement_deg(compass_heading(up_b, mag_b, fwd), gyro_cum, lag)
+        fixed = mg.gyro_agreement_deg(compass_heading(up_b, mag_b - np.asarray(iron.offset_ut), fwd), gyro_cum, lag)
+        if fixed <= mg.MAX_GYRO_RATIO * raw:
+            return iron
+        why = (f"the gyroscope does not agree: the compass' turns are {fixed:.1f}° from its with the offset removed, "
+               f"{raw:.1f}° without (a building's field, not the phone's)")
+    return _replace(iron, offset_ut=(0.0, 0.0, 0.0), accepted=False, reason=why)
+
+
 def estimate_heading(recording: Recording, source: str = "auto", *, measurement: str = "auto",
                      forward_axis: str = "auto", placement_offset_deg: float = 0.0,
                      declination_deg: float = 0.0, fs_hz: float = 50.0, fusion_hz: float = 10.0,
@@ -944,7 +1030,8 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
                      anchor_window_s: float = 60.0, walking_direction: str = "auto",
                      gait_lead_deg: float = 90.0, gait_window_s: float = 20.0,
                      min_gait_offset_deg: float = 15.0, gravity: str = "lowpass",
-                     slope_prior: bool = False, still_bias: bool = True, gap_segments: bool = True) -> Heading:
+                     slope_prior: bool = False, still_bias: bool = True, gap_segments: bool = True,
+                     hard_iron: str = "auto") -> Heading:
     """Walking heading of a recording (clockwise from north).
 
     Parameters
@@ -1013,6 +1100,10 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     gap_segments : bool
         ``smoothed`` source only: fit each stretch between the gyroscope's gaps (longer than
         :data:`GYRO_GAP_S`) on its own (:func:`smooth_by_segment`); False: one fit across them.
+    hard_iron : {"auto", "off"}
+        ``auto``: fit the magnetometer's hard-iron offset from the walk
+        (:func:`pdr.magnetometer.fit_hard_iron`) and remove it when the walk shows it, before the
+        compass and the field checks; ``off``: use the readings as they are.
 
     Returns
     -------
@@ -1046,6 +1137,8 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         raise ValueError(f"min_gait_offset_deg must be in [0, 180] degrees, got {min_gait_offset_deg!r}")
     if not (isinstance(anchor_window_s, (int, float)) and 5.0 <= anchor_window_s <= 3600.0):
         raise ValueError(f"anchor_window_s must be in [5, 3600] s, got {anchor_window_s!r}")
+    if hard_iron not in ("auto", "off"):
+        raise ValueError(f"hard_iron must be 'auto' or 'off', got {hard_iron!r}")
     for name, flag in (("slope_prior", slope_prior), ("still_bias", still_bias), ("gap_segments", gap_segments)):
         if not isinstance(flag, (bool, np.bool_)):
             raise ValueError(f"{name} must be True or False, got {flag!r}")
@@ -1054,6 +1147,11 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
         raise ValueError(f"fusion_hz must divide fs_hz = {fs_hz:g} by an integer, got {fusion_hz!r}")
     p = params or FusionParams()
 
+    iron = None
+    if hard_iron == "auto":  # the phone's own magnetism, fitted from the walk and removed when it shows
+        iron = hard_iron_of(recording, fs_hz=fs_hz, fusion_hz=fusion_hz, gravity_cutoff_hz=gravity_cutoff_hz)
+        if iron is not None and iron.accepted:
+            recording = without_hard_iron(recording, iron)
     acc = recording.specific_force()
     has_gyro = recording.has(GYROSCOPE)
     has_mag = recording.has(MAGNETOMETER) and acc is not None
@@ -1111,9 +1209,17 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     if gait is not None:
         offset = offset + gait
 
+    def gyro_cum_b(still: bool = False) -> np.ndarray:
+        """The gyroscope's integrated yaw per block; ``still``: less the bias its stops show
+        (:func:`still_yaw_bias`: nothing absolute to learn it from)."""
+        rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
+        if still:
+            rate = rate - still_yaw_bias(grid, acc_g, rate, fs_hz)
+        return _cumulative_yaw_blocks(rate, fs_hz, block)
+
     def _out(h, sigma, name, dist, acc_flags):
         return Heading(t_out, wrap_2pi(h + offset), sigma, name + ("+gait" if gait is not None else ""), dist,
-                       acc_flags, placement, gait)
+                       acc_flags, placement, gait, iron)
 
     z = np.full(n_out, np.nan)
     usable = np.ones(n_out, bool)
@@ -1149,14 +1255,7 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
             z = bridge_disturbed(z, disturbed)
         return _out(z, np.full(n_out, sigma_abs), source, disturbed, None)
 
-    rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
-    if source == "gyro" and acc is not None and still_bias:  # nothing absolute to learn the bias from: the stops tell it
-        rate = rate - still_yaw_bias(grid, acc_g, rate, fs_hz)
-    dpsi_fine = np.concatenate([[0.0], 0.5 * (rate[1:] + rate[:-1]) / fs_hz])  # trapezoid per fine step
-    # cumulative yaw averaged per block, like the block-mean times and compass vectors; the
-    # filter's increment u_k is the difference between consecutive blocks
-    cum_b = _block_mean(np.cumsum(dpsi_fine), block)
-    cum_b = cum_b - cum_b[0]
+    cum_b = gyro_cum_b(still=source == "gyro" and acc is not None and still_bias)
     dpsi = np.concatenate([[0.0], np.diff(cum_b)])
     dt = block / fs_hz
     if source == "gyro":

@@ -153,6 +153,11 @@ def write_outputs(out_dir, rec, res: PdrResult, args_dict: dict, summ: dict, wal
         run = {"clips_version": __version__, "command": "pdr", "arguments": args_dict, "summary": summ,
                "stride_source": res.stride_source, "heading_source": None if res.heading is None else res.heading.source,
                "conventions": "x east, y north (m) from (0, 0); heading clockwise from north (deg); t on the recording clock (s)"}
+        iron = None if res.heading is None else res.heading.hard_iron
+        if iron is not None:
+            run["magnetometer_hard_iron"] = {"removed": iron.accepted, "offset_ut": [round(v, 2) for v in iron.offset_ut],
+                                             "norm_spread_ut": [round(iron.spread_before_ut, 2), round(iron.spread_after_ut, 2)],
+                                             "why_not": iron.reason or None}
         if res.map_matched is not None:
             mt = res.map_matched
             run["conventions"] = ("x east, y north (m) in the floor plan's frame from the start point; heading clockwise "
@@ -244,6 +249,12 @@ def run(args) -> int:
                   walkable=walkable, start_xy_m=start,
                   map_options=None if walkable is None else {"n_particles": args.particles, "seed": args.seed})
     summ = summary(rec, res)
+    iron = None if res.heading is None else res.heading.hard_iron
+    if iron is not None and iron.accepted:
+        warn(f"the magnetometer carries a hard-iron offset of {math.hypot(*iron.offset_ut):.1f} µT (the phone's own "
+             f"magnetism: it was not calibrated), removed before the compass: the walk shows it (the field's norm "
+             f"spread {iron.spread_before_ut:.1f} µT → {iron.spread_after_ut:.1f} µT) and the gyroscope agrees; "
+             "calibrate the phone (wave it in a figure of eight) before the next recording", args.recording)
     if res.map_matched is not None:
         in_walls = int(np.sum(res.map_matched.alive_fraction < 0.5))
         if in_walls > len(res.map_matched.alive_fraction) / 2:  # a walk that fits its floor: a few per cent
