@@ -1003,8 +1003,9 @@ def _checked_hard_iron(up_b: np.ndarray, mag_b: np.ndarray, fwd: np.ndarray, gyr
 
     from . import magnetometer as mg
 
-    step = max(1, len(mag_b) // HARD_IRON_MAX_POINTS)  # an hour-long walk: a few thousand readings do
-    iron = mg.fit_hard_iron(up_b[::step], mag_b[::step])
+    ok = np.isfinite(up_b).all(axis=1) & np.isfinite(mag_b).all(axis=1)  # readings lost (NaN) are left out
+    step = max(1, int(ok.sum()) // HARD_IRON_MAX_POINTS)  # an hour-long walk: a few thousand readings do
+    iron = mg.fit_hard_iron(up_b[ok][::step], mag_b[ok][::step])
     if not iron.accepted:
         return iron
     if gyro_cum is None:

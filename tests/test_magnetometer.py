@@ -143,3 +143,17 @@ def test_clips_pdr_says_it_removed_a_hard_iron_and_records_it(tmp_path, clips):
     code, _, err = clips("pdr", src, "--out", tmp_path / "out2")
     assert code == 0 and "hard-iron" not in err
     assert json.loads((tmp_path / "out2" / "run.json").read_text(encoding="utf-8"))["magnetometer_hard_iron"]["removed"] is False
+
+
+def test_lost_magnetometer_readings_do_not_stop_the_fit():
+    import dataclasses
+
+    from pdr.recording import SensorSeries
+
+    w = synthesize_walk(LOOP, 1.3, hard_iron_ut=(12.0, -9.0, 20.0), seed=3)
+    mag = w.recording.sensors["magnetometer"]
+    v = mag.values.copy()
+    v[500:900] = np.nan  # a stretch of NaN readings (a logger's empty cells)
+    rec = dataclasses.replace(w.recording, sensors={**w.recording.sensors, "magnetometer": SensorSeries(mag.t_s, v)})
+    h = estimate_heading(rec, "compass")
+    assert h.hard_iron.accepted and np.allclose(h.hard_iron.offset_ut[:2], (12.0, -9.0), atol=1.5)
