@@ -157,3 +157,19 @@ def test_lost_magnetometer_readings_do_not_stop_the_fit():
     rec = dataclasses.replace(w.recording, sensors={**w.recording.sensors, "magnetometer": SensorSeries(mag.t_s, v)})
     h = estimate_heading(rec, "compass")
     assert h.hard_iron.accepted and np.allclose(h.hard_iron.offset_ut[:2], (12.0, -9.0), atol=1.5)
+
+
+def test_clips_info_tells_an_uncalibrated_compass_before_the_mission(tmp_path, run_clips):
+    import json
+
+    from pdr.formats.writers import write_sensor_logger
+
+    src = write_sensor_logger(synthesize_walk(LOOP, 1.3, hard_iron_ut=(12.0, -9.0, 20.0), seed=3).recording,
+                              tmp_path / "walk")
+    code, out, _ = run_clips("info", src)
+    assert code == 0 and "NOT CALIBRATED: a hard-iron offset of 25." in out and "figure of eight" in out
+    code, out, _ = run_clips("info", src, "--json")
+    assert json.loads(out)["magnetometer"]["hard_iron_offset_ut"][0] == pytest.approx(12.0, abs=1.5)
+    src = write_sensor_logger(synthesize_walk(LOOP, 1.3, seed=3).recording, tmp_path / "ok")
+    code, out, _ = run_clips("info", src)
+    assert code == 0 and "compass     no offset shown" in out

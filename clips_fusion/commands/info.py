@@ -7,7 +7,10 @@ detected from the content) and prints:
   * each sensor with its sample count, mean rate (Hz) and unit (SI: m/s², rad/s, µT, hPa);
   * the duration, and every gap longer than 0.5 s (2.5 sample intervals for sensors slower
     than 4 Hz);
-  * which ground truth is present (waypoint count, true step count).
+  * which ground truth is present (waypoint count, true step count);
+  * whether the magnetometer carries a hard-iron offset the walk shows (the phone's own
+    magnetism, left by a phone nobody calibrated: its compass errs by up to tens of degrees,
+    depending on the walking direction; `clips pdr` removes it, and says so).
 
 Problems the loader can repair (a few bad lines, duplicate or out-of-order timestamps, gaps)
 are `warning:` lines on stderr; unusable input is one `error:` line and exit status 2.
@@ -27,6 +30,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+
+import numpy as np
 
 from pdr.formats import FORMAT_NAMES, find_gaps, load_recording
 from pdr.formats.generic_csv import parse_columns_arg, parse_units_arg
@@ -109,6 +114,17 @@ def describe(rec: Recording) -> dict:
     n_steps = truth.step_count if truth.step_count is not None else (
         None if truth.step_times_s is None else int(len(truth.step_times_s))
     )
+    mag = None
+    if rec.has("magnetometer"):
+        from pdr.heading import hard_iron_of
+
+        iron = hard_iron_of(rec)
+        norms = np.linalg.norm(rec.sensors["magnetometer"].values, axis=1)
+        norms = norms[np.isfinite(norms)]
+        mag = {"median_norm_ut": _num(float(np.median(norms)), 2) if norms.size else None,
+               "hard_iron_offset_ut": None if iron is None or not iron.accepted else [_num(v, 2) for v in iron.offset_ut],
+               "norm_spread_ut": None if iron is None else [_num(iron.spread_before_ut, 2), _num(iron.spread_after_ut, 2)],
+               "why_no_offset": None if iron is None else (iron.reason or None)}
     return {
         "recording": rec.source,
         "format": rec.format,
@@ -118,6 +134,7 @@ def describe(rec: Recording) -> dict:
         "sensors": sensors,
         "gaps": gaps,
         "truth": {"kinds": list(truth.kinds), "waypoints": n_wp, "steps": n_steps},
+        "magnetometer": mag,
         "meta": {k: v for k, v in rec.meta.items() if k != "hw_step_times_s"},
     }
 
@@ -154,6 +171,16 @@ def _text(d: dict) -> str:
     if t["steps"] is not None:
         parts.append(f"{t['steps']} true steps")
     kv("truth", ", ".join(parts) or "none")
+    m = d.get("magnetometer")
+    if m is not None:
+        if m["hard_iron_offset_ut"] is not None:
+            off = math.hypot(*m["hard_iron_offset_ut"])
+            before, after = m["norm_spread_ut"]
+            kv("compass", f"NOT CALIBRATED: a hard-iron offset of {off:.1f} µT (the field's spread {before:.1f} → "
+                          f"{after:.1f} µT once it is removed); clips pdr removes it; calibrate the phone (a figure of "
+                          "eight) before the next recording")
+        else:
+            kv("compass", f"no offset shown (|B| {m['median_norm_ut']} µT; {m['why_no_offset'] or 'none fitted'})")
     meta = {k: v for k, v in d["meta"].items() if len(str(v)) <= 60}
     if meta:
         kv("meta", ", ".join(f"{k}={v}" for k, v in meta.items()))
