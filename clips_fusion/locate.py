@@ -810,6 +810,13 @@ def member_dead_reckoning(scenario: Scenario, cell_m: float | None = None, progr
                 problems.append(f"member {m.name!r}{which}: dead reckoning failed: {e}")
                 failed = True
                 continue
+            iron = None if res.heading is None else res.heading.hard_iron
+            if iron is not None and iron.accepted:  # said per member: the analyst calibrates that phone next time
+                from pdr.errors import warn
+
+                warn(f"member {m.name!r}: the magnetometer carries a hard-iron offset of "
+                     f"{math.hypot(*iron.offset_ut):.1f} µT (the phone was not calibrated), removed before its compass; "
+                     "calibrate the phone (a figure of eight) before the next mission", rec.source or None)
             # consecutive recordings: the events are concatenated on the scenario clock; the member
             # stands still between two files (no event), and each file's dead reckoning starts where the
             # previous one ended (displacements are relative, so nothing else is needed); the path is

@@ -173,3 +173,29 @@ def test_clips_info_tells_an_uncalibrated_compass_before_the_mission(tmp_path, r
     src = write_sensor_logger(synthesize_walk(LOOP, 1.3, seed=3).recording, tmp_path / "ok")
     code, out, _ = run_clips("info", src)
     assert code == 0 and "compass     no offset shown" in out
+
+
+def test_clips_locate_names_the_member_whose_compass_was_not_calibrated(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    import pdr.pipeline
+    from clips_fusion.locate import member_dead_reckoning
+    from clips_fusion.scenario import load_scenario
+    from pdr.displacement import Displacement
+    from pdr.errors import ClipsWarning
+    from test_scenario import LOADERS, TOML, make_folder
+
+    sc = load_scenario(make_folder(tmp_path, toml=TOML, recs={"a": (0, 100), "b": (-5, 95)}), **LOADERS)
+    iron = M.HardIron((12.0, -9.0, 20.0), 45.0, -40.0, 6.0, 0.4, 360.0, True)
+
+    def fake_pdr(rec, **kw):
+        t0 = float(rec.t_start_s)
+        track = SimpleNamespace(t_s=np.array([t0, t0 + 1.0]), xy_m=np.array([[0.0, 0.0], [2.0, 0.0]]))
+        uncalibrated = rec.source and rec.source.endswith("b.rec")
+        return SimpleNamespace(displacements=[Displacement(t0 + 1.0, 2.0, 0.0)], track=track,
+                               heading=SimpleNamespace(hard_iron=iron if uncalibrated else None))
+
+    monkeypatch.setattr(pdr.pipeline, "run_pdr", fake_pdr)
+    with pytest.warns(ClipsWarning, match=r"member 'b': the magnetometer carries a hard-iron offset of 25\.0 µT") as got:
+        member_dead_reckoning(sc)
+    assert not any("member 'a'" in str(w.message) for w in got)
