@@ -1005,7 +1005,8 @@ def _checked_hard_iron(up_b: np.ndarray, mag_b: np.ndarray, fwd: np.ndarray, gyr
 
     ok = np.isfinite(up_b).all(axis=1) & np.isfinite(mag_b).all(axis=1)  # readings lost (NaN) are left out
     step = max(1, int(ok.sum()) // HARD_IRON_MAX_POINTS)  # an hour-long walk: a few thousand readings do
-    iron = mg.fit_hard_iron(up_b[ok][::step], mag_b[ok][::step])
+    iron = mg.fit_hard_iron(up_b[ok][::step], mag_b[ok][::step],
+                            None if gyro_cum is None else gyro_cum[ok][::step])  # how far it turned: the gyroscope
     if not iron.accepted:
         return iron
     if gyro_cum is None:

@@ -45,7 +45,8 @@ MIN_OFFSET_UT = 2.0  # a smaller offset moves the heading by less than ~5° on a
 HORIZONTAL_FIELD_UT = (5.0, 60.0)  # the earth's horizontal field, µT (~0 at the magnetic poles, 40 at the equator)
 MIN_SAMPLES = 50
 EARTH_FIELD_UT = (20.0, 75.0)  # |B| of the earth's field anywhere (22-67 µT), with room for a building's
-MAX_OFFSET_UT = 200.0  # the largest hard-iron offset searched, per axis
+MAX_OFFSET_UT = 400.0  # the largest hard-iron offset searched, per axis
+START_VERTICAL_UT = 40.0  # the earth's vertical field a start assumes (|B| sin(dip) at mid-latitudes)
 BOUND_MARGIN = 0.005  # a fitted value this near a bound (share of its range) is the fit running away
 GYRO_LAG_S = 10.0  # gyro_agreement_deg: the compass' and the gyroscope's turns compared over this lag
 MIN_TURN_DEG = 30.0  # gyro_agreement_deg: the pairs across a turn of at least this
@@ -106,7 +107,23 @@ def coverage_deg(up: np.ndarray, mag_ut: np.ndarray, bins: int = 36) -> float:
     return 360.0 * (1.0 - min(best, bins) / bins)
 
 
-def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray) -> HardIron:
+def yaw_coverage_deg(yaw_rad: np.ndarray, bins: int = 36) -> float:
+    """How much of the circle (degrees) the phone's yaw covered: 360° minus the largest empty arc of
+    its angles (mod 2π) in ``bins`` bins."""
+    ang = np.mod(np.asarray(yaw_rad, float), 2 * math.pi)
+    ang = ang[np.isfinite(ang)]
+    if ang.size == 0:
+        return 0.0
+    occupied = np.zeros(bins, bool)
+    occupied[(ang / (2 * math.pi) * bins).astype(int) % bins] = True
+    run = best = 0
+    for v in np.concatenate([~occupied, ~occupied]):  # circular: the longest run of empty bins
+        run = run + 1 if v else 0
+        best = max(best, run)
+    return 360.0 * (1.0 - min(best, bins) / bins)
+
+
+def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray, yaw_rad: np.ndarray | None = None) -> HardIron:
     """The magnetometer's hard-iron offset ``b`` from a walk (module notes).
 
     Parameters
@@ -115,6 +132,11 @@ def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray) -> HardIron:
         Unit "up" (against gravity) in the device frame at each reading.
     mag_ut : (n, 3) array_like
         The magnetometer readings ``m_k``, µT, device frame.
+    yaw_rad : (n,) array_like, optional
+        The phone's yaw at each reading (the gyroscope's integrated yaw, any origin): how far the
+        walk turned the phone is measured on it (:func:`yaw_coverage_deg`).  Without it, on the
+        directions of the corrected field (:func:`coverage_deg`), which an offset fitted to a
+        straight walk can make seem to turn.
 
     Returns
     -------
@@ -143,6 +165,8 @@ def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray) -> HardIron:
         return HardIron(tuple(float(v) for v in (b if ok else np.zeros(3))), float(field), float(vert), before,
                         float(after), float(cover), ok, reason)
 
+    if yaw_rad is not None and np.shape(yaw_rad) != (len(m),):
+        raise ValueError(f"yaw_rad must have one angle per reading ({len(m)}), got shape {np.shape(yaw_rad)}")
     if len(m) < MIN_SAMPLES:
         return result(np.zeros(3), np.median(norm) if len(m) else 0.0, 0.0, before, 0.0,
                       f"{len(m)} readings (at least {MIN_SAMPLES})")
@@ -161,11 +185,29 @@ def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray) -> HardIron:
 
         lo = np.concatenate([np.full(k, -MAX_OFFSET_UT), [EARTH_FIELD_UT[0], -EARTH_FIELD_UT[1]]])
         hi = np.concatenate([np.full(k, MAX_OFFSET_UT), [EARTH_FIELD_UT[1], EARTH_FIELD_UT[1]]])
-        p0 = np.clip(np.concatenate([np.zeros(k), [float(np.median(norm)), float(np.median(vert0))]]),
-                     lo + 1e-6, hi - 1e-6)
-        x = least_squares(residuals, p0, loss="soft_l1", f_scale=NOISE_UT, bounds=(lo, hi)).x
+        best = None
+        for b0 in starts:  # from no offset and from the algebraic sphere's centre: a large offset
+            c = np.clip(axes @ b0, lo[:k] + 1e-6, hi[:k] - 1e-6)  # is a far-off minimum from 0
+            d0 = m - c @ axes  # |B| and B_up as that start leaves them
+            p0 = np.clip(np.concatenate([c, [float(np.median(np.linalg.norm(d0, axis=1))),
+                                            float(np.median(np.einsum("ij,ij->i", d0, up)))]]), lo + 1e-6, hi - 1e-6)
+            sol = least_squares(residuals, p0, loss="soft_l1", f_scale=NOISE_UT, bounds=(lo, hi))
+            if best is None or sol.cost < best.cost:
+                best = sol
+        x = best.x
         at_bound = bool(np.any(np.minimum(x - lo, hi - x) < BOUND_MARGIN * (hi - lo)))
         return x[:k] @ axes, float(x[k]), float(x[k + 1]), at_bound
+
+    # starts: no offset; the sphere through the readings (|m|² = 2 m·b + c, linear: Kasa); and, as a
+    # level walk leaves the sphere's centre along the up undetermined, that centre across the mean up
+    # with the along-up part that leaves an earth's vertical field of either sign (either hemisphere)
+    sphere = np.linalg.lstsq(np.column_stack([2 * m, np.ones(len(m))]), norm ** 2, rcond=None)[0][:3]
+    starts = [np.zeros(3)]
+    if np.all(np.isfinite(sphere)):
+        u = up.mean(axis=0)
+        u /= max(np.linalg.norm(u), 1e-12)
+        across = sphere - (sphere @ u) * u
+        starts += [sphere] + [across + (float(np.mean(vert0)) - v) * u for v in (-START_VERTICAL_UT, START_VERTICAL_UT)]
 
     b, field, vert, at_bound = solve(np.eye(3))
     if at_bound:  # the walk does not show b along its up (the phone hardly tilted): b across it only
@@ -176,13 +218,13 @@ def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray) -> HardIron:
         b, field, vert, at_bound = solve(np.stack([e1, np.cross(u, e1)]))
     d = m - b
     after = _mad(np.linalg.norm(d, axis=1))
-    cover = coverage_deg(up, d)
+    cover = yaw_coverage_deg(yaw_rad) if yaw_rad is not None else coverage_deg(up, d)
     horiz = math.sqrt(max(field ** 2 - vert ** 2, 0.0))
     size = float(np.linalg.norm(b))
-    if at_bound:
-        reason = "the fit ran to the edge of the earth's field: the walk does not show the offset"
-    elif cover < MIN_COVERAGE_DEG:
+    if cover < MIN_COVERAGE_DEG:
         reason = f"the walk turned the phone through {cover:.0f}° of the circle (at least {MIN_COVERAGE_DEG:g}°)"
+    elif at_bound:
+        reason = "the fit ran to the edge of the earth's field: the walk does not show the offset"
     elif size < MIN_OFFSET_UT:
         reason = f"the offset, {size:.1f} µT, is below {MIN_OFFSET_UT:g} µT"
     elif not after <= MAX_SPREAD_RATIO * before:

@@ -199,3 +199,23 @@ def test_clips_locate_names_the_member_whose_compass_was_not_calibrated(tmp_path
     with pytest.warns(ClipsWarning, match=r"member 'b': the magnetometer carries a hard-iron offset of 25\.0 µT") as got:
         member_dead_reckoning(sc)
     assert not any("member 'a'" in str(w.message) for w in got)
+
+
+@pytest.mark.parametrize("offset", [(100.0, 100.0, 100.0), (0.0, 0.0, 150.0), (190.0, 190.0, 190.0), (-300.0, 50.0, 200.0)])
+def test_a_large_offset_is_found_from_the_sphere_through_the_readings(offset):
+    # an audit: from no offset the solver stopped at the edge of the earth's field; the algebraic
+    # sphere's centre (and its along-up part for either hemisphere) starts it near the answer
+    w = synthesize_walk(LOOP, 1.3, hard_iron_ut=offset, seed=3, include=("accelerometer", "gyroscope", "magnetometer"))
+    h = estimate_heading(w.recording)
+    assert h.hard_iron.accepted and np.allclose(h.hard_iron.offset_ut, offset, atol=2.0)
+    assert median_error_deg(h, w) < 3.0
+
+
+def test_a_straight_walk_with_a_swinging_phone_is_not_taken_for_a_turned_one():
+    # an audit: the coverage was measured on the corrected field, which a spurious offset turns all
+    # round; it is the gyroscope's yaw that tells how far the phone turned
+    cols = [MagDisturbance(0.0, y, 2.0, (20.0, -15.0, 5.0)) for y in (2, 5, 8, 11, 14, 17)]
+    w = synthesize_walk([(0, 0), (0, 19)], 1.3, placement="swinging", hard_iron_ut=(-15.3, 1.1, 3.1),
+                        mag_disturbance=cols, seed=2, include=("accelerometer", "gyroscope", "magnetometer"))
+    h = estimate_heading(w.recording)
+    assert not h.hard_iron.accepted and "turned the phone through" in h.hard_iron.reason
