@@ -404,7 +404,7 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supers
     text = decode_text(_read_bytes(path), path, error=FloorplanError, what="expected an ILC geojson_map.json")
     try:
         doc = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as e:
+    except (ValueError, RecursionError) as e:  # (JSONDecodeError, or an integer of over 4,300 digits)
         line = getattr(e, "lineno", None)
         raise FloorplanError(f"not valid JSON ({getattr(e, 'msg', e)}); expected an ILC geojson_map.json", path, line) from None
     if isinstance(doc, dict) and doc.get("type") == "Feature":  # one Feature: the outline alone
@@ -461,8 +461,9 @@ def load_geojson_floorplan(path, cell_m: float = 2.0, floor_info=None, *, supers
         expected = 'expected {"map_info": {"height": H, "width": W}} in metres, as ILC writes it'
         try:
             info = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise FloorplanError(f"not valid JSON ({e.msg}); {expected}", info_path, e.lineno) from None
+        except (ValueError, RecursionError) as e:  # (JSONDecodeError, or an integer of over 4,300 digits)
+            raise FloorplanError(f"not valid JSON ({getattr(e, 'msg', e)}); {expected}", info_path,
+                                 getattr(e, "lineno", None)) from None
         info = info.get("map_info") if isinstance(info, dict) else None
         if not isinstance(info, dict):
             raise FloorplanError(f"no map_info object in the file; {expected}", info_path)

@@ -36,14 +36,37 @@ def _colours(n: int):
     return [_PALETTE[i % len(_PALETTE)] for i in range(n)]
 
 
+LABEL_MAX_CHARS = 28  # a member's name in a legend or beside its track: longer ones are cut, "…"
+
+
+def _short(name: str, n: int = LABEL_MAX_CHARS) -> str:
+    return name if len(name) <= n else name[: n - 1] + "…"
+
+
 def _outside_legend(ax, **kwargs) -> None:
-    """The legend to the right of the axes, where it covers no track."""
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8, framealpha=0.9, **kwargs)
+    """The legend to the right of the axes, where it covers no track; long labels cut."""
+    handles = kwargs.pop("handles", None)
+    if handles is None:
+        handles, _ = ax.get_legend_handles_labels()
+    for h in handles:
+        h.set_label(_short(h.get_label(), LABEL_MAX_CHARS + 24))  # a name and what is said of it
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8,
+              framealpha=0.9, **kwargs)
+
+
+def _tight(fig, **kwargs) -> None:
+    """``fig.tight_layout`` without matplotlib's "not applied" warning on the user's terminal (the
+    figure is saved with ``bbox_inches="tight"`` either way)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        fig.tight_layout(**kwargs)
 
 
 def _name_at(ax, xy, name: str, colour) -> None:
     """The member's name beside a point of its track (colours alone repeat in large teams)."""
-    ax.annotate(name, xy, xytext=(4, 4), textcoords="offset points", fontsize=7, color="k", zorder=7,
+    ax.annotate(_short(name), xy, xytext=(4, 4), textcoords="offset points", fontsize=7, color="k", zorder=7,
                 bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor=colour, alpha=0.85, lw=1.0))
 
 
@@ -150,8 +173,8 @@ def candidates_figure(snapshots, member: str, floorplan, path: Path, timeline=No
     if any(s.truth_xy_m is not None for s in snaps):
         handles.append(Line2D([], [], ls="none", marker="*", color="gold", markeredgecolor="k", markersize=10, label="truth"))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
-    fig.suptitle(f"{member}: candidate cells" + (f" — {label}" if label else ""), fontsize=10)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.suptitle(f"{_short(member)}: candidate cells" + (f" — {label}" if label else ""), fontsize=10)
+    _tight(fig, rect=(0, 0.06, 1, 1))
     return _save(fig, path)
 
 
@@ -208,7 +231,7 @@ def tracks_figure(result, floorplan, truth, path: Path, label: str = "") -> Path
                   "(walk further, or check the beacons and the floor plan)")
     ax.set_title("estimated tracks" + (f" — {label}" if label else ""), fontsize=10)
     _outside_legend(ax, handles=lines + _marker_handles(truth))
-    fig.tight_layout()
+    _tight(fig)
     return _save(fig, path)
 
 
@@ -262,7 +285,7 @@ def smoothed_figure(result, floorplan, truth, path: Path, label: str = "") -> Pa
         _outside_legend(ax, handles=handles)
     else:  # no beacon round (--no-rss, or no beacons): the smoothed tracks have no point
         _note(ax, "no smoothed track: it is placed at the beacon rounds, and there are none")
-    fig.tight_layout()
+    _tight(fig)
     return _save(fig, path)
 
 
@@ -289,7 +312,7 @@ def fcr_figure(result, path: Path, label: str = "") -> Path:
     ax.set_title("FCR vs distance walked (dotted: converged)" + (f" — {label}" if label else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     _outside_legend(ax)
-    fig.tight_layout()
+    _tight(fig)
     return _save(fig, path)
 
 
@@ -322,7 +345,7 @@ def errors_figure(result, truth, path: Path, label: str = "") -> Path:
                  + (f"\n{label}" if label else ""), fontsize=10)
     ax.grid(True, alpha=0.3)
     _outside_legend(ax)
-    fig.tight_layout()
+    _tight(fig)
     return _save(fig, path)
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 MIN_HALF_EXTENT_M = 5.0  # the axes span at least ±5 m: a short walk is not a zoomed speck
 DIRECT_TURN_LABELS_MAX = 6  # more turns than this: numbered on the plot, angles listed beside it
+LISTED_TURNS_MAX = 40  # more than this (a long walk): the markers only, and turns.csv named for the angles
 NO_STEPS_TEXT = "no steps detected — nothing walked"
 NO_HEADING_TEXT = "no heading sensor: direction arbitrary, shown due north"
 NO_HEADING_MATCHED_TEXT = "no heading sensor: direction from the floor plan's walls alone"
@@ -261,7 +262,12 @@ def trajectory_figure(result, title: str = "", truth_xy_m=None, dpi: int = 110, 
         ax.text(0.5, 0.98, NO_HEADING_MATCHED_TEXT if matched else NO_HEADING_TEXT, transform=ax.transAxes,
                 ha="center", va="top", fontsize=9, color="tab:red", zorder=8, gid="message",
                 bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "tab:red", "alpha": 0.9})
-    if n_turns:
+    if n_turns > LISTED_TURNS_MAX:  # labels placed one by one against all the others: quadratic, and unreadable
+        ax.annotate(f"{n_turns} turns ({TURN_SIGN}): their times and angles are in turns.csv", (0.0, 0.0), xycoords=leg,
+                    xytext=(0, -8), textcoords="offset points", ha="left", va="top", fontsize=7.5, color="tab:red",
+                    gid="turn-list", annotation_clip=False,
+                    bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "0.8"})
+    elif n_turns:
         renderer = fig.canvas.get_renderer()
         ax.apply_aspect()  # the final limits, so that label boxes are measured where they will be drawn
         deltas = np.asarray(turns.delta_deg, float)

@@ -269,8 +269,19 @@ class StrideProfile:
             "height_m": self.height_m,
             "sex": self.sex,
             "rows": [r.to_json() for r in self.rows],
-            **dict(self.extra),
+            **{k: _strict_json(v) for k, v in self.extra},
         }
+
+
+def _strict_json(value):
+    """``value`` with every non-finite float (NaN, ±Infinity: not JSON, though Python reads them) as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _strict_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_strict_json(v) for v in value]
+    return value
 
 
 def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfile:
@@ -297,7 +308,8 @@ def profile_from_json(obj, path: str | os.PathLike | None = None) -> StrideProfi
         raise bad(f'"name" must be a string, got {name!r}')
     extra = tuple((k, v) for k, v in obj.items() if k not in PROFILE_KEYS)
     for key, _ in extra:
-        near = difflib.get_close_matches(key, PROFILE_KEYS, n=1, cutoff=0.75)
+        near = [k for k in PROFILE_KEYS if k == key.lower()] or difflib.get_close_matches(key.lower(), PROFILE_KEYS, n=1,
+                                                                                            cutoff=0.75)
         if near:
             warn(f"unknown key {key!r} (did you mean {near[0]!r}?); it is kept in the file but not used", path)
     rows = []
@@ -347,6 +359,8 @@ def load_profile(path: str | os.PathLike) -> StrideProfile:
     except RecursionError:
         raise ProfileError("invalid stride profile (JSON nested too deeply); fix the file or recreate it with "
                            "`clips profile`", p) from None
+    except ValueError as e:  # e.g. an integer of more digits than Python converts (4,300)
+        raise ProfileError(f"invalid stride profile ({e}); fix the file or recreate it with `clips profile`", p) from None
     return profile_from_json(obj, p)
 
 

@@ -209,6 +209,8 @@ class ProfilerApp(App):
                 self.load_error = str(e)
             except OSError as e:
                 self.load_error = f"{self.path}: {e.strerror or e}"
+            except ValueError as e:  # not a ClipsError from a JSON reader: still never a crash on opening
+                self.load_error = f"{self.path}: {e}"
         self._initial = self.profile
         self.main.query_one("#name", Input).value = self.profile.name if self.saved else ""
         self.main.query_one("#height", Input).value = _fmt_height(self.profile.height_m)
@@ -616,7 +618,9 @@ class ProfilerApp(App):
             self.say(f"not saved: {errors[0].field}: {errors[0].message}", error=True)
             return False
         try:
-            profile_from_json(profile.to_json(), self.path)  # what pdr will read back
+            with warnings.catch_warnings():  # (its doubts were shown on opening; not on the terminal under the app)
+                warnings.simplefilter("ignore")
+                profile_from_json(profile.to_json(), self.path)  # what pdr will read back
             save_profile(profile, self.path)
         except ClipsError as e:
             self.say(f"not saved: {e}; the file on disk is unchanged", error=True)

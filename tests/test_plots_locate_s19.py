@@ -121,3 +121,16 @@ def test_the_run_label_says_what_was_left_out():
     assert P.run_label("r3", "clips", {"use_rss": False, "share_locations": False}) == \
         "r3 · clips engine · no beacons (--no-rss) · no sharing"
     assert P.run_label("r3", "joint", {"use_rss": True}) == "r3 · joint engine"
+
+
+def test_a_long_member_name_is_cut_and_matplotlib_says_nothing(floor, figures):
+    import warnings
+
+    long = "Brandmeister " + "x" * 51  # 64 characters, the longest a scenario allows
+    walk = [[5.0, 5.0], [7.0, 5.0], [9.0, 5.0], [11.0, 5.0]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a "Tight layout not applied" would reach the user's terminal
+        P.tracks_figure(result([long], {long: timeline(long, walk, 1)}), floor, None, "t.png")
+    labels = legend_texts(figures[-1])
+    assert all(len(t) <= P.LABEL_MAX_CHARS + 24 for t in labels) and any(t.startswith("Brandmeister x") for t in labels)
+    assert all(len(t.get_text()) <= P.LABEL_MAX_CHARS for t in figures[-1].axes[0].texts)

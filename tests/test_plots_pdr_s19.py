@@ -282,3 +282,17 @@ def test_map_key_and_stairs(zig):
     assert "map-matched on plan.txt" in sub
     stairs = [ln for ln in fig.axes[0].lines if ln.get_label() == "steps on stairs (5)"][0]
     np.testing.assert_allclose(stairs.get_xdata(), res.track.x_m[11:16])
+
+
+def test_a_long_walks_turns_are_marked_not_labelled_one_by_one():
+    from clips_fusion import plots_pdr as P
+    from pdr.pipeline import run_pdr
+    from pdr.synth import synthesize_walk
+
+    zigzag = [(0, 0)] + [(10 * ((k + 1) % 2), 6 * (k + 1)) for k in range(60)]  # 60 turns
+    res = run_pdr(synthesize_walk(zigzag, 1.3, seed=1).recording, None)
+    assert len(res.turns.t_s) > P.LISTED_TURNS_MAX
+    fig = P.trajectory_figure(res, title="zigzag")  # (the label search was quadratic: 14 s for a 2.4 h walk)
+    texts = [t for ax in fig.axes for t in ax.texts if t.get_gid() == "turn-label"]
+    listed = [t.get_text() for ax in fig.axes for t in ax.texts if t.get_gid() == "turn-list"]
+    assert texts == [] and any("turns.csv" in t for t in listed)

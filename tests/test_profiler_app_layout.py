@@ -141,3 +141,35 @@ async def test_the_app_keeps_unused_keys_and_shows_doubts(tmp_path):
         await pilot.press("ctrl+n", "ctrl+s")
     obj = json.loads(p.read_text(encoding="utf-8"))
     assert len(obj["rows"]) == 2 and obj["device"] == "Pixel 7" and obj["heigth_m"] == 1.8
+
+
+def test_a_number_too_long_to_read_is_an_error_not_a_traceback(tmp_path, run_clips):
+    from pdr.errors import FloorplanError, ProfileError
+
+    p = tmp_path / "big.json"
+    p.write_text('{"format": "clips-stride-profile", "version": 1, "n": ' + "9" * 5000 + ', "rows": []}', encoding="utf-8")
+    with pytest.raises(ProfileError, match="invalid stride profile"):
+        load_profile(p)
+    from clips_fusion.floorplan_files import load_floorplan
+
+    g = tmp_path / "geojson_map.json"
+    g.write_text('{"type": "FeatureCollection", "n": ' + "9" * 5000 + "}", encoding="utf-8")
+    with pytest.raises(FloorplanError, match="not valid JSON"):
+        load_floorplan(g, cell_m=2.0)
+
+
+def test_case_and_non_finite_values_in_unused_keys(tmp_path):
+    import json
+
+    from pdr.errors import ClipsWarning
+    from pdr.stride import save_profile
+
+    p = write_profile(tmp_path / "ana.json")
+    obj = json.loads(p.read_text(encoding="utf-8"))
+    obj.update(NAME="Bob", gain=float("nan"), notes={"peak": float("inf")})
+    p.write_text(json.dumps(obj), encoding="utf-8")  # Python writes NaN / Infinity, which JSON has not
+    with pytest.warns(ClipsWarning, match=r"'NAME' \(did you mean 'name'\?\)"):
+        prof = load_profile(p)
+    save_profile(prof, p)
+    back = json.loads(p.read_text(encoding="utf-8"), parse_constant=lambda c: pytest.fail(f"{c} written"))
+    assert back["gain"] is None and back["notes"] == {"peak": None} and back["NAME"] == "Bob"

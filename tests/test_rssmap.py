@@ -341,3 +341,10 @@ def test_cli_draws_the_plan_as_read_and_the_path_loss_from_one_cell(tmp_path, ru
                       (["--png", png, "--png-from", "3"], "two numbers"), (["--png", src], "is a PNG")):
         code, _, err = run_clips("rssmap", src, "--out", out, *bad)
         assert code == 2 and said in err and "Traceback" not in err
+
+
+def test_cli_refuses_a_picture_over_the_map(tmp_path, run_clips):
+    src = tmp_path / "plan.txt"
+    src.write_text("WWWWWWWW\nW111111W\nW11W111W\nW111111W\nWWWWWWWW\n")
+    code, _, err = run_clips("rssmap", src, "--out", tmp_path / "x.png", "--png", tmp_path / "x.png")
+    assert code == 2 and "would replace the map" in err and not (tmp_path / "x.png").exists()

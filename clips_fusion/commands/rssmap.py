@@ -118,6 +118,9 @@ def run(args) -> int:
         raise ClipsError(f"--png {args.png}: the picture is a PNG; name it {png.with_suffix('.png').name}")
     if png is not None and png.resolve() == Path(args.floorplan).resolve():
         raise FormatError("--png is the FLOORPLAN file itself; choose another file for the picture", png)
+    if png is not None and png.resolve() == out.resolve():
+        raise ClipsError(f"--png {args.png} is the --out file: the picture would replace the map; give the map a "
+                         f"name of its own, e.g. {out.with_suffix('.npz').name}")
     png_from = None if args.png_from is None else _parse_xy(args.png_from, "--png-from")
     if png_from is not None and png is None:
         raise ClipsError("--png-from needs --png PICTURE.png (where to draw the path loss from it)")
