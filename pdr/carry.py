@@ -18,6 +18,12 @@ and a change is a local maximum of ``θ`` above ``min_angle_deg`` whose two wind
 turns gravity back and forth, not for good), at least ``min_part_s`` from the recording's ends and
 from the previous change.  :func:`pdr.pipeline.run_pdr` then estimates the heading of each part
 on its own (:func:`estimate_heading_by_part`).
+
+``min_angle_deg`` is 20°: a phone moved from the hand into a bag turns gravity in its frame by
+only 22° (and rotates 30° about it, which the heading of one part for both halves got wrong: 21 %
+of the walk off); with 40° that change went unseen.  No real recording in ../shared (26 ILC walks,
+the Sensor Logger walk, the Oxford recordings) is cut at 20°, and a walk in one carry all along
+is not (tests/test_carry.py).
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ __all__ = ["carry_changes", "estimate_heading_by_part", "split_recording"]
 
 
 def carry_changes(t_s: np.ndarray, accel_mps2: np.ndarray, *, fs_hz: float = 10.0, smooth_s: float = 2.0,
-                  window_s: float = 10.0, min_angle_deg: float = 40.0, min_steadiness: float = 0.9,
+                  window_s: float = 10.0, min_angle_deg: float = 20.0, min_steadiness: float = 0.9,
                   min_part_s: float = 20.0) -> np.ndarray:
     """Times (s) where the phone's carry changed (module notes), in order; empty when none.
 

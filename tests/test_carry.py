@@ -28,7 +28,8 @@ def joined(p1: str, p2: str, seed: int, include=None):
     return rec, float(a.recording.t_end_s)
 
 
-@pytest.mark.parametrize("p1, p2", [("hand", "pocket"), ("pocket", "hand"), ("hand", "swinging"), ("armband", "pocket")])
+@pytest.mark.parametrize("p1, p2", [("hand", "pocket"), ("pocket", "hand"), ("hand", "swinging"), ("armband", "pocket"),
+                                    ("hand", "bag")])
 def test_a_change_of_carry_is_found_where_it_happened(p1, p2):
     rec, t_join = joined(p1, p2, seed=1)
     acc = rec.sensors["accelerometer"]
@@ -43,7 +44,7 @@ def test_one_carry_all_along_is_not_cut(placement):
     assert len(carry_changes(acc.t_s, acc.values)) == 0
 
 
-@pytest.mark.parametrize("p1, p2", [("hand", "pocket"), ("pocket", "hand"), ("hand", "swinging")])
+@pytest.mark.parametrize("p1, p2", [("hand", "pocket"), ("pocket", "hand"), ("hand", "swinging"), ("hand", "bag")])
 def test_the_heading_of_each_part_is_its_own(p1, p2):
     for seed in (1, 2):
         rec, _ = joined(p1, p2, seed)
@@ -81,3 +82,18 @@ def test_the_real_walks_are_not_cut():
         for f in files:
             acc = load_recording(f).specific_force()
             assert len(carry_changes(acc.t_s, acc.values)) == 0, f  # the largest turn of gravity there: 6°
+
+
+def test_the_oxford_recordings_in_one_carry_are_not_cut():
+    # at 20° (40° before) a phone moved into a bag is seen; a phone held, pocketed or on an arm band
+    # all along is not cut (the purse recording is: its phone shifts in the purse at 130 s)
+    folder = shared_path("oxford-steps", "optimisation", "data")
+    from pdr.formats import load_recording
+
+    files = [f for f in sorted(folder.iterdir()) if "Purse" not in f.name]
+    assert files
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for f in files:
+            acc = load_recording(f).specific_force()
+            assert len(carry_changes(acc.t_s, acc.values)) == 0, f.name
