@@ -116,9 +116,14 @@ def describe(rec: Recording) -> dict:
     )
     mag = None
     if rec.has("magnetometer"):
+        import warnings
+
+        from pdr.formats import longest_part
         from pdr.heading import hard_iron_of
 
-        iron = hard_iron_of(rec)
+        with warnings.catch_warnings():  # the part dead reckoning reads (a timestamp years off: not one walk)
+            warnings.simplefilter("ignore")
+            iron = hard_iron_of(longest_part(rec))
         norms = np.linalg.norm(rec.sensors["magnetometer"].values, axis=1)
         norms = norms[np.isfinite(norms)]
         mag = {"median_norm_ut": _num(float(np.median(norms)), 2) if norms.size else None,
