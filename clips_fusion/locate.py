@@ -810,7 +810,7 @@ def member_dead_reckoning(scenario: Scenario, cell_m: float | None = None, progr
                 problems.append(f"member {m.name!r}{which}: dead reckoning failed: {e}")
                 failed = True
                 continue
-            iron = None if res.heading is None else res.heading.hard_iron
+            iron = getattr(getattr(res, "heading", None), "hard_iron", None)
             if iron is not None and iron.accepted:  # said per member: the analyst calibrates that phone next time
                 from pdr.errors import warn
 
