@@ -84,33 +84,18 @@ def _mad(x: np.ndarray) -> float:
     return float(np.median(np.abs(x - np.median(x))))
 
 
-def coverage_deg(up: np.ndarray, mag_ut: np.ndarray, bins: int = 36) -> float:
-    """How much of the circle (degrees) the horizontal field's direction covers in the device frame:
-    360° minus the largest empty arc of its angles about the mean ``up``, in ``bins`` bins."""
-    up = np.asarray(up, float)
-    m = np.asarray(mag_ut, float)
-    u = up.mean(axis=0)
+def _basis_across(up: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The unit mean ``u`` of ``up`` and two unit vectors ``e1``, ``e2`` across it: (u, e1, e2)."""
+    u = np.asarray(up, float).mean(axis=0)
     u /= max(np.linalg.norm(u), 1e-12)
     e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(u, e1)
-    ang = np.arctan2(m @ e2, m @ e1)
-    occupied = np.zeros(bins, bool)
-    occupied[((ang + math.pi) / (2 * math.pi) * bins).astype(int) % bins] = True
-    if not occupied.any():
-        return 0.0
-    empty = ~occupied
-    run = best = 0
-    for v in np.concatenate([empty, empty]):  # circular: the longest run of empty bins
-        run = run + 1 if v else 0
-        best = max(best, run)
-    return 360.0 * (1.0 - min(best, bins) / bins)
+    return u, e1, np.cross(u, e1)
 
 
-def yaw_coverage_deg(yaw_rad: np.ndarray, bins: int = 36) -> float:
-    """How much of the circle (degrees) the phone's yaw covered: 360° minus the largest empty arc of
-    its angles (mod 2π) in ``bins`` bins."""
-    ang = np.mod(np.asarray(yaw_rad, float), 2 * math.pi)
+def _circle_covered_deg(angle_rad: np.ndarray, bins: int) -> float:
+    """360° minus the largest empty arc of the angles (in ``bins`` bins, circular)."""
+    ang = np.mod(np.asarray(angle_rad, float), 2 * math.pi)
     ang = ang[np.isfinite(ang)]
     if ang.size == 0:
         return 0.0
@@ -121,6 +106,20 @@ def yaw_coverage_deg(yaw_rad: np.ndarray, bins: int = 36) -> float:
         run = run + 1 if v else 0
         best = max(best, run)
     return 360.0 * (1.0 - min(best, bins) / bins)
+
+
+def coverage_deg(up: np.ndarray, mag_ut: np.ndarray, bins: int = 36) -> float:
+    """How much of the circle (degrees) the horizontal field's direction covers in the device frame:
+    360° minus the largest empty arc of its angles about the mean ``up``, in ``bins`` bins."""
+    m = np.asarray(mag_ut, float)
+    _, e1, e2 = _basis_across(up)
+    return _circle_covered_deg(np.arctan2(m @ e2, m @ e1), bins)
+
+
+def yaw_coverage_deg(yaw_rad: np.ndarray, bins: int = 36) -> float:
+    """How much of the circle (degrees) the phone's yaw covered: 360° minus the largest empty arc of
+    its angles (mod 2π) in ``bins`` bins."""
+    return _circle_covered_deg(yaw_rad, bins)
 
 
 def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray, yaw_rad: np.ndarray | None = None) -> HardIron:
@@ -204,18 +203,14 @@ def fit_hard_iron(up: np.ndarray, mag_ut: np.ndarray, yaw_rad: np.ndarray | None
     sphere = np.linalg.lstsq(np.column_stack([2 * m, np.ones(len(m))]), norm ** 2, rcond=None)[0][:3]
     starts = [np.zeros(3)]
     if np.all(np.isfinite(sphere)):
-        u = up.mean(axis=0)
-        u /= max(np.linalg.norm(u), 1e-12)
+        u, _, _ = _basis_across(up)
         across = sphere - (sphere @ u) * u
         starts += [sphere] + [across + (float(np.mean(vert0)) - v) * u for v in (-START_VERTICAL_UT, START_VERTICAL_UT)]
 
     b, field, vert, at_bound = solve(np.eye(3))
     if at_bound:  # the walk does not show b along its up (the phone hardly tilted): b across it only
-        u = up.mean(axis=0)
-        u /= max(np.linalg.norm(u), 1e-12)
-        e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
-        e1 /= np.linalg.norm(e1)
-        b, field, vert, at_bound = solve(np.stack([e1, np.cross(u, e1)]))
+        _, e1, e2 = _basis_across(up)
+        b, field, vert, at_bound = solve(np.stack([e1, e2]))
     d = m - b
     after = _mad(np.linalg.norm(d, axis=1))
     cover = yaw_coverage_deg(yaw_rad) if yaw_rad is not None else coverage_deg(up, d)
