@@ -65,6 +65,12 @@ class DemoConfig:
       ones, ``e = stride_errors_frac[k % len]`` (None: no profile, the static stride);
     * ``entry_members``: indices of the members whose true start is written as ``start_xy_m`` (a
       known entry point).
+
+    ``entry_together_m`` (None: every member starts on its own random cell) makes a team that enters
+    together, as first responders do by one door: one entry cell is drawn, and every member's route
+    starts on a cell (distinct while there are enough) whose walk from the entry cell along the
+    accessible cells (4-connected, cell centre to cell centre) is at most this many metres; 0 puts
+    the whole team on the entry cell.  The routes then part, each its own random room search.
     """
 
     n_members: int = 5
@@ -87,12 +93,18 @@ class DemoConfig:
     radio_offsets_db: tuple[tuple[float, float], ...] | None = None  # member k's phone (tx, rx) offsets, dB
     radio_offsets_in_toml: bool = False  # scenario.toml states them (tx_offset_db, rx_offset_db, sensitivity_dbm): a calibrated team
     sensitivities_dbm: tuple[float, ...] | None = None  # member k's receiver sensitivity, dBm (None: SENSITIVITY_DBM)
+    entry_together_m: float | None = None  # a team that enters together: every route starts within this walk of one entry cell
 
     def __post_init__(self):
         if not 2 <= int(self.n_members) <= len(DEMO_NAMES):
             raise ValueError(f"n_members = {self.n_members!r} must be in [2, {len(DEMO_NAMES)}]")
         if not self.walk_m >= 10:
             raise ValueError(f"walk_m = {self.walk_m!r} must be >= 10 m")
+        if self.entry_together_m is not None and not (isinstance(self.entry_together_m, (int, float))
+                                                      and not isinstance(self.entry_together_m, bool)
+                                                      and math.isfinite(self.entry_together_m)
+                                                      and 0 <= self.entry_together_m <= 1000):
+            raise ValueError(f"entry_together_m = {self.entry_together_m!r} must be None or a walk in [0, 1000] m")
         if self.heading_offsets_deg is not None:
             h = tuple(self.heading_offsets_deg)
             if not h or not all(math.isfinite(float(v)) and -180 <= float(v) <= 180 for v in h):
@@ -132,19 +144,45 @@ def corner_points(xy_m: np.ndarray) -> np.ndarray:
     return xy[keep]
 
 
-def team_routes(floorplan, n_members: int, walk_m: float, rng: np.random.Generator) -> list[np.ndarray]:
-    """Room-to-room routes (corner waypoints, metres) of ``walk_m`` each from distinct random cells."""
+def team_routes(floorplan, n_members: int, walk_m: float, rng: np.random.Generator,
+                entry_together_m: float | None = None) -> list[np.ndarray]:
+    """Room-to-room routes (corner waypoints, metres) of ``walk_m`` each from distinct random cells, or
+    (``entry_together_m``) from cells within that walk of one random entry cell (:func:`together_starts`)."""
     from .mobility import PathPlanner, find_rooms, rrsm_walk
 
     rooms = find_rooms(floorplan)
     planner = PathPlanner(floorplan)
     n_ticks = int(math.ceil(walk_m / floorplan.cell_m))
-    starts = rng.choice(floorplan.n_accessible, size=n_members, replace=False)
+    if entry_together_m is None:
+        starts = rng.choice(floorplan.n_accessible, size=n_members, replace=False)
+    else:
+        starts = together_starts(floorplan, n_members, entry_together_m, rng, planner=planner)
     routes = []
     for s in starts:
         cells = rrsm_walk(floorplan, rooms, n_ticks, rng, start=int(s), planner=planner)
         routes.append(corner_points(floorplan.cell_xy_m[cells]))
     return routes
+
+
+def together_starts(floorplan, n_members: int, radius_m: float, rng: np.random.Generator, planner=None) -> np.ndarray:
+    """Start cells of a team that enters together: one entry cell drawn among the accessible cells
+    (of the largest connected part), then ``n_members`` cells whose walk from it (4-connected hops of a
+    cell) is at most ``radius_m``, distinct while there are that many (the entry cell is one of them)."""
+    from .mobility import PathPlanner
+
+    planner = planner or PathPlanner(floorplan)
+    n = floorplan.n_accessible
+    # the entry cell: drawn where the largest part of the plan is (a walk from it reaches most cells)
+    for _ in range(20):
+        entry = int(rng.integers(n))
+        hops = np.asarray(planner.distances_to(entry), dtype=float)
+        if np.isfinite(hops).sum() >= n // 2:
+            break
+    near = np.flatnonzero(hops * floorplan.cell_m <= float(radius_m) + 1e-9)
+    near = near[near != entry]
+    k = n_members - 1
+    others = rng.choice(near, size=k, replace=near.size < k) if near.size else np.full(k, entry)
+    return np.concatenate([[entry], others]).astype(np.int64)
 
 
 # ----------------------------------------------------------------------------- beacons
@@ -273,7 +311,7 @@ def build_demo_scenario(folder: str | Path, config: DemoConfig | None = None, pr
     fp = parse_text_grid(plan_src.read_text(encoding="utf-8"), cell_m=cfg.cell_m, name=plan_src.stem, path=plan_src)
     atomic_write_text(folder / "floorplan.txt", plan_src.read_text(encoding="utf-8"))
     say("routes")
-    routes = team_routes(fp, cfg.n_members, cfg.walk_m, rng)
+    routes = team_routes(fp, cfg.n_members, cfg.walk_m, rng, entry_together_m=cfg.entry_together_m)
     names = DEMO_NAMES[: cfg.n_members]
     members, tracks = [], {}
     radio: dict[str, tuple[float, float]] = {}  # member -> (tx, rx) offsets of its phone, dB

@@ -87,3 +87,66 @@ def test_phone_trouble_scenario(tmp_path):
     # best rotation taking the dead-reckoned points onto the true ones at the same times
     ang = math.degrees(math.atan2(np.sum(p[:, 0] * t[:, 1] - p[:, 1] * t[:, 0]), np.sum(p[:, 0] * t[:, 0] + p[:, 1] * t[:, 1])))
     assert 15.0 <= ang <= 35.0  # clockwise offset: the estimate is the truth turned by +25 degrees
+
+
+# ----------------------------------------------------------------------------- a team that enters together
+
+
+@pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf"), 2000.0, True, "4"])
+def test_entry_together_rejects_bad_values(value):
+    with pytest.raises(ValueError, match="entry_together_m"):
+        DemoConfig(entry_together_m=value)
+
+
+def test_together_starts_lie_within_the_walk_of_one_entry_cell():
+    from clips_fusion.demo_scenario import FLOORPLANS, together_starts
+    from clips_fusion.floorplan import parse_text_grid
+    from clips_fusion.mobility import PathPlanner
+
+    fp = parse_text_grid((FLOORPLANS / "building48.txt").read_text(encoding="utf-8"), cell_m=2.0)
+    planner = PathPlanner(fp)
+    for seed in range(5):
+        starts = together_starts(fp, 6, 4.0, np.random.default_rng(seed), planner=planner)
+        assert starts.shape == (6,) and len(set(starts.tolist())) == 6  # distinct while there are enough
+        hops = np.asarray(planner.distances_to(int(starts[0])))[starts]
+        assert (hops * fp.cell_m <= 4.0 + 1e-9).all()
+    one = together_starts(fp, 3, 0.0, np.random.default_rng(1), planner=planner)
+    assert len(set(one.tolist())) == 1  # radius 0: the whole team on the entry cell
+
+
+def test_entry_together_scenario_starts_the_team_together_and_default_is_unchanged(tmp_path):
+    from clips_fusion.demo_scenario import team_routes
+    from clips_fusion.floorplan import parse_text_grid
+    from clips_fusion.demo_scenario import FLOORPLANS
+
+    cfg = DemoConfig(**{**SMALL, "n_members": 3, "entry_together_m": 4.0})
+    sc = load_scenario(build_demo_scenario(tmp_path / "together", cfg))
+    first = np.array([sc.truth.track(m)[1][0] for m in sc.spec.member_names])
+    spread = max(float(np.hypot(*(a - b))) for a in first for b in first)
+    assert spread <= 8.0 + 1e-6  # each within a 4 m walk of the entry cell
+    # None keeps the draws of before (every benchmark's scenarios unchanged)
+    fp = parse_text_grid((FLOORPLANS / "small20.txt").read_text(encoding="utf-8"), cell_m=2.0)
+    a = team_routes(fp, 2, 40.0, np.random.default_rng(3))
+    b = team_routes(fp, 2, 40.0, np.random.default_rng(3), entry_together_m=None)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_team_entry_benchmark_builds_together_teams():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks"
+    sys.path.insert(0, str(bench))
+    try:
+        spec = importlib.util.spec_from_file_location("_bench_team_entry_t", bench / "bench_team_entry.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(bench))
+    cfg = mod.case_config(mod.Case("building48", 5, 1, 4.0), {})
+    assert cfg.entry_together_m == 4.0 and cfg.n_members == 5 and cfg.heading_offsets_deg is not None
+    row = mod.Row(mod.Case("building48", 5, 1, 4.0), "joint", "ana", 40.0, 25.0, 26.0, 24.0, 0.4)
+    assert mod._wrong(row) and not mod._goal(row)
+    assert mod.cell([row]).startswith(" 1/ 1/ 0/ 0/ 1 of 1")
