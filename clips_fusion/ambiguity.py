@@ -75,7 +75,8 @@ def _valid(xy: np.ndarray) -> np.ndarray:
     return xy[np.isfinite(xy).all(axis=1)]
 
 
-def _point_scores(floorplan: FloorPlan, paths, shifts: np.ndarray, log_wall: float, max_points: int = 240) -> np.ndarray:
+def _point_scores(floorplan: FloorPlan, paths, shifts: np.ndarray, log_wall: float, max_points: int = 240,
+                  absolute: bool = False) -> np.ndarray:
     """log ε_w per moved point off the accessible cells that was on them unmoved, over at most
     ``max_points`` evenly spaced points per member: a cheap upper bound of the segment score (a
     point newly in a wall makes its segments newly hit one; points left out only raise it), so
@@ -89,11 +90,15 @@ def _point_scores(floorplan: FloorPlan, paths, shifts: np.ndarray, log_wall: flo
             block = max(1, 2_000_000 // len(xy))  # shifts per block: (block, R) arrays of bounded size
             for k in range(0, len(shifts), block):
                 moved = floorplan.cell_index_at_xy(xy[None, :, :] + shifts[k:k + block, None, :])
-                out[k:k + block] += log_wall * ((moved < 0) & own[None, :]).sum(axis=1)
+                if absolute:  # every moved point off the plan, against the unmoved team's own
+                    out[k:k + block] += log_wall * ((moved < 0).sum(axis=1) - int((~own).sum()))
+                else:
+                    out[k:k + block] += log_wall * ((moved < 0) & own[None, :]).sum(axis=1)
     return out
 
 
-def _segment_scores(floorplan: FloorPlan, paths, shifts: np.ndarray, log_wall: float, step_m: float) -> np.ndarray:
+def _segment_scores(floorplan: FloorPlan, paths, shifts: np.ndarray, log_wall: float, step_m: float,
+                    absolute: bool = False) -> np.ndarray:
     """log ε_w per moved segment between consecutive positions that touches a wall where the
     unmoved segment does not (the unmoved team scores 0: the engine's soft walls let a track
     cross a wall now and then, and only crossings the shift adds are evidence against it)."""
@@ -111,13 +116,17 @@ def _segment_scores(floorplan: FloorPlan, paths, shifts: np.ndarray, log_wall: f
             A = (a[None, :, :] + sh[:, None, :]).reshape(-1, 2)
             B = (b[None, :, :] + sh[:, None, :]).reshape(-1, 2)
             hit = segment_hits_wall(floorplan, A, B, step_m).reshape(len(sh), len(a))
-            out[k:k + block] += log_wall * (hit & ~own[None, :]).sum(axis=1)
+            if absolute:  # every crossing of the moved team, against the unmoved team's own
+                out[k:k + block] += log_wall * (hit.sum(axis=1) - int(own.sum()))
+            else:
+                out[k:k + block] += log_wall * (hit & ~own[None, :]).sum(axis=1)
     return out
 
 
 def rigid_shift_mass(floorplan: FloorPlan, tracks: Mapping[str, np.ndarray], rounds: Sequence[Sequence[tuple]],
                      pair_loglik: PairLoglik, *, log_wall: float, radius_m: float, max_shift_m: float | None = None,
-                     keep_nats: float = 20.0, prior_sigma_m: float | None = None) -> ShiftCheck:
+                     keep_nats: float = 20.0, prior_sigma_m: float | None = None, absolute_walls: bool = False,
+                     absolute_min_off_share: float = 0.0) -> ShiftCheck:
     """P(the team's rigid shift is within ``radius_m`` of none), module notes.
 
     Parameters
@@ -134,6 +143,18 @@ def rigid_shift_mass(floorplan: FloorPlan, tracks: Mapping[str, np.ndarray], rou
         unmoved team's wall score) are scored in full: the segments through walls, then the beacons
     prior_sigma_m : a N(0, σ²) prior on s (a member of the team has a known entry point: the team
         cannot move far from it); None: flat
+    absolute_walls : score every wall crossing (and point off the plan) of the moved team against the
+        unmoved team's own, so a shift that takes the team's tracks out of the walls scores *above*
+        the unmoved team, and leave out for every shift a beacon whose unmoved points are not both on
+        the plan (False: only crossings the shift adds count, and such a beacon counts for the shifts
+        that bring it onto the plan, below the unmoved team that skipped it).  Why (nineteenth
+        session, benchmarks/bench_team_entry.py): a team that entered together was fixed 15-35 m off
+        with its tracks through walls 20-80 % of the rounds, and every check passed with no other
+        shift scored: a placement that does not fit the walls could only be compared with shifts
+        that fit them worse still.
+    absolute_min_off_share : with ``absolute_walls``, score so only when more than this share of the
+        unmoved team's positions lie off the accessible cells (else as without it): a track through a
+        door the plan omits crosses a wall but stays on the plan; a placement in the walls does not.
 
     Returns
     -------
@@ -144,9 +165,14 @@ def rigid_shift_mass(floorplan: FloorPlan, tracks: Mapping[str, np.ndarray], rou
     shifts = _lattice_shifts(floorplan, max_shift_m)
     tracks = {n: np.asarray(xy, dtype=float).reshape(-1, 2) for n, xy in tracks.items()}
     paths = [_valid(xy) for xy in tracks.values()]
-    live = np.union1d([0], np.flatnonzero(_point_scores(floorplan, paths, shifts, log_wall) >= -keep_nats))
+    if absolute_walls and absolute_min_off_share > 0:
+        pts = np.vstack([p for p in paths if len(p)]) if any(len(p) for p in paths) else np.zeros((0, 2))
+        off = float(np.mean(floorplan.cell_index_at_xy(pts) < 0)) if len(pts) else 0.0
+        absolute_walls = off > absolute_min_off_share
+    live = np.union1d([0], np.flatnonzero(_point_scores(floorplan, paths, shifts, log_wall, absolute=absolute_walls)
+                                          >= -keep_nats))
     sl = shifts[live]
-    score = _segment_scores(floorplan, paths, sl, log_wall, floorplan.cell_m / 4.0)
+    score = _segment_scores(floorplan, paths, sl, log_wall, floorplan.cell_m / 4.0, absolute=absolute_walls)
     if prior_sigma_m is not None:
         score -= 0.5 * (sl ** 2).sum(axis=1) / prior_sigma_m ** 2
     for r, obs in enumerate(rounds):
@@ -156,6 +182,8 @@ def rigid_shift_mass(floorplan: FloorPlan, tracks: Mapping[str, np.ndarray], rou
             pi, pj = tracks[i][r], tracks[j][r]
             if not (np.isfinite(pi).all() and np.isfinite(pj).all()):
                 continue
+            if absolute_walls and (floorplan.cell_index_at_xy(np.stack([pi, pj])) < 0).any():
+                continue  # not scored unmoved: not scored at all
             mi = floorplan.cell_index_at_xy(pi + sl)
             mj = floorplan.cell_index_at_xy(pj + sl)
             ok = (mi >= 0) & (mj >= 0)
@@ -171,7 +199,8 @@ def rigid_shift_mass(floorplan: FloorPlan, tracks: Mapping[str, np.ndarray], rou
 
 
 def rigid_shift_scores_reference(floorplan: FloorPlan, tracks: Mapping[str, np.ndarray], rounds, pair_loglik: PairLoglik,
-                                 shifts_m: np.ndarray, *, log_wall: float, prior_sigma_m: float | None = None) -> np.ndarray:
+                                 shifts_m: np.ndarray, *, log_wall: float, prior_sigma_m: float | None = None,
+                                 absolute_walls: bool = False) -> np.ndarray:
     """Plain loops over shifts, members, segments and rounds: S(s) of the module notes (segments
     between a member's consecutive positions, by ``segment_hits_wall_reference``)."""
     from .joint import segment_hits_wall_reference
@@ -187,13 +216,15 @@ def rigid_shift_scores_reference(floorplan: FloorPlan, tracks: Mapping[str, np.n
                 a0, b0 = np.array([a for a, _ in segs]), np.array([b for _, b in segs])
                 own = segment_hits_wall_reference(floorplan, a0, b0, step)
                 moved = segment_hits_wall_reference(floorplan, a0 + s, b0 + s, step)
-                total += log_wall * int((moved & ~own).sum())
+                total += log_wall * (int(moved.sum()) - int(own.sum()) if absolute_walls else int((moved & ~own).sum()))
         for r, obs in enumerate(rounds):
             for (j, i, m_db) in obs:
                 if i not in tracks or j not in tracks:
                     continue
                 pi, pj = np.asarray(tracks[i][r], float), np.asarray(tracks[j][r], float)
                 if not (np.isfinite(pi).all() and np.isfinite(pj).all()):
+                    continue
+                if absolute_walls and (floorplan.cell_index_at_xy(np.stack([pi, pj])) < 0).any():
                     continue
                 ki = int(floorplan.cell_index_at_xy((pi + s)[None])[0])
                 kj = int(floorplan.cell_index_at_xy((pj + s)[None])[0])

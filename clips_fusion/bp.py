@@ -141,7 +141,7 @@ def _one_blas_thread():
 
 
 def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], np.ndarray],
-            msgs: Mapping[tuple[str, str], np.ndarray], *, rho: float = 1.0, damping: float = 0.5,
+            msgs: Mapping[tuple[str, str], np.ndarray], *, rho: float | Mapping[tuple[str, str], float] = 1.0, damping: float = 0.5,
             iterations: int = 8, tolerance_nats: float = 1e-3) -> tuple[dict, dict]:
     """Tree-reweighted (fractional) loopy BP in the log domain over a team graph.
 
@@ -151,7 +151,8 @@ def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], n
     factors : (a, b) -> (H_a, H_b) log pair factor ``M_ab``, once per pair (``M_ba = M_abᵀ``; both
         directions of the edge carry messages)
     msgs : (a, b) -> (H_b,) the messages a → b to start from (warm start; zeros if new)
-    rho : ρ, the edge weight (1: plain loopy BP)
+    rho : ρ, the edge weight (1: plain loopy BP): one for every edge, or a mapping (a, b) -> ρ_ab with
+        the pairs of ``factors`` as keys (per-edge weights; ρ_ab of the pair for both directions)
     damping, iterations, tolerance_nats : λ, the sweeps at most, the early stop
 
     The update (Wainwright, Jaakkola & Willsky 2003, uniform edge weight ρ)::
@@ -170,21 +171,31 @@ def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], n
     Returns
     -------
     msgs : dict, the new messages;  incoming : dict, member -> (H_a,) ``ρ Σ_c m_ca``, so that the
-    belief is ``u_a + incoming[a]`` (log, not normalised).
+    belief is ``u_a + incoming[a]`` (log, not normalised).  With per-edge weights every ρ above is the
+    edge's own: ``M_ab/ρ_ab``, ``Σ_c ρ_ca m_ca``, ``(1 − ρ_ab) m_ba``.
     """
     pairs = {}
+    if isinstance(rho, Mapping):
+        w = {}
+        for (a, b) in factors:
+            r = float(rho[(a, b)] if (a, b) in rho else rho[(b, a)])
+            w[(a, b)] = w[(b, a)] = r
+    else:
+        w = None
     for (a, b), M in factors.items():
         if (b, a) in factors:
             raise ValueError(f"pair ({a!r}, {b!r}) given twice: give each pair's factor once")
-        pairs[(a, b)] = exp_factor(M, rho)
+        pairs[(a, b)] = exp_factor(M, rho if w is None else w[(a, b)])
     edges = [e for a, b in pairs for e in ((a, b), (b, a))]
+    if w is None:
+        w = {e: float(rho) for e in edges}
     size = {a: n for (a, b), f in pairs.items() for a, n in ((a, f.E.shape[0]), (b, f.E.shape[1]))}
     msgs = {e: np.asarray(msgs[e]) if e in msgs else np.zeros(size[e[1]]) for e in edges}
     into = {a: [e for e in edges if e[1] == a] for a in unary}
 
     def incoming_but(a, b):  # what a sends b: its unary and every message into a but b's
-        inc = unary[a] + rho * sum((msgs[e] for e in into[a] if e[0] != b), 0.0)
-        return inc - (1.0 - rho) * msgs[(b, a)] if rho != 1.0 else inc
+        inc = unary[a] + sum((w[e] * msgs[e] for e in into[a] if e[0] != b), 0.0)
+        return inc - (1.0 - w[(b, a)]) * msgs[(b, a)] if w[(b, a)] != 1.0 else inc
 
     for _ in range(iterations):
         new, change = {}, 0.0
@@ -198,5 +209,5 @@ def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], n
         msgs.update(new)
         if change < tolerance_nats:  # warm-started messages settle in a few sweeps
             break
-    incoming = {a: rho * np.asarray(sum((msgs[e] for e in into[a]), np.zeros(len(unary[a]))), float) for a in unary}
+    incoming = {a: np.asarray(sum((w[e] * msgs[e] for e in into[a]), np.zeros(len(unary[a]))), float) for a in unary}
     return msgs, incoming

@@ -161,6 +161,22 @@ class JointParams:
         building100's teams of 12 12 / 4 of 24 against 8 / 10, but its teams of 8 6 / 1 of 16
         against 10 / 0 and building48's 9 / 0 against 11 / 0 (teams of 12 there 13 / 0 against
         14 / 0): fewer wrong fixes, fewer goals, so not the default.
+    coarse_bound : an option (False, the default): a unit's beacons are scored at the best placement its
+        block allows (an upper bound of its hypotheses'): each beacon's path loss is not the one between the
+        representatives' cells but the interval of path losses between the cells within ``k − 1`` cells
+        (k the block's side) of them, and a path loss inside the interval costs nothing
+        (:meth:`JointTeamLocalizer._loglik`, ``radii``).  Why (nineteenth session,
+        benchmarks/bench_team_entry.py): a team that enters together hears itself at 40-70 dB, where the
+        path loss changes by ~9 dB per 2 m (39.6 dB in one cell, 48.6 at 2 m, 57.7 at 4 m); the
+        representatives of the true units stand up to 4 m from the members' true starts, so the true
+        placement's beacons are scored as if members 4 m apart stood in one cell: on a building48 team of
+        five, -131 nats over the first 15 s at the truth's representatives against -53 at the true cells,
+        and the truth's units fell 9-12 nats below the best (the walls alone: 0.5-5) and were pruned at
+        6-12 m walked.  With it the truth is kept on units to 20-25 m, but lost after (the fine pair
+        factors, below): on nine teams of five entering together (building48, corridors48, lwing, seeds
+        1-3, 45 member runs, the shift check as before) with ``together_radius_m`` it made 18 wrong fixes
+        against 25 and met both goals for 2 against 3; not the default.  Without the quantised path-loss
+        matrix (floors beyond :data:`LQ_MAX_BYTES`) it is off.
     start_spacing_m : None: a walk may start on every accessible cell; else one start per block of
         about this side (:func:`start_cells`), fewer hypotheses on a large floor so members enter the
         pair factors sooner (the start is then only known to the block until ``branch_jitter_m``
@@ -222,6 +238,16 @@ class JointParams:
         18 / 1, with 4.5 (ρ = 0.3, seed 1) 0 / 8; but on building100 a team of 16 (seed 1) meets 4 / 2
         with ρ = 0.6 and 0 / 9 with ρ = 0.2, and teams of 12 on building48 14 / 0 with ρ = 0.6 against
         11 / 2 with the cap.  Not the default: the degree alone does not say when loopy BP fails.
+    together_radius_m, together_rounds : an option (None, the default: off): a pair that heard each other
+        at most at the open-space loss of ``together_radius_m`` (69.6 dB at 10 m) in ``together_rounds``
+        rounds is held together, and BP gives its edge the weight min(ρ, 2 / (1 + s)), s the larger of the
+        two members' numbers of such partners (:meth:`JointTeamLocalizer._edge_weights`).  A pair factor of
+        two members together is nearly an equality, and over a group of n held together fractional BP's
+        beliefs solve b = u + ρ (n − 1) b / 2: the group's evidence counted 2.5 times too often at ρ = 0.6
+        and n = 4, with no fixed point from n = 5 (the beliefs run away; tests/test_bp.py), exact at
+        ρ = 2 / n.  Measured (nineteenth session, the nine teams of ``coarse_bound``): alone 27 wrong fixes
+        against 25, with ``coarse_bound`` 18: the overcounting is real but not what fixes the team wrongly
+        (the pair factors of the fine hypotheses, the module notes), so not the default.
     cap_block_m : when the cap ``max_hypotheses`` bites, first the best hypothesis (by belief) of
         every block of about this side (among those the pruning keeps) is kept, then the rest by
         belief: a second mode keeps a foothold, so the evidence can still bring it back (None: by
@@ -233,6 +259,17 @@ class JointParams:
         (:func:`clips_fusion.ambiguity.rigid_shift_mass`); after a failed check the member is
         checked again once it has walked ``shift_recheck_m`` more (module notes; False: the
         credible radius alone).
+    shift_absolute_walls : when more than this share (0.2) of the team's most probable positions lie off
+        the accessible cells, the shift check scores every wall crossing and point off the plan of the
+        shifted team against the unshifted team's own (:func:`clips_fusion.ambiguity.rigid_shift_mass`,
+        ``absolute_walls``), so a shift that takes the tracks out of the walls beats the placement; below
+        it (and with None) only the crossings a shift adds count, as before.  Why (nineteenth session,
+        benchmarks/bench_team_entry.py): teams that entered together were fixed 15-35 m off with their
+        tracks through walls, and every check passed with no other shift scored (a placement that does
+        not fit the walls was only compared with shifts that fit them worse still).  Scoring every
+        crossing always withheld 23 of those 25 wrong fixes but cost ILC area teams 1 and 2 goals (seeds
+        1, 2: tracks through doors the plan omits); from 20 % off the plan it withholds 20 of 25 (the
+        three right fixes kept) and ILC (seeds 1, 2) and the synthetic floors are unchanged.
     shift_mass : the share of the probability the unshifted placement must keep (0.9), apart from
         ``converge_mass`` (the share of the belief within ``converge_radius_m``): the two are different
         questions, how sure the engine is where a member is on its track, and whether the whole
@@ -283,6 +320,7 @@ class JointParams:
     coarse_prune_on_belief: bool = True
     coarse_refine: bool | None = None
     coarse_prune_nats: float | None = None
+    coarse_bound: bool = False
     heading_prior_deg: float = 15.0
     regrid_gap_s: float | None = 20.0
     branch_every_m: float | None = 20.0
@@ -302,8 +340,11 @@ class JointParams:
     pair_weight: float = 1.0
     bp_edge_weight: float | None = 0.6
     bp_max_weighted_degree: float | None = None
+    together_radius_m: float | None = None
+    together_rounds: int = 3
     cap_block_m: float | None = None
     shift_check: bool = True
+    shift_absolute_walls: float | None = 0.2
     shift_max_m: float | None = None
     shift_recheck_m: float = 5.0
     shift_mass: float = 0.9
@@ -367,6 +408,13 @@ class JointParams:
             raise ValueError(f"coarse_refine = {self.coarse_refine!r} must be true, false or null (from {COARSE_REFINE_MIN_MEMBERS} members)")
         if self.cap_block_m is not None and not (math.isfinite(self.cap_block_m) and self.cap_block_m > 0):
             raise ValueError(f"cap_block_m = {self.cap_block_m!r} must be a positive number of metres or None")
+        if self.shift_absolute_walls is not None and not (math.isfinite(self.shift_absolute_walls)
+                                                          and 0 <= self.shift_absolute_walls < 1):
+            raise ValueError(f"shift_absolute_walls = {self.shift_absolute_walls!r} must be a share in [0, 1) or None")
+        if self.together_radius_m is not None and not (math.isfinite(self.together_radius_m) and 1 <= self.together_radius_m <= 100):
+            raise ValueError(f"together_radius_m = {self.together_radius_m!r} must be in [1, 100] m or None")
+        if int(self.together_rounds) != self.together_rounds or self.together_rounds < 1:
+            raise ValueError(f"together_rounds = {self.together_rounds!r} must be an integer >= 1")
         if self.regrid_gap_s is not None and not (math.isfinite(self.regrid_gap_s) and self.regrid_gap_s > 0):
             raise ValueError(f"regrid_gap_s = {self.regrid_gap_s!r} must be a positive number of seconds or None")
 
@@ -711,6 +759,7 @@ class JointTeamLocalizer:
         self.link_max_pathloss_db: dict[tuple[str, str], float] = {}
         self.rounds: list[tuple[float, list]] = []
         self._heard_pairs: set[frozenset] = set()  # the pairs with a beacon (heard or missed) in some round
+        self._near_rounds: dict[frozenset, int] = {}  # together_radius_m: rounds in which the pair heard each other near
         self.bp_rho: float | None = None  # ρ of the last BP update (edge_weight)
         self._rounds_since_bp = 0
         self._dirty = False
@@ -721,6 +770,7 @@ class JointTeamLocalizer:
         self._Lq: np.ndarray | None = None  # path loss quantised to LOSS_STEP_DB (uint16), built on first use
         self._L0 = 0.0
         self._levels_db: np.ndarray | None = None  # the path loss of each quantisation level
+        self._Lq_bounds: dict[int, tuple] = {}  # coarse_bound: radius -> (lo1, hi1, lo2, hi2), _pathloss_bounds
         self._lq_tried = False
         self._deltas = np.radians(np.asarray(self.params.heading_offsets_deg, float))
         self._blocks: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # coarse_refine: start_blocks by side
@@ -935,9 +985,17 @@ class JointTeamLocalizer:
             m.n_scans += m.heard > 0
         self.rounds.append((float(t_s), obs))
         self._heard_pairs.update(frozenset((j, i)) for (j, i, _) in obs)
+        if self.params.together_radius_m is not None:
+            from .rssmap import PathLossModel
+
+            pl = PathLossModel()
+            near_db = pl.pl0_db + pl.exponent_db * math.log10(self.params.together_radius_m)
+            for key in {frozenset((j, i)) for (j, i, m_db) in obs if isinstance(m_db, float) and m_db <= near_db}:
+                self._near_rounds[key] = self._near_rounds.get(key, 0) + 1
         r = len(self.rounds) - 1
         for (a, b), losses in _by_pair(obs, self.pair).items():
-            self.pair[(a, b)] += self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], *losses)
+            self.pair[(a, b)] += self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], *losses,
+                                              radii=self._pair_radii(a, b))
         self._rounds_since_bp += 1
         self._dirty = self._dirty or bool(obs)
         touched = {n for ob in obs for n in ob[:2]}
@@ -948,17 +1006,55 @@ class JointTeamLocalizer:
             self._update_convergence(self.members[name])
         return {}
 
-    def _loglik(self, ca: np.ndarray, cb: np.ndarray, *losses_db: float | None) -> np.ndarray:
+    def _pair_radii(self, a: str, b: str) -> tuple[int, int]:
+        """``coarse_bound``: how many cells around each side's cells a beacon's path loss may come from
+        (``k − 1`` for a member on units of k x k blocks, 0 for a member on its own hypotheses)."""
+        if not self.params.coarse_bound:
+            return (0, 0)
+        r = lambda m: max(1, m.unit_k - 1) if m.unit is not None else 0  # noqa: E731
+        return (r(self.members[a]), r(self.members[b]))
+
+    def _loglik(self, ca: np.ndarray, cb: np.ndarray, *losses_db: float | None, radii: tuple[int, int] = (0, 0)) -> np.ndarray:
         """(H_a, H_b) log-likelihood of one or more beacons between a's and b's hypotheses (cells),
         float32: the sum over ``losses_db`` (a round's beacons each way of the pair; None: not heard).
 
         Fast path (:meth:`_quantise_pathloss`): the path loss is stored once quantised to
         ``LOSS_STEP_DB`` (a uint16 matrix over the cells) and the round's likelihood of the pair is
         tabulated over those levels, so a round costs two gathers per pair; :meth:`_loglik_reference`
-        is the formula."""
+        is the formula.
+
+        ``radii`` (r_a, r_b) > 0 (``coarse_bound``: a side on units): the path loss of a beacon is
+        only known to lie in ``[lo, hi]``, the least and largest path loss between the cells within
+        r_a cells of ``ca`` and r_b of ``cb`` (:meth:`_pathloss_bounds`), and the log-likelihood is its
+        largest over the interval: a heard beacon ``m`` inside it costs ``log(ε + (1 − ε)) = 0``,
+        below it the Gaussian at ``lo``, above it at ``hi``; a beacon not heard Φ at ``hi``.  Written
+        as ``T_up[lo] + T_dn[hi]`` over the levels (at most one term of a heard beacon is not 0), it
+        costs two gathers more."""
         if not self._quantise_pathloss():
             return sum(self._loglik_reference(ca, cb, m_db) for m_db in losses_db).astype(np.float32)
         levels = self._levels_db
+        bounds = self._pathloss_bounds(*radii) if max(radii) > 0 else None
+        if bounds is not None:
+            lo_m, hi_m = bounds
+            t_up = np.zeros(levels.size)
+            t_dn = np.zeros(levels.size)
+            for m_db in losses_db:
+                ll = self._loglik_of_loss(levels, m_db)
+                if m_db is None or isinstance(m_db, Unheard):
+                    t_dn += ll
+                else:
+                    t_up += np.where(levels > m_db, ll, 0.0)
+                    t_dn += np.where(levels < m_db, ll, 0.0)
+            a_side, b_side = (ca, cb) if radii[0] >= radii[1] else (cb, ca)  # lo1/hi1 blur their rows
+            ia, ib = np.maximum(a_side, 0), np.maximum(b_side, 0)
+            lo = np.take(np.take(lo_m, ia, axis=0), ib, axis=1)
+            hi = np.take(np.take(hi_m, ia, axis=0), ib, axis=1)
+            out = (np.take(t_up.astype(np.float32), lo) + np.take(t_dn.astype(np.float32), hi))
+            if radii[0] < radii[1]:
+                out = out.T
+            if (ca < 0).any() or (cb < 0).any():
+                out[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
+            return np.ascontiguousarray(out)
         table = sum(self._loglik_of_loss(levels, m_db) for m_db in losses_db).astype(np.float32)
         rows = np.take(self._Lq, np.maximum(ca, 0), axis=0)  # two 1-D gathers: about 2x faster than one 2-D
         out = np.take(table, np.take(rows, np.maximum(cb, 0), axis=1))
@@ -1025,10 +1121,11 @@ class JointTeamLocalizer:
         """Build ``M_ab`` by replaying every round so far."""
         ha, hb = self._pair_hist(a), self._pair_hist(b)
         M = np.zeros((len(ha), len(hb)), dtype=np.float32)
+        radii = self._pair_radii(a, b)
         for r, (_, obs) in enumerate(self.rounds):
             losses = [m_db for (j, i, m_db) in obs if {i, j} == {a, b}]
             if losses:
-                M += self._loglik(ha[:, r], hb[:, r], *losses)
+                M += self._loglik(ha[:, r], hb[:, r], *losses, radii=radii)
         self.pair[(a, b)] = M
 
     def _prune(self, m: _JMember) -> None:
@@ -1109,6 +1206,34 @@ class JointTeamLocalizer:
             if key[1] == member:
                 self.msgs[key] = self.msgs[key][idx]
 
+    def together_pairs(self, pairs) -> set:
+        """The pairs of ``pairs`` that heard each other near (a path loss at most the open-space loss at
+        ``together_radius_m``) in at least ``together_rounds`` rounds: their factor holds them together."""
+        if self.params.together_radius_m is None:
+            return set()
+        k = self.params.together_rounds
+        return {p for p in pairs if self._near_rounds.get(frozenset(p), 0) >= k}
+
+    def _edge_weights(self, rho: float, pairs):
+        """ρ per pair: ``rho``, and for a pair held together (:meth:`together_pairs`) at most
+        2 / (1 + s), s the larger of the two members' numbers of such partners.
+
+        Why (nineteenth session, benchmarks/bench_team_entry.py): a pair factor of two members that
+        stand together is nearly an equality, and on a group of n members held together fractional BP's
+        beliefs solve b = u + ρ (n − 1) b / 2 (every message carries its sender's belief but what it was
+        sent): they count the group's evidence 1 / (1 − ρ (n − 1) / 2) times instead of n, which for
+        ρ = 0.6 is 2.5 n at n = 4 and no fixed point at all from n = 5 (the audit's teams of five).  With
+        ρ = 2 / n (the edge appearance probability of a spanning tree of the group) the count is exactly
+        n, and with 2 / (1 + s) per edge the gain stays below 1 on any graph of such pairs."""
+        near = self.together_pairs(pairs)
+        if not near:
+            return rho
+        partners: dict[str, int] = {}
+        for a, b in near:
+            partners[a] = partners.get(a, 0) + 1
+            partners[b] = partners.get(b, 0) + 1
+        return {(a, b): (min(rho, 2.0 / (1 + max(partners[a], partners[b]))) if (a, b) in near else rho) for a, b in pairs}
+
     def _degree(self, member: str, names) -> int:
         """How many of ``names`` have exchanged a beacon (heard or missed) with ``member``."""
         return sum(1 for o in names if o != member and frozenset((member, o)) in self._heard_pairs)
@@ -1132,6 +1257,7 @@ class JointTeamLocalizer:
         self.bp_rho = rho
         unary = {n: self._pair_unary(self.members[n]) for n in names}
         factors = {(a, b): self._factor(a, b) for a, b in pairs}
+        rho = self._edge_weights(rho, pairs)
         msgs, into = team_bp(unary, factors, self.msgs, rho=rho, damping=self.params.bp_damping,
                              iterations=self.params.bp_iterations, tolerance_nats=self.params.bp_tolerance_nats)
         self.msgs.update(msgs)
@@ -1266,13 +1392,59 @@ class JointTeamLocalizer:
         anchored = any(self.members[n].anchored for n in tracks)
         return rigid_shift_mass(self.floorplan, tracks, [obs for _, obs in self.rounds], self._loglik_pairs,
                                 log_wall=self._log_wall, radius_m=self.params.converge_radius_m,
-                                max_shift_m=self.params.shift_max_m, prior_sigma_m=self.floorplan.cell_m if anchored else None)
+                                max_shift_m=self.params.shift_max_m, prior_sigma_m=self.floorplan.cell_m if anchored else None,
+                                absolute_walls=self.params.shift_absolute_walls is not None,
+                                absolute_min_off_share=self.params.shift_absolute_walls or 0.0)
 
     def _loglik_pairs(self, ca: np.ndarray, cb: np.ndarray, m_db: float | None) -> np.ndarray:
         """(n,) log-likelihood of one beacon for the cell pairs (ca[k], cb[k]) (cf. :meth:`_loglik`)."""
         if not self._quantise_pathloss():
             return self._loglik_of_loss(np.asarray(self.rssmap.pathloss_db(ca, cb), float), m_db)
         return self._loglik_of_loss(self._levels_db, m_db)[self._Lq[ca, cb]]
+
+    def _pathloss_bounds(self, r_a: int, r_b: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """``coarse_bound``: (lo, hi), (N, N) uint16 levels of the least and largest quantised path
+        loss between the accessible cells within Chebyshev distance ``r = max(r_a, r_b)`` of the row's
+        cell and within ``min(r_a, r_b)`` of the column's (a cell whose neighbour is not accessible
+        stands in for it).  The path loss is symmetric, so a pair with the larger radius on its second
+        side reads them transposed.  Built once per radius pair (about 4 N² bytes)."""
+        key = (max(r_a, r_b), min(r_a, r_b))
+        if key not in self._Lq_bounds:
+            n = int(self._Lq.shape[0])
+            have = physical_memory_bytes()
+            used = sum(a.nbytes + b.nbytes for v in self._Lq_bounds.values() if v is not None for a, b in [v])
+            if used + 4 * n * n > LQ_MAX_BYTES or (have is not None and used + 4 * n * n > have / 5):
+                self._Lq_bounds[key] = None  # too large: the representatives' cells (coarse_bound off)
+                return None
+            fp = self.floorplan
+            rc = fp.accessible_rc
+            grid = fp.index_grid
+            own = np.arange(fp.n_accessible)
+
+            def neighbours(r):
+                out = []
+                for dr in range(-r, r + 1):
+                    for dc in range(-r, r + 1):
+                        rr, cc = rc[:, 0] + dr, rc[:, 1] + dc
+                        inside = (rr >= 0) & (rr < grid.shape[0]) & (cc >= 0) & (cc < grid.shape[1])
+                        nb = np.full(len(own), -1, np.int64)
+                        nb[inside] = grid[rr[inside], cc[inside]]
+                        out.append(np.where(nb >= 0, nb, own))
+                return out
+
+            Lq = self._Lq
+            lo = Lq.copy()
+            hi = Lq.copy()
+            for nb in neighbours(key[0]):
+                np.minimum(lo, np.take(Lq, nb, axis=0), out=lo)
+                np.maximum(hi, np.take(Lq, nb, axis=0), out=hi)
+            if key[1]:
+                lo0, hi0 = lo.copy(), hi.copy()
+                for nb in neighbours(key[1]):
+                    np.minimum(lo, np.take(lo0, nb, axis=1), out=lo)
+                    np.maximum(hi, np.take(hi0, nb, axis=1), out=hi)
+            self._Lq_bounds[key] = (lo, hi)
+        return self._Lq_bounds[key]
 
     def _quantise_pathloss(self) -> bool:
         """Build, on first use, the path loss between every two cells quantised to ``LOSS_STEP_DB``

@@ -127,3 +127,31 @@ def test_the_point_prefilter_drops_only_shifts_that_cannot_matter():
         else:
             assert score < -keep
     assert 1 < len(kept) < len(every)
+
+
+def _two_corridors():
+    """A short corridor (row 2, columns 1-8) and a long one (row 6, columns 1-30), walled between."""
+    g = np.full((9, 32), "W")
+    g[2, 1:9] = "1"
+    g[6, 1:31] = "1"
+    return parse_text_grid("\n".join("".join(r) for r in g) + "\n")
+
+
+def test_absolute_walls_let_a_shift_out_of_the_walls_beat_a_team_placed_in_them():
+    """A team placed in the short corridor whose tracks run on east into the wall: counting only
+    the crossings a shift adds, no shift beats it (the nineteenth session's team that entered
+    together, fixed off with its tracks through walls, passed every check); counting every crossing,
+    the shift into the long corridor (8 m south) wins."""
+    fp = _two_corridors()
+    f = _loglik_distance(fp)
+    ta = fp.rc_to_xy(np.array([[2, c] for c in range(2, 18)]))  # 7 cells in the corridor, 9 in the wall
+    tb = ta + [2.0, 0.0]
+    rounds = [[("b", "a", 40 + 20 * np.log10(2.0))] for _ in range(len(ta))]
+    old = rigid_shift_mass(fp, {"a": ta, "b": tb}, rounds, f, log_wall=LOG_WALL, radius_m=3.0)
+    new = rigid_shift_mass(fp, {"a": ta, "b": tb}, rounds, f, log_wall=LOG_WALL, radius_m=3.0, absolute_walls=True)
+    assert old.margin_nats >= 0.0  # no shift fits better than where the team is
+    assert new.mass < 0.1 and new.margin_nats < -5.0
+    assert abs(new.best_other_m[1] + 8.0) < 1e-9
+    ref = rigid_shift_scores_reference(fp, {"a": ta, "b": tb}, rounds, f, new.shifts_m[:40], log_wall=LOG_WALL,
+                                       absolute_walls=True)
+    np.testing.assert_allclose(new.scores[:40], ref, atol=1e-6)

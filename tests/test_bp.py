@@ -102,3 +102,53 @@ def test_team_bp_agrees_with_a_plain_sweep():
         inc = unary[a] + rho * sum(msgs0[(c, a)] for c in sizes if c not in (a, b)) - (1 - rho) * msgs0[(b, a)]
         ref = _reference(M, inc.astype(np.float32), rho)
         np.testing.assert_allclose(got[(a, b)], ref - ref.max(), atol=2e-3)
+
+
+def test_team_bp_takes_per_edge_weights():
+    """A mapping of one weight per pair is the scalar weight when they are all equal, and each edge
+    its own ρ otherwise (one undamped sweep written out)."""
+    rng = np.random.default_rng(7)
+    sizes = {"a": 6, "b": 5, "c": 4}
+    unary = {k: rng.normal(0, 3, n) for k, n in sizes.items()}
+    factors = {("a", "b"): rng.normal(0, 20, (6, 5)), ("a", "c"): rng.normal(0, 20, (6, 4)),
+               ("b", "c"): rng.normal(0, 20, (5, 4))}
+    factors = {k: v.astype(np.float32) for k, v in factors.items()}
+    msgs0 = {(a, b): rng.normal(0, 2, sizes[b]) for a in sizes for b in sizes if a != b}
+    same, inc_same = team_bp(unary, factors, msgs0, rho={k: 0.6 for k in factors}, damping=0.0, iterations=3)
+    scalar, inc_scalar = team_bp(unary, factors, msgs0, rho=0.6, damping=0.0, iterations=3)
+    for e in scalar:
+        np.testing.assert_allclose(same[e], scalar[e], atol=1e-9)
+    w = {("a", "b"): 0.4, ("c", "a"): 0.7, ("b", "c"): 1.0}  # either orientation of a pair
+    got, into = team_bp(unary, factors, msgs0, rho=w, damping=0.0, iterations=1)
+    rho = lambda a, b: w.get((a, b), w.get((b, a)))  # noqa: E731
+    for (a, b) in msgs0:
+        M = factors[(a, b)] if (a, b) in factors else factors[(b, a)].T
+        inc = unary[a] + sum(rho(c, a) * msgs0[(c, a)] for c in sizes if c not in (a, b)) - (1 - rho(a, b)) * msgs0[(b, a)]
+        ref = _reference(M, inc.astype(np.float32), rho(a, b))
+        np.testing.assert_allclose(got[(a, b)], ref - ref.max(), atol=2e-3)
+    for a in sizes:
+        np.testing.assert_allclose(into[a], sum(rho(c, a) * got[(c, a)] for c in sizes if c != a), atol=1e-9)
+
+
+def test_fractional_bp_on_a_group_held_together_counts_its_evidence_right_only_at_rho_2_over_n():
+    """n members whose pair factors are equalities (they stand together), one of them with evidence
+    u (a span of 2 nats): the exact marginal of every member is u.  Fractional BP's beliefs solve
+    b = u + ρ (n − 1) b / 2: exact at ρ = 2 / n, 2.5-fold at ρ = 0.6 with n = 4, and with no fixed point
+    at ρ = 0.6 from n = 5 (the beliefs run away to the factor's own −200 nats): the nineteenth
+    session's teams of five that entered together (JointParams.together_radius_m)."""
+    H = 3
+    eq = np.where(np.eye(H, dtype=bool), 0.0, -200.0).astype(np.float32)
+    u1 = np.array([0.0, -1.0, -2.0])
+
+    def span(n, rho):
+        names = [f"m{k}" for k in range(n)]
+        unary = {m: (u1 if k == 0 else np.zeros(H)) for k, m in enumerate(names)}
+        factors = {(a, b): eq for i, a in enumerate(names) for b in names[i + 1:]}
+        _, into = team_bp(unary, factors, {}, rho=rho, damping=0.0, iterations=200, tolerance_nats=1e-12)
+        b = unary[names[1]] + into[names[1]]
+        return float(b.max() - b.min())
+
+    for n in (4, 5, 6):
+        assert span(n, 2.0 / n) == pytest.approx(2.0, abs=1e-3)
+    assert span(4, 0.6) == pytest.approx(5.0, abs=1e-2)
+    assert span(5, 0.6) > 100.0

@@ -832,3 +832,91 @@ def test_a_paired_member_with_few_hypotheses_branches_after_a_cell(when_few):
         assert len(np.unique(np.round(m.hyps.delta, 6))) == 3
     else:
         assert len(m.hyps) == 1 and m.walked_at_branch_m == 0
+
+
+# ----------------------------------------------------------------------------- a team that enters together (nineteenth session)
+
+
+def test_team_entry_options_are_validated_and_the_shift_check_counts_every_crossing_from_a_fifth_off_the_plan():
+    p = JointParams()
+    assert p.shift_absolute_walls == 0.2 and p.coarse_bound is False and p.together_radius_m is None
+    for bad in (dict(shift_absolute_walls=1.0), dict(shift_absolute_walls=-0.1), dict(together_radius_m=0.0),
+                dict(together_rounds=0)):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            JointParams(**bad)
+
+
+def test_placement_check_asks_for_absolute_walls(monkeypatch):
+    import clips_fusion.ambiguity as A
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs)
+        return "checked"
+
+    monkeypatch.setattr(A, "rigid_shift_mass", fake)
+    for share, on in ((0.2, True), (None, False)):
+        eng = JointTeamLocalizer(PLAN, rmap, JointParams(shift_absolute_walls=share))
+        eng.join("a")
+        assert eng.placement_check("a") == "checked"
+        assert seen["absolute_walls"] is on and seen["absolute_min_off_share"] == (share or 0.0)
+
+
+def test_pairs_held_together_get_the_edge_weight_of_their_group():
+    """together_radius_m: pairs that heard each other near in enough rounds weigh min(ρ, 2 / (1 + s));
+    the others keep ρ; off (None), ρ itself."""
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(together_radius_m=10.0, together_rounds=2))
+    for m in "abcde":
+        eng.join(m)
+    group = "abce"  # four together, d far from c
+    near = {x: {y: 50.0 for y in group if y != x} for x in group}
+    near["c"]["d"] = 95.0
+    near["d"] = {"c": 95.0}
+    eng.beacon_round(1.0, near)
+    pairs = [("a", "b"), ("a", "c"), ("b", "c"), ("c", "d"), ("a", "e"), ("b", "e"), ("c", "e")]
+    assert eng._edge_weights(0.6, pairs) == 0.6  # one round: not yet held together
+    eng.beacon_round(2.0, near)
+    w = eng._edge_weights(0.6, pairs)
+    assert all(w[p] == pytest.approx(0.5) for p in pairs if "d" not in p)  # a group of four: 2 / (1 + 3)
+    assert w[("c", "d")] == 0.6
+    assert eng._edge_weights(0.6, [("a", "b"), ("a", "c"), ("b", "c")]) == {p: 0.6 for p in [("a", "b"), ("a", "c"), ("b", "c")]}  # three: 2 / 3 > ρ
+    off = JointTeamLocalizer(PLAN, rmap, JointParams())
+    assert off._edge_weights(0.6, pairs) == 0.6
+
+
+def test_coarse_bound_scores_each_beacon_at_the_best_path_loss_around_the_cells():
+    """coarse_bound: the log-likelihood of a pair on units is the largest over the cells within the
+    radius of each side's cell (heard: 0 inside the interval, else the Gaussian at its nearer end;
+    missed: Φ at its largest loss), against a plain loop over the neighbours."""
+    from clips_fusion.radio import Unheard
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(coarse_bound=True))
+    assert eng._quantise_pathloss()
+    rc, grid = PLAN.accessible_rc, PLAN.index_grid
+
+    def around(c, r):
+        out = []
+        for dr in range(-r, r + 1):
+            for dc in range(-r, r + 1):
+                rr, cc = rc[c, 0] + dr, rc[c, 1] + dc
+                k = grid[rr, cc] if 0 <= rr < grid.shape[0] and 0 <= cc < grid.shape[1] else -1
+                out.append(k if k >= 0 else c)
+        return out
+
+    rng = np.random.default_rng(3)
+    ca, cb = rng.integers(0, PLAN.n_accessible, 9), rng.integers(0, PLAN.n_accessible, 7)
+    for radii in ((2, 0), (0, 2), (2, 2), (1, 2)):
+        got = eng._loglik(ca, cb, 62.0, Unheard(100.0), radii=radii)
+        want = np.zeros_like(got)
+        for i, a in enumerate(ca):
+            for j, b in enumerate(cb):
+                L = np.array([eng._levels_db[eng._Lq[x, y]] for x in around(a, radii[0]) for y in around(b, radii[1])])
+                lo, hi = L.min(), L.max()
+                heard = 0.0 if lo <= 62.0 <= hi else float(eng._loglik_of_loss(np.array([lo if 62.0 < lo else hi]), 62.0)[0])
+                want[i, j] = heard + float(eng._loglik_of_loss(np.array([hi]), Unheard(100.0))[0])
+        np.testing.assert_allclose(got, want, atol=1e-5)
+        assert (got >= eng._loglik(ca, cb, 62.0, Unheard(100.0)) - 1e-5).all()  # an upper bound of the cells' own
