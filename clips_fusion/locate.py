@@ -358,7 +358,7 @@ def choose_engine(engine: str, n_members: int) -> str:
 
 
 TOGETHER_MIN_MEMBERS = 4  # team_started_together: teams this large (a team of 3 together was fixed right)
-TOGETHER_RADIUS_M = 10.0
+TOGETHER_RADIUS_M = 20.0  # 78.6 dB in open space: a team that entered by one door and spread 8 m, through a wall or two
 TOGETHER_WINDOW_S = 20.0
 
 
@@ -366,9 +366,13 @@ def team_started_together(rounds: Sequence[BeaconRound], names: Sequence[str], *
                           radius_m: float = TOGETHER_RADIUS_M) -> bool:
     """Whether every pair of members heard each other in the first ``window_s`` of beacon rounds, the
     median of each pair's first three path losses below the open-space loss at ``radius_m``
-    (:class:`clips_fusion.rssmap.PathLossModel`, no walls: 69.6 dB at 10 m): the team entered
+    (:class:`clips_fusion.rssmap.PathLossModel`, no walls: 78.6 dB at 20 m): the team entered
     together.  (The audit's teams that started within 4 m: first path losses 40-70 dB; the demo's,
-    whose members start in rooms apart: 90-115 dB.)
+    whose members start in rooms apart: 90-115 dB.)  At 10 m (the eighteenth session's radius) 5 of
+    8 teams of five of ``benchmarks/bench_team_entry.py`` (building48, corridors48, seeds 1-4, within
+    4 m of one entry cell, up to 8 m apart) were called together, at 20 m 7 (at 25 m all 8); no
+    team of nine drawn apart (members 44-180 m apart at the start: building48, corridors48,
+    building100, the demo) at any of these radii (nineteenth session).
 
     Why it matters (eighteenth session, an audit's teams of five on building48 whose walks start
     within 4 m, seven seeds): the joint engine's fractional BP counts the co-located members' same

@@ -251,6 +251,10 @@ def test_a_team_that_started_together_is_told_by_its_first_beacons():
 
     assert team_started_together(rounds(lambda r, s, t: 50.0 + t), names)  # 50-54 dB: within a few metres
     assert not team_started_together(rounds(lambda r, s, t: 95.0), names)  # rooms apart (the demo's 90-115 dB)
+    # spread 8 m through a wall or two (a team by one door, walking in): together since the nineteenth
+    # session (78.6 dB at 20 m; 69.6 dB at 10 m before)
+    assert team_started_together(rounds(lambda r, s, t: 74.0 + t), names)
+    assert not team_started_together(rounds(lambda r, s, t: 80.0), names)
     far_pair = rounds(lambda r, s, t: 95.0 if {r, s} == {"a", "d"} else 50.0)
     assert not team_started_together(far_pair, names)  # every pair must be close
     assert not team_started_together([], names)

@@ -21,8 +21,9 @@ held for 3 events; the joint engine also asks that no rigid shift of the whole t
 It dead-reckons each member (displacement events every cell_m walked), then runs a team engine over
 the events in time order.  --engine auto (the default) picks the joint engine for a team of up to 12
 members and the paper's beyond (its memory grows with the number of pairs of members), and the
-paper's for a team of four or more that started together (every pair's first beacons within ~10 m:
-there the joint engine fixed 13 of 35 members 25-60 m off, the paper's none):
+paper's for a team of four or more that started together (every pair's first beacons within ~20 m:
+there the joint engine fixed 13 of 35 members 25-60 m off; it now claims fewer fixes, the paper's
+engine still places more members right):
   joint  keeps, per member, hypotheses of where the walk started and how the phone's compass is
          rotated (-30 to +30 degrees by 15, refined by +-5 degrees every 20 m walked), scores them
          against the walls and every beacon heard or missed so far, jointly for the whole team
