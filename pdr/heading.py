@@ -7,6 +7,9 @@ Sources, all as headings **clockwise from (magnetic) north**, radians, of a devi
   (specific force; it points *up*), ``up = g / |g|``; east ``E = B × up`` and north
   ``N = up × E`` (both normalised) are expressed in the device frame, and the heading of the
   forward axis ``f`` is ``h = atan2(E·f, N·f)`` (Android's ``getRotationMatrix`` construction).
+  Before it, the phone's own hard-iron offset ``b`` is fitted from the walk and taken off the
+  readings when the walk and the gyroscope show it (``hard_iron="auto"``, :func:`hard_iron_of`,
+  :mod:`pdr.magnetometer`): an uncalibrated phone's compass errs by a sinusoid of the heading.
 * **rotation vector** — Android's fused orientation, a unit quaternion ``q`` device -> ENU;
   ``v = R(q) f`` and ``h = atan2(v_E, v_N)``.
 * **gyroscope** — the yaw rate is the angular rate about gravity, ``ω·up`` (counter-clockwise
@@ -126,9 +129,6 @@ _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
 
 
 # --- circular helpers ------------------------------------------------------------------------
-HARD_IRON_MAX_POINTS = 4000  # estimate_heading fits the hard-iron offset on at most this many block means
-
-
 def wrap_pi(angle_rad):
     """Wrap to (−π, π]."""
     a = np.asarray(angle_rad, dtype=float)
@@ -944,6 +944,9 @@ def _walking_offset(recording, grid, up, up_tilt, acc_g, fwd, fs_hz, block, mode
     return placement, np.arctan2(_block_mean(np.sin(d), block), _block_mean(np.cos(d), block))
 
 
+HARD_IRON_MAX_POINTS = 4000  # estimate_heading fits the hard-iron offset on at most this many block means
+
+
 def _cumulative_yaw_blocks(rate_rad_s: np.ndarray, fs_hz: float, block: int) -> np.ndarray:
     """The yaw rate integrated (trapezoid per fine step) and averaged per block, from 0 (rad), like
     the block-mean times and compass vectors; the filter's increment u_k is the difference between
@@ -1211,14 +1214,6 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
     if gait is not None:
         offset = offset + gait
 
-    def gyro_cum_b(still: bool = False) -> np.ndarray:
-        """The gyroscope's integrated yaw per block; ``still``: less the bias its stops show
-        (:func:`still_yaw_bias`: nothing absolute to learn it from)."""
-        rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
-        if still:
-            rate = rate - still_yaw_bias(grid, acc_g, rate, fs_hz)
-        return _cumulative_yaw_blocks(rate, fs_hz, block)
-
     def _out(h, sigma, name, dist, acc_flags):
         return Heading(t_out, wrap_2pi(h + offset), sigma, name + ("+gait" if gait is not None else ""), dist,
                        acc_flags, placement, gait, iron)
@@ -1257,7 +1252,10 @@ def estimate_heading(recording: Recording, source: str = "auto", *, measurement:
             z = bridge_disturbed(z, disturbed)
         return _out(z, np.full(n_out, sigma_abs), source, disturbed, None)
 
-    cum_b = gyro_cum_b(still=source == "gyro" and acc is not None and still_bias)
+    rate = gyro_yaw_rate(up, resample_linear(recording.sensors[GYROSCOPE], grid))
+    if source == "gyro" and acc is not None and still_bias:  # nothing absolute to learn the bias from: the stops tell it
+        rate = rate - still_yaw_bias(grid, acc_g, rate, fs_hz)
+    cum_b = _cumulative_yaw_blocks(rate, fs_hz, block)
     dpsi = np.concatenate([[0.0], np.diff(cum_b)])
     dt = block / fs_hz
     if source == "gyro":
