@@ -10,9 +10,12 @@ has one norm ``|m_k − b| = |B|`` and one vertical component ``(m_k − b)·up_
 heading.  :func:`fit_hard_iron` finds ``b`` as the robust least-squares solution of these two
 equations (soft-L1 loss: a steel door is an outlier, not a datum), with a weak prior
 ``b ~ N(0, σ_b² I)`` (:data:`PRIOR_SIGMA_UT`), bounded to the earth's field
-(:data:`EARTH_FIELD_UT`).  A phone that hardly tilts does not show ``b`` along its up (it trades
-off against ``|B|``, and a fit runs to a bound); then ``b`` is fitted across the walk's mean up
-only, which is what moves a level phone's heading.
+(:data:`EARTH_FIELD_UT`), started from no offset, from the algebraic sphere through the readings
+(``|m|² = 2 m·b + c``, linear) and from that sphere's centre across the mean up with the along-up
+part an earth's vertical field of either sign leaves (an offset of 100-300 µT is a far-off minimum
+from 0).  A phone that hardly tilts does not show ``b`` along its up (it trades off against ``|B|``,
+and a fit runs to a bound); then ``b`` is fitted across the walk's mean up only, which is what
+moves a level phone's heading.
 
 Indoors the field's norm also varies from place to place (steel, wiring), and an offset can be
 fitted to that too: on the ILC walks (phones Android had calibrated) five of 26 fits passed the
@@ -23,9 +26,10 @@ tells them apart.  :func:`gyro_agreement_deg` compares the compass' turns with t
 closer by :data:`MAX_GYRO_RATIO` (without a gyroscope, only a spread that drops to
 :data:`MAX_SPREAD_RATIO_NO_GYRO` of what it was).
 
-The fit is used only when the walk shows it (:class:`HardIron` ``accepted``): the field's
-horizontal direction in the phone must have turned through :data:`MIN_COVERAGE_DEG` of the
-circle, the norm's spread must drop to at most :data:`MAX_SPREAD_RATIO` of what it was, the
+The fit is used only when the walk shows it (:class:`HardIron` ``accepted``): the phone must have
+turned through :data:`MIN_COVERAGE_DEG` of the circle (by the gyroscope's yaw; without one, by the
+corrected field's direction, which a spurious offset on a straight walk can make seem to turn),
+the norm's spread must drop to at most :data:`MAX_SPREAD_RATIO` of what it was, the
 offset must matter (:data:`MIN_OFFSET_UT`), and the horizontal field that is left must be an
 earth's (:data:`HORIZONTAL_FIELD_UT`).  Otherwise the readings are left as they are.
 """
