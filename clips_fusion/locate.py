@@ -81,7 +81,8 @@ class LocateSettings:
         Candidate elimination of the team engine: the discrete Bayes grid filter (default; robust
         to the drift of real dead reckoning) or the hard candidate set with tolerances.
     n_snapshots : int
-        Moments at which every member's candidate set is kept for the figures.
+        Moments at which every member's candidate set is kept for the figures (and, besides, the
+        moment each member first converges).
     estimate_spread_m : float
         Before convergence, a position is reported only when the candidates form one cluster with
         at most this RMS spread, m.
@@ -544,6 +545,9 @@ def locate_team(
     truth : TruthLog, optional
         Only for the error columns; the localization never sees it.
     n_snapshots : int
+        Evenly spread moments (:func:`snapshot_times`) of every member's candidates for the figures;
+        a member's first convergence adds one of its own (evenly spread panels showed the same
+        converged spot three times and never the moment it narrowed).
     progress : callable(fraction, t_s), optional
         Called about every 5 % of the events.
     paths : mapping member -> WalkedPath, optional
@@ -582,8 +586,13 @@ def locate_team(
             xy = (xy[0] + float(lead[m][0]), xy[1] + float(lead[m][1]))
         return xy
 
+    first_converged: set[str] = set()
+
     def record(m, t):
         st = _as_state(engine.state(m), estimate_spread_m)
+        if st.converged and m not in first_converged:  # the moment the figures should show
+            first_converged.add(m)
+            snapshots.append(Snapshot(t, m, st.candidates.copy(), reported_xy(m, st), truth_at(m, t)))
         r = rows[m]
         r["t"].append(t)
         xy = reported_xy(m, st)

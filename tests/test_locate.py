@@ -147,7 +147,10 @@ def test_locate_team_records_touched_members_and_snapshots():
     assert np.isnan(a.xy_m[0]).all() and a.xy_m[2].tolist() == [1.0, 1.0]  # no estimate while scattered
     assert a.distance_m.tolist() == [2.0, 2.0, 4.0, 4.0]
     assert res.summaries["a"].distance_to_converge_m == 4.0
-    assert len(res.snapshots) == 4 and {s.member for s in res.snapshots} == {"a", "b"}
+    # two evenly spread moments for each member, and a's first convergence (at 3 s) besides
+    assert len(res.snapshots) == 5 and {s.member for s in res.snapshots} == {"a", "b"}
+    assert [s.t_s for s in res.snapshots if s.member == "a"] == sorted(s.t_s for s in res.snapshots if s.member == "a")
+    assert 3.0 in [s.t_s for s in res.snapshots if s.member == "a"]
     assert calls[-1] == 1.0
     text = positions_csv(res)
     lines = text.splitlines()
