@@ -87,8 +87,9 @@ def draw_floorplan(
     return ax
 
 
-def floorplan_figure(floorplan: FloorPlan, path=None, **kwargs):
-    """A new figure with :func:`draw_floorplan`; saved to ``path`` (atomically) when given."""
+def floorplan_figure(floorplan: FloorPlan, path=None, title: str | None = None, **kwargs):
+    """A new figure with :func:`draw_floorplan` (``title`` in place of the plan's name); saved to
+    ``path`` (atomically) when given."""
     import io
 
     from matplotlib.figure import Figure  # no pyplot: no global state, no GUI backend
@@ -98,12 +99,14 @@ def floorplan_figure(floorplan: FloorPlan, path=None, **kwargs):
     fig = Figure(figsize=(w, max(3.0, w * n_rows / max(n_cols, 1))))
     ax = fig.subplots()
     draw_floorplan(ax, floorplan, **kwargs)
+    if title is not None:
+        ax.set_title(title, fontsize=9)
     fig.tight_layout()
     if path is not None:
         from pdr.atomic import atomic_write_bytes
 
         buf = io.BytesIO()
         fmt = str(path).rsplit(".", 1)[-1].lower() if "." in str(path) else "png"
-        fig.savefig(buf, format=fmt, dpi=120)
+        fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
         atomic_write_bytes(path, buf.getvalue())
     return fig

@@ -224,16 +224,10 @@ def _picture(png: Path, fp, rmap, from_xy) -> None:
     if from_xy is not None and far > 2 * fp.cell_m:
         warn(f"--png-from {from_xy[0]:g},{from_xy[1]:g} is {far:.1f} m from the nearest accessible cell; "
              f"drawing from ({cells[v, 0]:.1f}, {cells[v, 1]:.1f}) m")
-    fig = floorplan_figure(fp, cell_values=rmap.column(v), truth_xy_m=cells[v], cmap="viridis_r",
-                           value_label=f"path loss (dB) from the star at ({cells[v, 0]:.1f}, {cells[v, 1]:.1f}) m")
-    fig.axes[0].set_title(f"{fp.name or png.stem}: {fp.n_accessible:,} accessible cells of {fp.cell_m:g} m "
-                          f"(coloured: accessible, grey: inaccessible, dark: walls)", fontsize=9)
-    from pdr.atomic import atomic_write_bytes
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
-    atomic_write_bytes(png, buf.getvalue())
+    floorplan_figure(fp, png, title=f"{fp.name or png.stem}: {fp.n_accessible:,} accessible cells of {fp.cell_m:g} m "
+                                    "(coloured: accessible, grey: inaccessible, dark: walls)",
+                     cell_values=rmap.column(v), truth_xy_m=cells[v], cmap="viridis_r",
+                     value_label=f"path loss (dB) from the star at ({cells[v, 0]:.1f}, {cells[v, 1]:.1f}) m")
     print(f"{png}: the floor plan as read, path loss from ({cells[v, 0]:.1f}, {cells[v, 1]:.1f}) m")
 
 
