@@ -15,12 +15,14 @@ detected from the content) and prints:
 Problems the loader can repair (a few bad lines, duplicate or out-of-order timestamps, gaps)
 are `warning:` lines on stderr; unusable input is one `error:` line and exit status 2.
 
-Formats: ilc, sensor_logger, phyphox, physics_toolbox, androsensor, getsensordata, oxford,
-csv (generic: a time column and x, y, z columns named in the header).
+Formats: ilc, sensor_logger (its CSV folder or zip, or its one-file .json / .sqlite export),
+phyphox, physics_toolbox, androsensor, getsensordata, oxford, csv (generic: a time column and
+x, y, z columns named in the header).
 
 Examples:
   clips info ../shared/data/ilc20/data/site2/F4/path_data_files/5dd3a32544333f00067aa5ab.txt
   clips info walk.zip --json
+  clips info 2024-02-11_15-02-01.json   # Sensor Logger's JSON export
   clips info log.csv --format csv --columns time=ts,x=ax,y=ay,z=az --units time=ms,accelerometer=g
   clips info walk.csv --check      # also fail (exit 2) if steps cannot be detected in it
 """

@@ -4,7 +4,8 @@
 format name            what it reads
 =====================  ======================================================================
 ``ilc``                Indoor Location Competition 2.0 path files (``*.txt``)
-``sensor_logger``      Sensor Logger exports: a folder or ``.zip`` of CSVs (or one of its CSVs)
+``sensor_logger``      Sensor Logger exports: a folder or ``.zip`` of CSVs (or one of its CSVs),
+                       or its JSON or SQLite export (one file)
 ``phyphox``            phyphox CSV exports: a folder or ``.zip`` (``Raw Data.csv`` or one CSV
                        per sensor, ``meta/time.csv``), or one of its CSVs
 ``physics_toolbox``    Physics Toolbox Sensor Suite CSV (acceleration in g)
@@ -81,7 +82,7 @@ def _lone_file(folder, forced: bool = False) -> Path | None:
         return None
     if len(entries) != 1 or not entries[0].is_file() or C.looks_like_zip(entries[0]):
         return None
-    if forced:
+    if forced or sensor_logger.is_record_export(entries[0]):
         return entries[0]
     try:
         return entries[0] if _detect_text(C.head_text(entries[0])) is not None else None
@@ -137,6 +138,15 @@ def detect_format(path: str | os.PathLike) -> str:
                 f"cannot tell which logger app wrote this zip archive; pass --format NAME, one of: {_known()}", p
             )
         return name
+    if sensor_logger.is_record_export(p):
+        return sensor_logger.NAME
+    from .records import looks_like_sqlite, sqlite_table_names
+
+    if looks_like_sqlite(p):
+        tables = sqlite_table_names(p)
+        raise FormatError(f"an SQLite database, but not a Sensor Logger export (tables: {', '.join(tables[:12]) or 'none'}"
+                          f"{' ...' if len(tables) > 12 else ''}); export the recording as CSV, or pass --format NAME, "
+                          f"one of: {_known()}", p)
     head = C.head_text(p)
     name = _detect_text(head)
     if name is None:

@@ -1,4 +1,5 @@
-"""Sensor Logger (Kelvin Choi; Android and iOS) exports: a folder or ``.zip`` of CSVs.
+"""Sensor Logger (Kelvin Choi; Android and iOS) exports: a folder or ``.zip`` of CSVs, or the
+app's one-file JSON or SQLite export.
 
 Each sensor is one CSV with ``time`` (unix ns), ``seconds_elapsed`` and the axes, written in
 **z, y, x** order — looked up by name here, never by position:
@@ -21,6 +22,12 @@ member) but the step sensor's: ``TotalAcceleration.csv`` (``Accelerometer.csv`` 
 without it) is required and a damaged one is an error.  Values that parse but are absurd (a
 pressure in Pa) stay an error in any file: the units are wrong.  Uncalibrated sensors,
 ``Annotation.csv`` and unknown files are skipped.  The clock is unix seconds (``time`` / 1e9).
+
+One-file exports (:mod:`pdr.formats.records`): the JSON export is an array of records, each with
+a ``sensor`` (the CSV file's stem: ``TotalAcceleration``, ``Orientation``...) and the CSV's columns
+as strings, and a last ``Metadata`` record with Metadata.csv's fields; the SQLite export a table
+per sensor.  Both are read as the CSVs are (columns by name, the same row checks), and their rows
+are named ``export.json!Gyroscope:5`` (the 5th Gyroscope record).  ``meta["export"]`` says which.
 
 GPS as (noisy) ground truth.  ``Location.csv`` (``time``, ``latitude``, ``longitude``,
 ``horizontalAccuracy`` m, ``altitude``, ``speed``, ``bearing`` ...; by name) is counted in
@@ -89,8 +96,9 @@ def _is_sl_header(line: str) -> bool:
 
 
 def sniff(head: str) -> bool:
+    """A CSV of the export (its header), or the app's JSON export (an array of records with a ``sensor``)."""
     first = next((ln for ln in head.split("\n") if ln.strip()), "")
-    return _is_sl_header(first)
+    return _is_sl_header(first) or _looks_like_json_export(head)
 
 
 def sniff_bundle(b: C.Bundle) -> bool:
@@ -103,7 +111,11 @@ def sniff_bundle(b: C.Bundle) -> bool:
 
 def _parse_table(text: str, label, sensor: str, axes: tuple[str, ...]):
     """``(table, time column, seconds_elapsed column, axis columns)`` of one sensor CSV (None: empty)."""
-    table = C.parse_table(text, label, 0)
+    return _columns(C.parse_table(text, label, 0), sensor, axes)
+
+
+def _columns(table: C.Table, sensor: str, axes: tuple[str, ...]):
+    """:func:`_parse_table` of a parsed table (a CSV's, or a JSON / SQLite export's group)."""
     names = list(table.df.columns)
     tcol = C.find_column(names, "time")
     ecol = C.find_column(names, "seconds_elapsed")
@@ -171,13 +183,10 @@ def _platform_from_data(sensors, b) -> str | None:
     return "android" if cos > 0 else "ios"
 
 
-def _epoch_s(b) -> float | None:
-    """The recording's start (unix s) from Metadata.csv's ``recording epoch time`` (ms), or None."""
-    m = b.find("metadata.csv")
-    if m is None or not b.size(m):
-        return None
+def _epoch_s(export) -> float | None:
+    """The recording's start (unix s) from the metadata's ``recording epoch time`` (ms), or None."""
     try:
-        ms = _metadata(b.read_text(m)).get("recording_epoch_ms")
+        ms = export.metadata().get("recording_epoch_ms")
         return float(ms) / 1000.0 if ms is not None and np.isfinite(float(ms)) else None
     except (ClipsError, ValueError):
         return None
@@ -191,7 +200,11 @@ def _metadata(text: str) -> dict[str, str]:
 
     keys = next(csv.reader([lines[0]]))
     vals = next(csv.reader([lines[1]]))
-    meta = dict(zip((k.strip() for k in keys), (v.strip() for v in vals)))
+    return _metadata_fields(dict(zip((k.strip() for k in keys), (v.strip() for v in vals))))
+
+
+def _metadata_fields(meta: dict[str, str]) -> dict[str, str]:
+    """The device facts kept from Metadata.csv's row (or the JSON export's ``Metadata`` object)."""
     out = {}
     for k_in, k_out in (("device name", "device"), ("platform", "platform"), ("appVersion", "app_version"),
                         ("recording time", "recording_time"), ("recording epoch time", "recording_epoch_ms"),
@@ -213,10 +226,10 @@ def gps_to_local_m(lat_deg, lon_deg, lat0_deg: float, lon0_deg: float) -> np.nda
     return np.column_stack([x, y])
 
 
-def _location_truth(text: str, label, max_accuracy_m: float, elapsed_offset_s: float | None = None
+def _location_truth(table: C.Table, max_accuracy_m: float, elapsed_offset_s: float | None = None
                     ) -> tuple[GroundTruth | None, int]:
-    """GPS fixes of ``Location.csv`` as waypoints (see the module notes); returns (truth, rows)."""
-    table = C.parse_table(text, label, 0)
+    """GPS fixes of ``Location.csv`` (a parsed table) as waypoints (see the module notes); returns (truth, rows)."""
+    label = table.label
     n = len(table)
     names = list(table.df.columns)
     tcol = C.find_column(names, "time")
@@ -264,10 +277,103 @@ def _location_truth(text: str, label, max_accuracy_m: float, elapsed_offset_s: f
     return GroundTruth(waypoints_t_s=t, waypoints_xy_m=xy), n
 
 
+class _CsvExport:
+    """A folder or zip of the app's CSVs, as :func:`load` reads an export (see :class:`_RecordExport`)."""
+
+    def __init__(self, path):
+        self.path = path
+        self._b = C.Bundle(path)
+        self._m = {f: m for f in (*FILES, "location.csv") if (m := self._b.find(f)) is not None and self._b.size(m) > 0}
+        self.members = {f: m.split("/")[-1] for f, m in self._m.items() if f in FILES}
+
+    def table(self, fname: str) -> C.Table:
+        return C.parse_table(self._b.read_text(self._m[fname]), self._b.label(self._m[fname]), 0)
+
+    def label(self, fname: str) -> str:
+        return self._b.label(self._m[fname])
+
+    def metadata(self) -> dict[str, str]:
+        m = self._b.find("metadata.csv")
+        return _metadata(self._b.read_text(m)) if m is not None and self._b.size(m) else {}
+
+    def location(self) -> C.Table | None:
+        return self.table("location.csv") if "location.csv" in self._m else None
+
+
+class _RecordExport:
+    """The app's JSON or SQLite export (:mod:`pdr.formats.records`): each sensor a group of records
+    named as the CSV file's stem (``TotalAcceleration``, ``Orientation``...), plus a ``Metadata``
+    record / table."""
+
+    def __init__(self, path, sqlite: bool):
+        from . import records
+
+        self.path = path
+        groups = [f[:-4] for f in FILES] + ["location"]
+        if sqlite:
+            tables, singles = records.sqlite_tables(path, groups)
+        else:
+            tables, singles, _ = records.json_record_tables(C.read_text(path), path, groups)
+        self._t = {g + ".csv": t for g, t in tables.items() if len(t)}
+        self._meta = singles.get("metadata")
+        self.members = {f: t.label.rsplit("!", 1)[-1] for f, t in self._t.items() if f in FILES}
+        if not self.members:
+            found = sorted({t.label.rsplit("!", 1)[-1] for t in tables.values()} | set(singles))
+            raise FormatError(
+                "no sensor this loader reads in the export (expected TotalAcceleration, Accelerometer, Gyroscope...; "
+                f"found {', '.join(found) if found else 'nothing'}); record with those sensors on, or export as zip",
+                path,
+            )
+
+    def table(self, fname: str) -> C.Table:
+        return self._t[fname]
+
+    def label(self, fname: str) -> str:
+        return self._t[fname].label
+
+    def metadata(self) -> dict[str, str]:
+        from .records import as_text_fields
+
+        return _metadata_fields(as_text_fields(self._meta)) if self._meta else {}
+
+    def location(self) -> C.Table | None:
+        return self._t.get("location.csv")
+
+
+def is_record_export(path, any_database: bool = False) -> str | None:
+    """``"json"`` / ``"sqlite"`` for a file holding the app's JSON or SQLite export, else None (by
+    content: an SQLite database with a table named as a sensor file, e.g. ``TotalAcceleration``;
+    any SQLite database with ``any_database``)."""
+    from .records import looks_like_sqlite, sqlite_table_names
+
+    p = C.check_exists(path)
+    if not p.is_file() or C.looks_like_zip(p):
+        return None
+    if looks_like_sqlite(p):
+        if any_database:
+            return "sqlite"
+        try:
+            tables = sqlite_table_names(p)
+        except FormatError:
+            return None
+        return "sqlite" if any(t.lower() + ".csv" in FILES for t in tables) else None
+    try:
+        head = C.head_text(p, 4096)
+    except ClipsError:
+        return None
+    return "json" if _looks_like_json_export(head) else None
+
+
+def _looks_like_json_export(head: str) -> bool:
+    h = head.lstrip("\ufeff \t\r\n")
+    return h.startswith("[") and '"sensor"' in h[:4096] and ('"seconds_elapsed"' in h or '"Metadata"' in h)
+
+
 def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Recording:
     p = C.check_exists(path)
     sensors, meta = {}, {}
-    if p.is_file() and not C.looks_like_zip(p):
+    kind = is_record_export(p, any_database=True) if p.is_file() else None
+    if p.is_file() and not C.looks_like_zip(p) and kind is None:
         # a single CSV of an export
         key = p.name.lower()
         if key not in FILES:
@@ -281,25 +387,25 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         if s is not None:
             sensors[sensor] = s
         return Recording(sensors, format=NAME, source=str(p), meta={"files": p.name})
-    b = C.Bundle(p)
+    export = _RecordExport(p, sqlite=kind == "sqlite") if kind else _CsvExport(p)
     found = []
-    members = {fname: m for fname in FILES if (m := b.find(fname)) is not None and b.size(m) > 0}
+    members = export.members
     # the step sensor's file is required (a damaged one is an error); any other damaged file is skipped
     required = "totalacceleration.csv" if "totalacceleration.csv" in members else "accelerometer.csv"
     parsed = {}
-    for fname, m in members.items():
+    for fname in members:
         sensor, axes = FILES[fname]
         try:
-            parsed[fname] = _parse_table(b.read_text(m), b.label(m), sensor, axes)
+            parsed[fname] = _columns(export.table(fname), sensor, axes)
         except FormatError as e:  # damaged; values that parse but are absurd (units) stay a DataError
             if fname == required:
                 raise
-            C.skip_damaged(e, m.split("/")[-1], sensor, b.label(m))
+            C.skip_damaged(e, members[fname], sensor, export.label(fname))
     # one clock for every file: a time column a spreadsheet rounded puts them all on seconds_elapsed
-    rounded = [members[f].split("/")[-1] for f, t in parsed.items() if _time_rounded(t)]
+    rounded = [members[f] for f, t in parsed.items() if _time_rounded(t)]
     offset = None
     if rounded:
-        offset = _epoch_s(b)
+        offset = _epoch_s(export)
         warn(f"the time column of {', '.join(rounded)} holds rounded values (saved by a spreadsheet?); every file's "
              "seconds_elapsed clock is used instead, "
              + ("from the recording's start in Metadata.csv" if offset else "from 0 at the recording's start"), p)
@@ -311,40 +417,40 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         except FormatError as e:  # as above: the step sensor's file is required, another damaged one skipped
             if fname == required:
                 raise
-            C.skip_damaged(e, members[fname].split("/")[-1], sensor, b.label(members[fname]))
+            C.skip_damaged(e, members[fname], sensor, export.label(fname))
             continue
         if s is not None:
             sensors[sensor] = s
-            found.append(members[fname].split("/")[-1])
+            found.append(members[fname])
     if not sensors:
         raise FormatError(
             "no Sensor Logger sensor CSV found (expected TotalAcceleration.csv, Accelerometer.csv, Gyroscope.csv...)",
             p,
         )
-    m = b.find("metadata.csv")
-    if m is not None and b.size(m):
-        try:  # device facts only: a damaged Metadata.csv costs them, not the recording
-            meta.update(_metadata(b.read_text(m)))
-        except ClipsError as e:
-            C.skip_damaged(e, "Metadata.csv", "device facts", b.label(m))
+    try:  # device facts only: a damaged Metadata.csv costs them, not the recording
+        meta.update(export.metadata())
+    except ClipsError as e:
+        C.skip_damaged(e, "Metadata.csv", "device facts", e.path if e.path is not None else p)
+    if kind:
+        meta["export"] = kind
     if not (isinstance(gps_max_accuracy_m, (int, float)) and gps_max_accuracy_m > 0):
         raise ValueError(f"gps_max_accuracy_m must be > 0 metres, got {gps_max_accuracy_m!r}")
     truth = GroundTruth()
-    m = b.find("location.csv")
-    if m is not None and b.size(m):
-        try:
-            text = b.read_text(m)
-            meta["location_samples"] = str(sum(1 for ln in text.split("\n")[1:] if ln.strip()))
-            gps, _ = _location_truth(text, b.label(m), float(gps_max_accuracy_m), offset)
-        except ClipsError as e:
-            C.skip_damaged(e, "Location.csv", "GPS truth", b.label(m))
-            gps = None
-        if gps is not None:
-            truth = gps
-            meta["truth_source"] = "gps"
+    try:
+        loc = export.location()
+        gps = None
+        if loc is not None:
+            meta["location_samples"] = str(len(loc))
+            gps, _ = _location_truth(loc, float(gps_max_accuracy_m), offset)
+    except ClipsError as e:
+        C.skip_damaged(e, "Location.csv", "GPS truth", e.path if e.path is not None else p)
+        gps = None
+    if gps is not None:
+        truth = gps
+        meta["truth_source"] = "gps"
     meta["files"] = ",".join(sorted(found))
     if not meta.get("platform", "").strip():
-        guess = _platform_from_data(sensors, b)
+        guess = _platform_from_data(sensors, None)
         if guess == "ios":
             warn("no platform in the export (Metadata.csv missing): its acceleration points against the orientation's "
                  "up, as iOS writes it (Core Motion's sign), so it is negated; export Metadata.csv too to be sure", p)

@@ -533,6 +533,9 @@ def write_sensor_logger(recording: Recording, folder_or_zip, *, platform: str = 
         vector, or a low-pass (:func:`gravity_of`); ``Accelerometer.csv`` is the accelerometer minus
         gravity, as the app writes it.
     folder_or_zip : path
+        A folder; a ``.zip`` archive; a ``.json`` file (the app's JSON export: one array of
+        records, every value a string, ``Metadata`` last); a ``.sqlite`` / ``.db`` file (one table
+        per sensor).
     platform : {"android", "ios"}
         iOS writes the iOS Orientation column order, the v1.11 Metadata schema, and every
         acceleration (total, linear, gravity) with the opposite sign, as the app does by default
@@ -545,8 +548,60 @@ def write_sensor_logger(recording: Recording, folder_or_zip, *, platform: str = 
         ``Location.csv`` (Android column order; speed and bearing from consecutive fixes, altitude
         500 m).  Not listed in ``Metadata.csv``'s sensors (the loaders do not read that list).
     """
-    return _write_bundle(_sl_files(recording, platform=platform, mess=mess, uncalibrated=uncalibrated,
-                                   location=location), folder_or_zip)
+    files = _sl_files(recording, platform=platform, mess=mess, uncalibrated=uncalibrated, location=location)
+    suffix = Path(folder_or_zip).suffix.lower()
+    if suffix == ".json":
+        return atomic_write_bytes(folder_or_zip, _sl_json(files))
+    if suffix in (".sqlite", ".db"):
+        return atomic_write_bytes(folder_or_zip, _sl_sqlite(files))
+    return _write_bundle(files, folder_or_zip)
+
+
+def _sl_groups(files: dict[str, str]) -> list[tuple[str, list[str], list[list[str]]]]:
+    """``[(sensor, header, rows of strings)]`` of the CSVs of an export, ``Metadata`` last (as the app
+    orders its JSON export); empty files left out."""
+    import csv
+
+    out, meta = [], None
+    for fname, text in files.items():
+        rows = list(csv.reader(ln for ln in text.split("\n") if ln.strip()))
+        if len(rows) < 2:
+            continue
+        group = (fname[:-4], rows[0], rows[1:])
+        if fname.lower() == "metadata.csv":
+            meta = group
+        else:
+            out.append(group)
+    return out + ([meta] if meta else [])
+
+
+def _sl_json(files: dict[str, str]) -> bytes:
+    """Sensor Logger's JSON export: one line, an array of flat objects whose values are all strings,
+    grouped by ``sensor`` in time order, the ``Metadata`` object last."""
+    import json
+
+    records = [{"sensor": name, **dict(zip(head, row))} for name, head, rows in _sl_groups(files) for row in rows]
+    return json.dumps(records, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+
+
+def _sl_sqlite(files: dict[str, str]) -> bytes:
+    """Sensor Logger's SQLite export: one table per sensor with the CSV's columns (text, as in the CSV),
+    and a ``Metadata`` table."""
+    import sqlite3
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="clips-sl-") as tmp:
+        db = Path(tmp) / "export.sqlite"
+        con = sqlite3.connect(db)
+        try:
+            for name, head, rows in _sl_groups(files):
+                cols = ", ".join('"' + h.replace('"', '""') + '"' for h in head)
+                con.execute(f'CREATE TABLE "{name}" ({cols})')
+                con.executemany(f'INSERT INTO "{name}" VALUES ({", ".join("?" * len(head))})', rows)
+            con.commit()
+        finally:
+            con.close()
+        return db.read_bytes()
 
 
 # ----------------------------------------------------------------------------- phyphox
