@@ -618,3 +618,24 @@ def test_column_overrides_on_another_loggers_file_name_its_format(tmp_path):
     csv.write_text("ts,ax,ay,az\n" + "".join(f"{k * 0.02:.2f},0,0,9.8\n" for k in range(50)))
     rec = load_recording(csv, columns={"time": "ts", "x": "ax", "y": "ay", "z": "az"})
     assert len(rec.sensors["accelerometer"]) == 50
+
+
+@pytest.mark.parametrize("kind", ["xlsx", "ods", "xls"])
+def test_a_spreadsheet_export_is_named_with_what_to_export(tmp_path, kind):
+    """phyphox (and spreadsheet programs) write Excel / OpenDocument workbooks: say so, and ask for CSV."""
+    import zipfile
+
+    p = tmp_path / f"walk.{kind}"
+    if kind == "xls":
+        p.write_bytes(b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1" + bytes(512))
+    else:
+        with zipfile.ZipFile(p, "w") as z:
+            if kind == "xlsx":
+                z.writestr("[Content_Types].xml", "<Types/>")
+                z.writestr("xl/workbook.xml", "<workbook/>")
+            else:
+                z.writestr("mimetype", "application/vnd.oasis.opendocument.spreadsheet")
+                z.writestr("content.xml", "<office/>")
+    for fmt in (None, "phyphox"):
+        with pytest.raises(FormatError, match=rf"this is an? .*\(\.{kind}\), not a sensor log; export the recording as CSV"):
+            load_recording(p, format=fmt)

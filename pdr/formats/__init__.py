@@ -123,6 +123,7 @@ def detect_format(path: str | os.PathLike) -> str:
                 p,
             )
         return name
+    C.check_not_spreadsheet(p)
     if C.looks_like_zip(p):
         b = C.Bundle(p)
         name = _detect_bundle(b)
@@ -256,6 +257,8 @@ def load_recording(
         format = detect_format(p)
     if format not in _LOADERS:
         raise FormatError(f"unknown format {format!r}; use one of: {_known()}", p)
+    if p.is_file():
+        C.check_not_spreadsheet(p)
     if (columns or units) and format != generic_csv.NAME:
         raise FormatError(f"column and unit overrides apply to the generic 'csv' format only, not {format!r}", p)
     rec = _LOADERS[format](p, columns=columns, units=units)

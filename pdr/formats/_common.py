@@ -174,6 +174,44 @@ def looks_like_zip(path) -> bool:
         return False
 
 
+_SPREADSHEET_ADVICE = ("export the recording as CSV instead (phyphox: export 'CSV (Comma, decimal point)'; a "
+                       "spreadsheet program: 'Save as' CSV), or give the app's CSV files")
+
+
+def spreadsheet_kind(path) -> str | None:
+    """``"an Excel workbook (.xlsx)"`` / ``"an OpenDocument spreadsheet (.ods)"`` / ``"an Excel 97-2003
+    workbook (.xls)"`` when the file is one (by content: a zip holding ``xl/workbook.xml`` or an
+    OpenDocument ``mimetype``; the OLE2 compound-file header), else None.  A logger's Excel export
+    (phyphox offers one) is no text log: the loaders read CSV."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(8)
+    except OSError:
+        return None
+    if head == b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1":
+        return "an Excel 97-2003 workbook (.xls)"
+    if head[:4] != b"PK\x03\x04" or not zipfile.is_zipfile(p):
+        return None
+    try:
+        with zipfile.ZipFile(p) as z:
+            names = set(z.namelist())
+            if "xl/workbook.xml" in names:
+                return "an Excel workbook (.xlsx)"
+            if "mimetype" in names and b"spreadsheet" in z.read("mimetype")[:100]:
+                return "an OpenDocument spreadsheet (.ods)"
+    except (zipfile.BadZipFile, OSError, RuntimeError, NotImplementedError, EOFError, zlib.error):
+        return None
+    return None
+
+
+def check_not_spreadsheet(path) -> None:
+    """Raise :class:`FormatError` for a spreadsheet (:func:`spreadsheet_kind`), saying what to export."""
+    kind = spreadsheet_kind(path)
+    if kind:
+        raise FormatError(f"this is {kind}, not a sensor log; {_SPREADSHEET_ADVICE}", path)
+
+
 def _one_recording(names: list[str], path) -> list[str]:
     """The members of the first recording folder of a zip archive that holds several.
 
