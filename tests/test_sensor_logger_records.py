@@ -151,3 +151,20 @@ def test_damaged_one_file_exports_never_give_a_traceback(tmp_path, walk, ext):
                 load_recording(p, format="sensor_logger" if k % 2 else None)
             except ClipsError:
                 pass
+
+
+def test_ios_export_with_standardised_frames_is_not_negated(tmp_path, walk):
+    """'Standardise Units & Frames' (v1.29+) writes iOS data in Android's signs: the metadata still says
+    iOS, but the acceleration points along the orientation's up; negating it would turn gravity over."""
+    android = write_sensor_logger(walk, tmp_path / "a")
+    ios = write_sensor_logger(walk, tmp_path / "i", platform="ios")
+    std = tmp_path / "std"
+    std.mkdir()
+    for f in android.iterdir():
+        (std / f.name).write_bytes(f.read_bytes())
+    (std / "Metadata.csv").write_bytes((ios / "Metadata.csv").read_bytes())
+    a, i, s = load_recording(android), load_recording(ios), load_recording(std)
+    assert s.meta["platform"] == "ios" and s.meta["frames"] == "standardised"
+    assert "frames" not in i.meta
+    for r in (i, s):
+        np.testing.assert_allclose(r.sensors[ACCELEROMETER].values, a.sensors[ACCELEROMETER].values)

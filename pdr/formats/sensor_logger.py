@@ -16,6 +16,12 @@ file                      sensor                   columns
 ``Barometer.csv``         ``pressure``             pressure hPa (``relativeAltitude`` is ignored)
 ========================  =======================  ==========================================
 
+iOS: the app writes Core Motion's signs by default (every acceleration axis negated), undone here
+when the metadata says iOS — unless the acceleration already points along the orientation's up,
+as it does with the app's "Standardise Units & Frames" setting (v1.29+): that export is read as it
+is, ``meta["frames"] = "standardised"``.  Without an Orientation file it cannot be told, and the
+metadata decides.
+
 ``Metadata.csv`` fills ``meta`` (device, platform, app version); one that cannot be read is
 skipped with a warning.  So is any damaged sensor CSV (binary, truncated, wrong columns, a bad zip
 member) but the step sensor's: ``TotalAcceleration.csv`` (``Accelerometer.csv`` in an export
@@ -456,7 +462,12 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
                  "up, as iOS writes it (Core Motion's sign), so it is negated; export Metadata.csv too to be sure", p)
             meta["platform"] = "iOS"
             meta["platform_source"] = "guessed"
-    if meta.get("platform", "").strip().lower() == "ios":
+    if meta.get("platform", "").strip().lower() == "ios" and meta.get("platform_source") != "guessed" \
+            and _platform_from_data(sensors, None) == "android":
+        # the app's "Standardise Units & Frames" (v1.29+, off by default) writes iOS data in Android's
+        # signs: the acceleration already points along the orientation's up, and is read as it is
+        meta["frames"] = "standardised"
+    elif meta.get("platform", "").strip().lower() == "ios":
         # Sensor Logger on iOS writes Core Motion's sign convention by default (every acceleration axis
         # negated: gravity reads -z lying flat); Android's (and ours) is the specific force, +z up.
         for name in (ACCELEROMETER, LINEAR_ACCELERATION, GRAVITY):
