@@ -168,3 +168,14 @@ def test_ios_export_with_standardised_frames_is_not_negated(tmp_path, walk):
     assert "frames" not in i.meta
     for r in (i, s):
         np.testing.assert_allclose(r.sensors[ACCELEROMETER].values, a.sensors[ACCELEROMETER].values)
+
+
+@pytest.mark.parametrize("ext", ["json", "sqlite"])
+def test_gps_fixes_of_a_one_file_export_are_its_truth(tmp_path, walk, ext):
+    t = walk.t_start_s + np.arange(1.0, 20.0)
+    loc = np.column_stack([t, 47.0 + (t - t[0]) * 1e-5, np.full(len(t), 8.0), np.full(len(t), 5.0)])
+    loc[3, 3] = 25.0  # a coarse fix, dropped as from the CSV
+    a = load_recording(write_sensor_logger(walk, tmp_path / "e.zip", location=loc))
+    b = load_recording(write_sensor_logger(walk, tmp_path / f"e.{ext}", location=loc))
+    assert b.meta["truth_source"] == "gps" and len(b.truth.waypoints_t_s) == len(t) - 1
+    np.testing.assert_array_equal(a.truth.waypoints_xy_m, b.truth.waypoints_xy_m)
