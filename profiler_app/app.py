@@ -227,7 +227,11 @@ class ProfilerApp(App):
         self.main.query_one("#name", Input).focus()
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
-        # while the quit question or the help page is open, the form's keys do nothing behind it
+        # while the quit question or the help page is open, the form's keys do nothing behind it;
+        # but F1 opens the help over the question too (Esc, q or F1 there return to the question,
+        # which still holds the unsaved table), and on the help page F1 is the page's own close key
+        if action == "help" and isinstance(self.screen, ConfirmQuit):
+            return True
         if isinstance(self.screen, (ConfirmQuit, HelpScreen)) and action in self._FORM_ACTIONS:
             return False
         return True

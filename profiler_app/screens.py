@@ -31,6 +31,7 @@ class ConfirmQuit(ModalScreen[str]):
                 yield Button("Save & quit (s)", id="save", variant="primary", compact=True)
                 yield Button("Discard (d)", id="discard", variant="error", compact=True)
                 yield Button("Cancel (esc)", id="cancel", compact=True)
+            yield Static("F1 help: what the keys do (Esc returns here)", id="dialog-keys")
 
     def on_mount(self) -> None:
         self.query_one("#cancel", Button).focus()
@@ -59,6 +60,8 @@ HELP_PARAGRAPHS = (
     "walk beside the static stride.",
     "7. ^s saves. The file is only ever replaced whole, by a valid profile; a file that cannot be "
     "read is never overwritten. ^q quits (and asks when there are unsaved changes).",
+    "8. The quit question: s saves and quits, d discards and quits, Esc or c keeps editing; F1 "
+    "there opens this page, and closing it returns to the question.",
     "",
     "Then: clips pdr WALK --profile THIS.json, or fit one from walks with ground truth: "
     "clips calibrate WALKS... --out THIS.json",

@@ -388,6 +388,49 @@ async def test_quit_asks_when_there_are_unsaved_changes(tmp_path):
 
 
 @sync
+async def test_f1_over_the_quit_question_opens_the_help_and_every_way_out_of_it_returns_to_the_question(tmp_path):
+    from profiler_app.screens import HELP_TEXT, HelpScreen
+
+    path = tmp_path / "bob.json"
+    save_profile(three_lap_profile(), path)
+    before = path.read_bytes()
+    app = ProfilerApp(path)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.click(ProfileTable)
+        await pilot.press("d")  # an unsaved change: two laps left in the table
+        assert len(app.profile.rows) == 2
+        await pilot.press("ctrl+q")
+        await pilot.pause()
+        question = app.screen
+        assert isinstance(question, ConfirmQuit)
+        keys = question.query_one("#dialog-keys").content
+        assert "F1" in getattr(keys, "plain", str(keys))  # the question says F1 helps
+        for close in ("escape", "q", "f1"):
+            await pilot.press("f1")
+            await pilot.pause()
+            assert isinstance(app.screen, HelpScreen), close
+            assert app.screen_stack[-2] is question  # on top of the question, which waits behind it
+            await pilot.press("d", "s")  # the question's keys do nothing behind the help
+            await pilot.pause()
+            assert app.is_running and isinstance(app.screen, HelpScreen)
+            await pilot.press(close)
+            await pilot.pause()
+            assert app.is_running and app.screen is question, close
+            assert app.focused is question.query_one("#cancel")  # its focus is back where it was
+        assert len(app.profile.rows) == 2 and path.read_bytes() == before  # nothing saved, nothing lost
+        await pilot.press("escape")  # keep editing: the unsaved table is still there
+        await pilot.pause()
+        assert app.is_running and len(app.screen_stack) == 1 and len(app.profile.rows) == 2 and app.dirty
+        await pilot.press("ctrl+q")
+        await pilot.pause()
+        await pilot.press("f1", "escape", "s")  # help, back to the question, save and quit
+        await pilot.pause()
+        assert not app.is_running
+    assert len(load_profile(path).rows) == 2
+    assert "s saves and quits" in HELP_TEXT
+
+
+@sync
 async def test_quit_discarding_changes_keeps_the_file(tmp_path):
     path = tmp_path / "bob.json"
     save_profile(three_lap_profile(), path)
