@@ -150,6 +150,8 @@ def detect_format(path: str | os.PathLike) -> str:
                           f"one of: {_known()}", p)
     head = C.head_text(p)
     name = _detect_text(head)
+    if name is None and sensor_logger.json_not_export(head):
+        raise FormatError(sensor_logger.json_not_export(head), p)
     if name is None:
         raise FormatError(
             "cannot tell the format of this file (no known header or record type); "

@@ -39,6 +39,8 @@ from ._common import Table
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
 _BETWEEN = re.compile(r"[\s,]*")  # what separates two records of the array
+_CUT_BEFORE_FIRST = ("the JSON ends before its first record is complete (a download cut short?): it holds no "
+                     "record to read; download or export it again")
 
 
 class _RecordText:
@@ -147,12 +149,17 @@ def json_record_tables(text: str, label, wanted: Iterable[str], group_key: str =
         raise FormatError(f"not a JSON array of records (it starts with {text[i:i + 20]!r}); export again as JSON, "
                           "or give the app's CSV export", label)
     i += 1
+    if text[i:].strip() == "]":
+        raise FormatError("the JSON array is empty (no records): nothing was recorded or exported; record again, "
+                          "or export again", label)
     groups: dict[str, _Group] = {}
     singles: dict[str, dict] = {}
     counts: dict[str, int] = {}
     k = 0
     while True:
         i = _BETWEEN.match(text, i).end()
+        if i >= n and not k:
+            raise FormatError(_CUT_BEFORE_FIRST, label)
         if i >= n:
             warn(f"the JSON ends after {k} records without its closing ']' (a download cut short?); the records "
                  "before are read", label)
@@ -162,6 +169,8 @@ def json_record_tables(text: str, label, wanted: Iterable[str], group_key: str =
         try:
             obj, end = dec.raw_decode(text, i)
         except json.JSONDecodeError as e:
+            if not k and not text.rstrip().endswith("]"):
+                raise FormatError(_CUT_BEFORE_FIRST, label) from None
             if k and not text.rstrip().endswith("]"):  # the file stops inside this record: cut short
                 warn(f"the JSON ends inside record {k + 1} (a download cut short?); the {k} records before it are "
                      "read", label)

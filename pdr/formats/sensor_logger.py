@@ -346,17 +346,18 @@ class _RecordExport:
         return self._t.get("location.csv")
 
 
-def is_record_export(path, any_database: bool = False) -> str | None:
+def is_record_export(path, forced: bool = False) -> str | None:
     """``"json"`` / ``"sqlite"`` for a file holding the app's JSON or SQLite export, else None (by
     content: an SQLite database with a table named as a sensor file, e.g. ``TotalAcceleration``;
-    any SQLite database with ``any_database``)."""
+    with ``forced`` (the format was given) any SQLite database, and any file that starts as JSON
+    does (``[`` or ``{``), so that its reader says what is wrong with it)."""
     from .records import looks_like_sqlite, sqlite_table_names
 
     p = C.check_exists(path)
     if not p.is_file() or C.looks_like_zip(p):
         return None
     if looks_like_sqlite(p):
-        if any_database:
+        if forced:
             return "sqlite"
         try:
             tables = sqlite_table_names(p)
@@ -367,7 +368,24 @@ def is_record_export(path, any_database: bool = False) -> str | None:
         head = C.head_text(p, 4096)
     except ClipsError:
         return None
-    return "json" if _looks_like_json_export(head) else None
+    return "json" if _looks_like_json_export(head) or (forced and _starts_as_json(head)) else None
+
+
+def _starts_as_json(head: str) -> bool:
+    return head.lstrip("\ufeff \t\r\n")[:1] in ("[", "{")
+
+
+def json_not_export(head: str) -> str | None:
+    """What to say of a file that starts as JSON (``head``: its first bytes as text) but is not the
+    app's JSON export (no format took it); None when it does not start as JSON."""
+    if not _starts_as_json(head):
+        return None
+    h = head.strip("\ufeff \t\r\n")
+    if h.startswith("[") and h[1:].strip() == "]":
+        return ("the JSON array is empty (no records): nothing was recorded or exported; record again, or "
+                "export again")
+    return ("a JSON file, but not Sensor Logger's JSON export (an array of records with \"sensor\" and "
+            "\"seconds_elapsed\" keys); export the recording as CSV (a folder or .zip), or pass --format NAME")
 
 
 def _looks_like_json_export(head: str) -> bool:
@@ -378,7 +396,7 @@ def _looks_like_json_export(head: str) -> bool:
 def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Recording:
     p = C.check_exists(path)
     sensors, meta = {}, {}
-    kind = is_record_export(p, any_database=True) if p.is_file() else None
+    kind = is_record_export(p, forced=True) if p.is_file() else None
     if p.is_file() and not C.looks_like_zip(p) and kind is None:
         # a single CSV of an export
         key = p.name.lower()
