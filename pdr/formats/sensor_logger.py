@@ -324,7 +324,16 @@ class _RecordExport:
         self._meta = singles.get("metadata")
         self.members = {f: t.label.rsplit("!", 1)[-1] for f, t in self._t.items() if f in FILES}
         if not self.members:
-            found = sorted({t.label.rsplit("!", 1)[-1] for t in tables.values()} | set(singles))
+            empty = sorted(t.label.rsplit("!", 1)[-1] for g, t in tables.items() if not len(t) and g + ".csv" in FILES)
+            if empty:  # an SQLite table without rows (a JSON group has a record at least)
+                raise FormatError(
+                    f"the export's table{'s' if len(empty) > 1 else ''} {', '.join(empty)} "
+                    f"{'hold' if len(empty) > 1 else 'holds'} no rows: the recording has no samples (stopped at once?); "
+                    "record again, or export again", path)
+            # the groups as the export names them (the Metadata record, a Location table...)
+            named = (records.sqlite_table_names(path) if sqlite
+                     else [o.get("sensor") for o in singles.values() if isinstance(o.get("sensor"), str)])
+            found = sorted({t.label.rsplit("!", 1)[-1] for t in tables.values()} | set(named))
             raise FormatError(
                 "no sensor this loader reads in the export (expected TotalAcceleration, Accelerometer, Gyroscope...; "
                 f"found {', '.join(found) if found else 'nothing'}); record with those sensors on, or export as zip",
