@@ -183,3 +183,13 @@ def test_cli_on_json_problems_is_one_error_line(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: {p}: ") and "JSON array is empty" in lines[0]
+
+
+@pytest.mark.parametrize("name", ["walk #2.sqlite", "run?1.sqlite", "50%.sqlite"])
+def test_sqlite_file_names_with_uri_characters(tmp_path, export_sqlite, name):
+    """The read-only open goes through a file: URI; a '#' or '?' in the name cut it (it read
+    'an SQLite database, but not a Sensor Logger export (tables: none)')."""
+    db = tmp_path / name
+    db.write_bytes(export_sqlite.read_bytes())
+    assert detect_format(db) == "sensor_logger"
+    assert len(load_recording(db).sensors[GYROSCOPE]) > 100

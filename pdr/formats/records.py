@@ -210,16 +210,35 @@ def looks_like_sqlite(path) -> bool:
         return False
 
 
+#: Seconds to wait for a database another program holds locked (sqlite3's default, 5 s, was waited
+#: at each of the three opens of one load).
+SQLITE_BUSY_TIMEOUT_S = 1.0
+
+
+def _connect(path) -> sqlite3.Connection:
+    """``path`` opened read-only.  The name goes in a ``file:`` URI percent-encoded (``Path.as_uri``):
+    a ``#`` or ``?`` in a file name (``walk #2.sqlite``) cut the URI there and opened another file."""
+    return sqlite3.connect(f"{Path(path).resolve().as_uri()}?mode=ro", uri=True, timeout=SQLITE_BUSY_TIMEOUT_S)
+
+
+def _sqlite_problem(e: sqlite3.Error, what: str) -> str:
+    text = str(e)
+    if "locked" in text.lower() or "busy" in text.lower():
+        return (f"cannot {what} the SQLite database: it is locked by another program (the app, a database "
+                "browser, a sync client?); close it and try again")
+    return f"cannot {what} the SQLite database ({text}); export again"
+
+
 def sqlite_table_names(path) -> list[str]:
-    """The tables of an SQLite database; a damaged one is a :class:`FormatError`."""
+    """The tables of an SQLite database; a damaged or locked one is a :class:`FormatError`."""
     try:
-        con = sqlite3.connect(f"file:{Path(path).resolve().as_posix()}?mode=ro", uri=True)
+        con = _connect(path)
     except sqlite3.Error as e:
-        raise FormatError(f"cannot open the SQLite database ({e}); export again", path) from None
+        raise FormatError(_sqlite_problem(e, "open"), path) from None
     try:
         rows = con.execute("SELECT name FROM sqlite_master WHERE type = 'table'").fetchall()
     except sqlite3.Error as e:
-        raise FormatError(f"cannot read the SQLite database ({e}); export again", path) from None
+        raise FormatError(_sqlite_problem(e, "read"), path) from None
     finally:
         con.close()
     return [r[0] for r in rows]
@@ -245,7 +264,10 @@ def sqlite_tables(path, wanted: Iterable[str]) -> tuple[dict[str, Table], dict[s
     names = sqlite_table_names(path)
     tables: dict[str, Table] = {}
     singles: dict[str, dict] = {}
-    con = sqlite3.connect(f"file:{Path(path).resolve().as_posix()}?mode=ro", uri=True)
+    try:
+        con = _connect(path)
+    except sqlite3.Error as e:
+        raise FormatError(_sqlite_problem(e, "open"), path) from None
     try:
         for name in names:
             quoted = '"' + name.replace('"', '""') + '"'
@@ -260,8 +282,7 @@ def sqlite_tables(path, wanted: Iterable[str]) -> tuple[dict[str, Table], dict[s
                     if row is not None:
                         singles[name.lower()] = {d[0]: v for d, v in zip(cur.description, row)}
             except (sqlite3.Error, pd.errors.DatabaseError) as e:
-                raise FormatError(f"cannot read table {name!r} of the SQLite database ({e}); export again",
-                                  path) from None
+                raise FormatError(_sqlite_problem(e, f"read table {name!r} of"), path) from None
     finally:
         con.close()
     return tables, singles
