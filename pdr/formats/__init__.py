@@ -129,6 +129,8 @@ def detect_format(path: str | os.PathLike) -> str:
         name = _detect_bundle(b)
         if name is None:
             files = [m for m in b.members if not m.rsplit("/", 1)[-1].startswith(".")]
+            if sensor_logger.zipped_record_export(p):  # the app's JSON / SQLite export, zipped
+                return sensor_logger.NAME
             if len(files) == 1:  # a file zipped for mailing or a cloud download: the loaders read files
                 raise FormatError(
                     f"this zip archive holds one file, {files[0]}, not a Sensor Logger or phyphox export; "

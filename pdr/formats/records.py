@@ -229,16 +229,18 @@ def _sqlite_problem(e: sqlite3.Error, what: str) -> str:
     return f"cannot {what} the SQLite database ({text}); export again"
 
 
-def sqlite_table_names(path) -> list[str]:
-    """The tables of an SQLite database; a damaged or locked one is a :class:`FormatError`."""
+def sqlite_table_names(path, label=None) -> list[str]:
+    """The tables of an SQLite database; a damaged or locked one is a :class:`FormatError` (about
+    ``label``, default ``path``)."""
+    label = path if label is None else label
     try:
         con = _connect(path)
     except sqlite3.Error as e:
-        raise FormatError(_sqlite_problem(e, "open"), path) from None
+        raise FormatError(_sqlite_problem(e, "open"), label) from None
     try:
         rows = con.execute("SELECT name FROM sqlite_master WHERE type = 'table'").fetchall()
     except sqlite3.Error as e:
-        raise FormatError(_sqlite_problem(e, "read"), path) from None
+        raise FormatError(_sqlite_problem(e, "read"), label) from None
     finally:
         con.close()
     return [r[0] for r in rows]
@@ -257,17 +259,19 @@ class _RowText:
         return ",".join(str(v) for v in self._df.iloc[int(k)].tolist())
 
 
-def sqlite_tables(path, wanted: Iterable[str]) -> tuple[dict[str, Table], dict[str, dict]]:
+def sqlite_tables(path, wanted: Iterable[str], label=None) -> tuple[dict[str, Table], dict[str, dict]]:
     """The tables ``wanted`` (case-insensitive) of an SQLite database as :class:`Table`, rows labelled
-    ``f"{path}!{table}"``; and the first row of every other table as a dict (e.g. ``Metadata``)."""
+    ``f"{label}!{table}"`` (``label`` default ``path``: another for a database extracted from a zip);
+    and the first row of every other table as a dict (e.g. ``Metadata``)."""
+    label = path if label is None else label
     want = {w.lower() for w in wanted}
-    names = sqlite_table_names(path)
+    names = sqlite_table_names(path, label)
     tables: dict[str, Table] = {}
     singles: dict[str, dict] = {}
     try:
         con = _connect(path)
     except sqlite3.Error as e:
-        raise FormatError(_sqlite_problem(e, "open"), path) from None
+        raise FormatError(_sqlite_problem(e, "open"), label) from None
     try:
         for name in names:
             quoted = '"' + name.replace('"', '""') + '"'
@@ -275,14 +279,14 @@ def sqlite_tables(path, wanted: Iterable[str]) -> tuple[dict[str, Table], dict[s
                 if name.lower() in want:
                     raw = pd.read_sql_query(f"SELECT * FROM {quoted}", con)
                     cols = {c: pd.to_numeric(raw[c], errors="coerce").to_numpy(np.float64) for c in raw.columns}
-                    tables[name.lower()] = _table(cols, _RowText(raw), f"{path}!{name}")
+                    tables[name.lower()] = _table(cols, _RowText(raw), f"{label}!{name}")
                 else:
                     cur = con.execute(f"SELECT * FROM {quoted} LIMIT 1")
                     row = cur.fetchone()
                     if row is not None:
                         singles[name.lower()] = {d[0]: v for d, v in zip(cur.description, row)}
             except (sqlite3.Error, pd.errors.DatabaseError) as e:
-                raise FormatError(_sqlite_problem(e, f"read table {name!r} of"), path) from None
+                raise FormatError(_sqlite_problem(e, f"read table {name!r} of"), label) from None
     finally:
         con.close()
     return tables, singles

@@ -33,7 +33,9 @@ One-file exports (:mod:`pdr.formats.records`): the JSON export is an array of re
 a ``sensor`` (the CSV file's stem: ``TotalAcceleration``, ``Orientation``...) and the CSV's columns
 as strings, and a last ``Metadata`` record with Metadata.csv's fields; the SQLite export a table
 per sensor.  Both are read as the CSVs are (columns by name, the same row checks), and their rows
-are named ``export.json!Gyroscope:5`` (the 5th Gyroscope record).  ``meta["export"]`` says which.
+are named ``export.json!Gyroscope:5`` (the 5th Gyroscope record).  ``meta["export"]`` says which.  A
+zip archive holding just that one file (zipped for mailing, or by a cloud download) reads as the
+file, its rows named ``mail.zip!export.json!Gyroscope:5``.
 
 GPS as (noisy) ground truth.  ``Location.csv`` (``time``, ``latitude``, ``longitude``,
 ``horizontalAccuracy`` m, ``altitude``, ``speed``, ``bearing`` ...; by name) is counted in
@@ -52,6 +54,10 @@ carries no sensor).
 """
 
 from __future__ import annotations
+
+import zipfile
+import zlib
+from pathlib import Path
 
 import numpy as np
 
@@ -311,14 +317,31 @@ class _RecordExport:
     named as the CSV file's stem (``TotalAcceleration``, ``Orientation``...), plus a ``Metadata``
     record / table."""
 
-    def __init__(self, path, sqlite: bool):
+    def __init__(self, path, sqlite: bool, member: str | None = None):
+        """``member``: the export is that file of the zip archive ``path`` (:func:`zipped_record_export`)."""
         from . import records
 
         self.path = path
         groups = [f[:-4] for f in FILES] + ["location"]
-        if sqlite:
+        names = None
+        if member is not None:
+            b = C.Bundle(path)
+            label = b.label(member)
+            if sqlite:  # sqlite3 reads files: the member is extracted to a temporary one
+                import tempfile
+
+                with tempfile.TemporaryDirectory(prefix="clips-sl-") as tmp:
+                    db = Path(tmp) / "export.sqlite"
+                    db.write_bytes(b.read_bytes(member))
+                    tables, singles = records.sqlite_tables(db, groups, label)
+                    names = records.sqlite_table_names(db, label)
+            else:
+                tables, singles, _ = records.json_record_tables(b.read_text(member), label, groups)
+        elif sqlite:
+            label = path
             tables, singles = records.sqlite_tables(path, groups)
         else:
+            label = path
             tables, singles, _ = records.json_record_tables(C.read_text(path), path, groups)
         self._t = {g + ".csv": t for g, t in tables.items() if len(t)}
         self._meta = singles.get("metadata")
@@ -329,15 +352,15 @@ class _RecordExport:
                 raise FormatError(
                     f"the export's table{'s' if len(empty) > 1 else ''} {', '.join(empty)} "
                     f"{'hold' if len(empty) > 1 else 'holds'} no rows: the recording has no samples (stopped at once?); "
-                    "record again, or export again", path)
+                    "record again, or export again", label)
             # the groups as the export names them (the Metadata record, a Location table...)
-            named = (records.sqlite_table_names(path) if sqlite
+            named = ((names if names is not None else records.sqlite_table_names(path)) if sqlite
                      else [o.get("sensor") for o in singles.values() if isinstance(o.get("sensor"), str)])
             found = sorted({t.label.rsplit("!", 1)[-1] for t in tables.values()} | set(named))
             raise FormatError(
                 "no sensor this loader reads in the export (expected TotalAcceleration, Accelerometer, Gyroscope...; "
                 f"found {', '.join(found) if found else 'nothing'}); record with those sensors on, or export as zip",
-                path,
+                label,
             )
 
     def table(self, fname: str) -> C.Table:
@@ -380,6 +403,28 @@ def is_record_export(path, forced: bool = False) -> str | None:
     return "json" if _looks_like_json_export(head) or (forced and _starts_as_json(head)) else None
 
 
+def zipped_record_export(path) -> tuple[str, str] | None:
+    """``(member, "json" | "sqlite")`` when the zip archive ``path`` holds one file (hidden files and
+    ``__MACOSX`` aside) and it is the app's JSON or SQLite export (zipped for mailing, or by a cloud
+    download), else None."""
+    from .records import SQLITE_MAGIC
+
+    try:
+        b = C.Bundle(path)
+        files = [m for m in b.members if not m.rsplit("/", 1)[-1].startswith(".")]
+        if len(files) != 1:
+            return None
+        m = files[0]
+        with b._zip.open(m) as fh:  # the head only: the member may be hundreds of MB
+            data = fh.read(4096)
+    except (ClipsError, RuntimeError, NotImplementedError, OSError, EOFError, zipfile.BadZipFile, zlib.error):
+        return None  # an encrypted or damaged member: the CSV path reports it
+    if data[:16] == SQLITE_MAGIC:
+        return m, "sqlite"
+    text = C.decode_text(C.whole_characters(data[:4096]), errors="replace")
+    return (m, "json") if _looks_like_json_export(text) else None
+
+
 def _starts_as_json(head: str) -> bool:
     return head.lstrip("\ufeff \t\r\n")[:1] in ("[", "{")
 
@@ -420,7 +465,12 @@ def load(path, *, gps_max_accuracy_m: float = GPS_MAX_ACCURACY_M, **_opts) -> Re
         if s is not None:
             sensors[sensor] = s
         return Recording(sensors, format=NAME, source=str(p), meta={"files": p.name})
-    export = _RecordExport(p, sqlite=kind == "sqlite") if kind else _CsvExport(p)
+    zipped = zipped_record_export(p) if kind is None and C.looks_like_zip(p) else None
+    if zipped:
+        export = _RecordExport(p, sqlite=zipped[1] == "sqlite", member=zipped[0])
+        kind = zipped[1]
+    else:
+        export = _RecordExport(p, sqlite=kind == "sqlite") if kind else _CsvExport(p)
     found = []
     members = export.members
     # the step sensor's file is required (a damaged one is an error); any other damaged file is skipped
