@@ -193,3 +193,22 @@ def test_sqlite_file_names_with_uri_characters(tmp_path, export_sqlite, name):
     db.write_bytes(export_sqlite.read_bytes())
     assert detect_format(db) == "sensor_logger"
     assert len(load_recording(db).sensors[GYROSCOPE]) > 100
+
+
+def test_a_key_the_groups_first_record_lacks_is_still_a_column(tmp_path, export_json):
+    """The columns were the first record's keys: a first TotalAcceleration record without 'x'
+    (a hand-merged or edited file) dropped x from all of them, 'missing accelerometer column(s) x'."""
+    recs = json.loads(export_json.read_text())
+    del recs[0]["x"]
+    loc = [{"sensor": "Location", "time": str(int(recs[1]["time"]) + k * 10**9), "seconds_elapsed": str(k),
+            "latitude": "47", "longitude": str(8 + k * 1e-5)} for k in range(6)]
+    for r in loc[2:]:
+        r["horizontalAccuracy"] = "50"  # the accuracy appears with the third fix: those coarse ones are dropped
+    p = tmp_path / "e.json"
+    p.write_text(json.dumps(recs[:-1] + loc + recs[-1:]))
+    with pytest.warns(UserWarning, match=r"skipped 1 bad accelerometer row"):
+        rec = load_recording(p)
+    ref = load_recording(export_json)
+    np.testing.assert_array_equal(rec.sensors[ACCELEROMETER].values, ref.sensors[ACCELEROMETER].values[1:])
+    assert len(rec.truth.waypoints_t_s) == 2  # the 4 fixes worse than 10 m dropped (all 6 were kept)
+

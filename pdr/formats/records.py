@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import re
 import sqlite3
+from array import array
 from pathlib import Path
 from typing import Iterable, Mapping
 
@@ -78,35 +79,53 @@ def _numbers(values: np.ndarray) -> np.ndarray:
 
 
 class _Group:
-    """One group's records while the JSON is read: rows as tuples in the first object's key order,
-    turned into float64 columns every :data:`_CHUNK_ROWS` rows."""
+    """One group's records while the JSON is read: rows as tuples in the group's key order (the
+    first object's, then any key a later object brings, appended: its column is NaN before), turned
+    into float64 columns every :data:`_CHUNK_ROWS` rows.  The records' spans in the text are kept
+    in an ``array('q')`` (16 bytes a record; a list of tuples took 120, 260 MB for an hour at 100 Hz)."""
 
     def __init__(self, name: str, keys: tuple, group_key: str):
         self.name = name
-        self.keys = keys
-        self.cols = [j for j, k in enumerate(keys) if k != group_key]
+        self.keys = tuple(keys)
+        self._known = set(self.keys)
+        self.group_key = group_key
+        self.cols = [j for j, k in enumerate(self.keys) if k != group_key]
         self.rows: list[tuple] = []
         self.chunks: list[np.ndarray] = []
-        self.spans: list[tuple[int, int]] = []
+        self.spans = array("q")
 
     def add(self, obj: dict, span: tuple[int, int]) -> None:
-        self.rows.append(tuple(obj.values()) if tuple(obj) == self.keys else tuple(obj.get(k) for k in self.keys))
-        self.spans.append(span)
+        if tuple(obj) == self.keys:
+            self.rows.append(tuple(obj.values()))
+        else:
+            new = [k for k in obj if k not in self._known]
+            if new:  # a key the group's first records lack: a new column, NaN in the rows before
+                self.flush()
+                self.keys += tuple(new)
+                self._known.update(new)
+                self.cols = [j for j, k in enumerate(self.keys) if k != self.group_key]
+            self.rows.append(tuple(obj.get(k) for k in self.keys))
+        self.spans.extend(span)
         if len(self.rows) >= _CHUNK_ROWS:
             self.flush()
 
     def flush(self) -> None:
         if self.rows:
-            arr = np.empty((len(self.rows), len(self.keys)), dtype=object)
-            arr[:] = self.rows
-            self.chunks.append(np.column_stack([_numbers(arr[:, j]) for j in self.cols]) if self.cols
-                               else np.zeros((len(self.rows), 0)))
+            rows = self.rows
+            self.chunks.append(np.column_stack([_numbers([r[j] for r in rows]) for j in self.cols]) if self.cols
+                               else np.zeros((len(rows), 0)))
             self.rows = []
 
     def columns(self) -> dict[str, np.ndarray]:
         self.flush()
-        vals = np.concatenate(self.chunks) if self.chunks else np.zeros((0, len(self.cols)))
+        width = len(self.cols)
+        chunks = [c if c.shape[1] == width else np.hstack([c, np.full((len(c), width - c.shape[1]), np.nan)])
+                  for c in self.chunks]
+        vals = np.concatenate(chunks) if chunks else np.zeros((0, width))
         return {self.keys[j]: vals[:, k] for k, j in enumerate(self.cols)}
+
+    def span_array(self) -> np.ndarray:
+        return np.frombuffer(self.spans, dtype=np.int64).reshape(-1, 2) if len(self.spans) else np.zeros((0, 2), np.int64)
 
 
 def json_record_tables(text: str, label, wanted: Iterable[str], group_key: str = "sensor"
@@ -195,7 +214,7 @@ def json_record_tables(text: str, label, wanted: Iterable[str], group_key: str =
         i = end
     if not counts:
         raise FormatError(f"no JSON object with a {group_key!r} key; this is not a Sensor Logger JSON export", label)
-    tables = {gl: _table(grp.columns(), _RecordText(text, np.asarray(grp.spans, dtype=np.int64), group_key), f"{label}!{grp.name}")
+    tables = {gl: _table(grp.columns(), _RecordText(text, grp.span_array(), group_key), f"{label}!{grp.name}")
               for gl, grp in groups.items()}
     return tables, singles, counts
 
