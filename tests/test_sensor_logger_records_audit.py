@@ -59,6 +59,8 @@ def test_json_given_as_sensor_logger_is_never_called_a_csv(tmp_path, text, what)
 
 @pytest.mark.parametrize("text, what", [
     ("[]", r"JSON array is empty"),
+    ("[", r"ends before its first record"),
+    ('[{"sensor":"TotalAcceleration","time":"1699999999', r"ends before its first record"),
     ('[{"sensor": "temp", "value": 21.5}]', r"a JSON file, but not Sensor Logger's JSON export"),
     ('{"readings": [1, 2, 3]}', r"a JSON file, but not Sensor Logger's JSON export"),
 ])

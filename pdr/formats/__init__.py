@@ -152,8 +152,9 @@ def detect_format(path: str | os.PathLike) -> str:
                           f"one of: {_known()}", p)
     head = C.head_text(p)
     name = _detect_text(head)
-    if name is None and sensor_logger.json_not_export(head):
-        raise FormatError(sensor_logger.json_not_export(head), p)
+    json_problem = sensor_logger.json_not_export(head, whole=p.stat().st_size < 65536) if name is None else None
+    if json_problem:
+        raise FormatError(json_problem, p)
     if name is None:
         raise FormatError(
             "cannot tell the format of this file (no known header or record type); "

@@ -429,15 +429,19 @@ def _starts_as_json(head: str) -> bool:
     return head.lstrip("\ufeff \t\r\n")[:1] in ("[", "{")
 
 
-def json_not_export(head: str) -> str | None:
-    """What to say of a file that starts as JSON (``head``: its first bytes as text) but is not the
-    app's JSON export (no format took it); None when it does not start as JSON."""
+def json_not_export(head: str, whole: bool = False) -> str | None:
+    """What to say of a file that starts as JSON (``head``: its first bytes as text, ``whole``: all
+    of it) but is not the app's JSON export (no format took it); None when it does not start as JSON."""
     if not _starts_as_json(head):
         return None
     h = head.strip("\ufeff \t\r\n")
     if h.startswith("[") and h[1:].strip() == "]":
         return ("the JSON array is empty (no records): nothing was recorded or exported; record again, or "
                 "export again")
+    if whole and h.startswith("[") and not h.endswith("]") and (h == "[" or '"sensor"' in h):
+        from .records import _CUT_BEFORE_FIRST
+
+        return _CUT_BEFORE_FIRST
     return ("a JSON file, but not Sensor Logger's JSON export (an array of records with \"sensor\" and "
             "\"seconds_elapsed\" keys); export the recording as CSV (a folder or .zip), or pass --format NAME")
 
