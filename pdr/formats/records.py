@@ -125,7 +125,9 @@ class _Group:
         return {self.keys[j]: vals[:, k] for k, j in enumerate(self.cols)}
 
     def span_array(self) -> np.ndarray:
-        return np.frombuffer(self.spans, dtype=np.int64).reshape(-1, 2) if len(self.spans) else np.zeros((0, 2), np.int64)
+        if not len(self.spans):
+            return np.zeros((0, 2), np.int64)
+        return np.frombuffer(self.spans, dtype=np.int64).reshape(-1, 2)
 
 
 def json_record_tables(text: str, label, wanted: Iterable[str], group_key: str = "sensor"

@@ -351,8 +351,8 @@ class _RecordExport:
             if empty:  # an SQLite table without rows (a JSON group has a record at least)
                 raise FormatError(
                     f"the export's table{'s' if len(empty) > 1 else ''} {', '.join(empty)} "
-                    f"{'hold' if len(empty) > 1 else 'holds'} no rows: the recording has no samples (stopped at once?); "
-                    "record again, or export again", label)
+                    f"{'hold' if len(empty) > 1 else 'holds'} no rows: the recording has no samples "
+                    "(stopped at once?); record again, or export again", label)
             # the groups as the export names them (the Metadata record, a Location table...)
             named = ((names if names is not None else records.sqlite_table_names(path)) if sqlite
                      else [o.get("sensor") for o in singles.values() if isinstance(o.get("sensor"), str)])
