@@ -268,16 +268,27 @@ def sqlite_table_names(path, label=None) -> list[str]:
 
 
 class _RowText:
-    """``lines`` of an SQLite table: item ``k`` is row ``k + 1``'s values joined by commas."""
+    """``lines`` of an SQLite table: item ``k`` is row ``k + 1``'s values joined by commas.  Only the
+    rows holding a value that is not a number (what the bad-row check quotes) keep their own text;
+    the others are written from their numbers (an hour's table would otherwise keep ~1 GB of text)."""
 
-    def __init__(self, df: pd.DataFrame):
-        self._df = df
+    def __init__(self, raw: pd.DataFrame, cols: dict[str, np.ndarray]):
+        self._cols = list(cols.values())
+        self._n = len(raw)
+        odd = np.zeros(self._n, dtype=bool)
+        for c in self._cols:
+            odd |= ~np.isfinite(c)
+        self._text = {int(k): ",".join("" if v is None else str(v) for v in raw.iloc[int(k)].tolist())
+                      for k in np.flatnonzero(odd)}
 
     def __len__(self) -> int:
-        return len(self._df)
+        return self._n
 
     def __getitem__(self, k: int) -> str:
-        return ",".join(str(v) for v in self._df.iloc[int(k)].tolist())
+        k = int(k)
+        if k in self._text:
+            return self._text[k]
+        return ",".join(f"{c[k]:.17g}" for c in self._cols)
 
 
 def sqlite_tables(path, wanted: Iterable[str], label=None) -> tuple[dict[str, Table], dict[str, dict]]:
@@ -300,7 +311,8 @@ def sqlite_tables(path, wanted: Iterable[str], label=None) -> tuple[dict[str, Ta
                 if name.lower() in want:
                     raw = pd.read_sql_query(f"SELECT * FROM {quoted}", con)
                     cols = {c: pd.to_numeric(raw[c], errors="coerce").to_numpy(np.float64) for c in raw.columns}
-                    tables[name.lower()] = _table(cols, _RowText(raw), f"{label}!{name}")
+                    tables[name.lower()] = _table(cols, _RowText(raw, cols), f"{label}!{name}")
+                    del raw
                 else:
                     cur = con.execute(f"SELECT * FROM {quoted} LIMIT 1")
                     row = cur.fetchone()
