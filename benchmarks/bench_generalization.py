@@ -17,14 +17,15 @@ with :func:`pdr.formats.load_recording` (format auto-detected) and measures
 ``--shake-s S`` appends S seconds of the phone shaken in the hand (no steps) to every walk: the
 phone handling that separates a step counter from a peak counter.
 
-The default design crosses every format with every placement (40 cases), cycling sample rates
+The default design crosses every format (the eight writers, and Sensor Logger's one-file JSON and
+SQLite exports) with every placement (50 cases), cycling sample rates
 25–200 Hz, speeds 0.9–1.7 m/s and two walkers; ``--full`` runs the whole grid
-(formats × rates × placements × speeds, 480 cases).
+(formats × rates × placements × speeds, 600 cases).
 
 Usage::
 
-    python benchmarks/bench_generalization.py            # 40 cases, ~30 s
-    python benchmarks/bench_generalization.py --full     # 480 cases
+    python benchmarks/bench_generalization.py            # 50 cases, ~40 s
+    python benchmarks/bench_generalization.py --full     # 600 cases
     python benchmarks/bench_generalization.py --shake-s 10  # + 10 s of phone shaking after each walk
     python benchmarks/bench_generalization.py --clean --formats ilc,csv --seed 3
 """
@@ -52,7 +53,9 @@ from pdr.steps import detect_steps_in
 from pdr.stride import fit_profile
 from pdr.synth import PLACEMENTS, synthesize_shaking, synthesize_walk
 
-FORMATS = tuple(W.WRITERS)
+# every writer, and Sensor Logger's one-file exports as formats of their own (the same loader, another container)
+ONE_FILE = ("sensor_logger.json", "sensor_logger.sqlite")
+FORMATS = tuple(W.WRITERS) + ONE_FILE
 RATES_HZ = (25.0, 50.0, 100.0, 200.0)
 SPEEDS_MPS = (0.9, 1.3, 1.7)
 
@@ -89,7 +92,7 @@ def corridor_route(rng: np.random.Generator, length_m: float = 110.0) -> np.ndar
 
 
 def name_for(fmt: str) -> str:
-    return W.DEFAULT_NAMES[fmt]
+    return fmt if fmt in ONE_FILE else W.DEFAULT_NAMES[fmt]
 
 
 def with_shaking(rec: Recording, shake_s: float, fs_hz: float, seed: int) -> Recording:
@@ -116,14 +119,15 @@ def run_case(fmt, fs_hz, placement, speed, walker, seed, mess, work: Path, shake
                         t0_s=1.75e9 + 1000.0 * seed, pause_s=3.0, accel_noise_mps2=0.1, rhythm_variability=0.03)
     rec_in = w.recording if shake_s <= 0 else with_shaking(w.recording, shake_s, fs_hz, seed)
     path = work / f"{seed}_{name_for(fmt)}"
-    W.write_recording(rec_in, path, fmt, mess=mess)
+    loader = fmt.split(".")[0]  # a one-file export is written (by its suffix) and read by the app's loader
+    W.write_recording(rec_in, path, loader, mess=mess)
     row = {"format": fmt, "fs_hz": fs_hz, "placement": placement, "speed": speed, "walker": walker,
            "true_steps": w.step_count, "distance_m": w.distance_m}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         detected = detect_format(path)
         rec = load_recording(path)
-        row["detected_ok"] = detected == fmt
+        row["detected_ok"] = detected == loader
         row["ours"] = detect_steps_in(rec).count
         acc = rec.specific_force()
         row["base"] = baseline_lowpass_peaks(acc.t_s, acc.values)
@@ -146,7 +150,7 @@ def _pct(x):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--full", action="store_true", help="the whole grid (480 cases)")
+    ap.add_argument("--full", action="store_true", help="the whole grid (600 cases)")
     ap.add_argument("--clean", action="store_true", help="no timestamp mess in the files")
     ap.add_argument("--formats", default=",".join(FORMATS), help="comma-separated subset of formats")
     ap.add_argument("--seed", type=int, default=0, help="first seed (routes, noise)")
@@ -167,7 +171,7 @@ def main(argv=None) -> int:
     mess = None if args.clean else MESS
     rows = []
     t_start = time.perf_counter()
-    hdr = (f"{'format':<16}{'fs':>5} {'placement':<9}{'v m/s':>6} {'walker':<8}{'true':>5}{'ours':>6}{'acc%':>7}"
+    hdr = (f"{'format':<21}{'fs':>5} {'placement':<9}{'v m/s':>6} {'walker':<8}{'true':>5}{'ours':>6}{'acc%':>7}"
            f"{'base':>6}{'acc%':>7}{'dist m':>8}{'prof%':>8}{'stat%':>8}")
     print(hdr)
     print("-" * len(hdr))
@@ -181,7 +185,7 @@ def main(argv=None) -> int:
             r["e_stat"] = None if r["d_static"] is None else r["d_static"] / r["distance_m"] - 1
             rows.append(r)
             flag = "" if r["detected_ok"] else "  DETECTED WRONG FORMAT"
-            print(f"{fmt:<16}{fs:>5.0f} {pl:<9}{sp:>6.1f} {r['walker']:<8}{r['true_steps']:>5}{r['ours']:>6}"
+            print(f"{fmt:<21}{fs:>5.0f} {pl:<9}{sp:>6.1f} {r['walker']:<8}{r['true_steps']:>5}{r['ours']:>6}"
                   f"{100 * r['acc_ours']:>7.1f}{r['base']:>6}{100 * r['acc_base']:>7.1f}{r['distance_m']:>8.1f}"
                   f"{_pct(r['e_prof']):>8}{_pct(r['e_stat']):>8}{flag}", flush=True)
     el = time.perf_counter() - t_start
@@ -198,7 +202,7 @@ def main(argv=None) -> int:
         b = [r["acc_base"] for r in rr]
         p = [abs(r["e_prof"]) for r in rr if r["e_prof"] is not None]
         s = [abs(r["e_stat"]) for r in rr if r["e_stat"] is not None]
-        print(f"  {fmt:<16} ours {100 * np.mean(o):5.1f}/{100 * np.min(o):5.1f}  base {100 * np.mean(b):5.1f}/"
+        print(f"  {fmt:<21} ours {100 * np.mean(o):5.1f}/{100 * np.min(o):5.1f}  base {100 * np.mean(b):5.1f}/"
               f"{100 * np.min(b):5.1f}  dist {100 * np.median(p) if p else float('nan'):4.1f}% / "
               f"{100 * np.median(s) if s else float('nan'):4.1f}%")
     print(
