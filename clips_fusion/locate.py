@@ -48,6 +48,8 @@ EVENT_ROUND = 1
 ENGINES = ("auto", "clips", "joint")
 #: ``engine="auto"`` runs the joint engine for teams of at most this many members
 AUTO_JOINT_MAX_MEMBERS = 12
+#: ``LocateSettings.compass_check``: refit every track at every rotation after the job (correct it / warn / not)
+COMPASS_CHECKS = ("correct", "warn", "off")
 #: the final error is taken at the last estimate with truth when it is at most this much older, s
 FINAL_TRUTH_GAP_S = 2.0
 
@@ -182,8 +184,14 @@ class LocateSettings:
     between_events: bool = True
     engine_options: Mapping = field(default_factory=dict)
     fit_radios: bool = False
+    compass_check: str = "correct"
+    compass_turns: int = 2
 
     def __post_init__(self):
+        if self.compass_check not in COMPASS_CHECKS:
+            raise ValueError(f"compass_check = {self.compass_check!r}; allowed: {', '.join(COMPASS_CHECKS)}")
+        if int(self.compass_turns) != self.compass_turns or not 0 <= self.compass_turns <= 5:
+            raise ValueError(f"compass_turns = {self.compass_turns!r} must be an integer in [0, 5]")
         if self.round_s is not None and not (math.isfinite(self.round_s) and 0 < self.round_s <= 600):
             raise ValueError(f"round_s = {self.round_s!r} must be in (0, 600] seconds (as in scenario.toml)")
         if self.alpha_db is not None and not (math.isfinite(self.alpha_db) and 0 < self.alpha_db <= 60):
@@ -310,6 +318,7 @@ class LocateResult:
     smoothed: Mapping[str, object] = field(default_factory=dict)  # member -> clips_fusion.joint.SmoothedTrack
     radio: RadioOffsets | None = None  # with truth: the phones' radio offsets the beacons show (radio_offsets_from_truth)
     radio_fitted: RadioOffsets | None = None  # LocateSettings.fit_radios: the offsets of the first pass's smoothed tracks
+    compass_turned_deg: Mapping[str, float] = field(default_factory=dict)  # compass_check "correct": member -> δ its track was turned by
 
 
 # ----------------------------------------------------------------------------- engine edge
@@ -930,6 +939,7 @@ def run_locate(
             scenario, progress=lambda name, k, n: say("pdr", (name, k, n)),
             map_entry=settings.use_entry_points and settings.map_match_entry)
     timings["pdr_s"] = time.perf_counter() - t0
+    raw_displacements = displacements
     displacements = {m: inflate_dr_covariance(ds, settings.heading_sigma_deg, settings.stride_sigma_frac)
                      for m, ds in displacements.items()}
     t0 = time.perf_counter()
@@ -995,6 +1005,48 @@ def run_locate(
              f"on is at the edge of the {min(grid):g}..{max(grid):g} deg it searches, so the phone's compass may be rotated "
              "further and the fix may be wrong; check how the phone was carried, or widen the search (--joint-option "
              "heading_offsets_deg=[-90,-60,-30,0,30,60,90])", spec.toml_path)
+    if chosen == "joint" and settings.use_rss and settings.compass_check != "off" and res.smoothed:
+        t0 = time.perf_counter()
+        flagged = rotated_compasses(engine.params, scenario.floorplan, rssmap, displacements, paths, rounds, res.smoothed)
+        timings["compass_check_s"] = time.perf_counter() - t0
+        if flagged and settings.compass_check == "correct" and settings.compass_turns > 0:
+            from pdr.errors import warn
+
+            from .compass import rotate_xy, rotated_displacements
+
+            m, f = next(iter(flagged.items()))  # the largest margin: the others may only be held against it
+            others = [n for n in flagged if n != m]
+            warn(f"{m} ({f.best_out_deg:+.0f} deg, {f.margin_nats:.0f} nats): the dead-reckoned track fits the floor plan "
+                 "and the team mates' beacons far better turned by that angle (clockwise) than by any compass offset the "
+                 "joint engine searches, so the phone's compass reads about that much off (a phone carried sideways, a "
+                 "magnetised phone); the team is located again with that track turned" +
+                 (f" ({', '.join(others)} fit a turn too, perhaps only against it: checked again then)" if others else "") +
+                 "; check how the phone was carried", spec.toml_path)
+            turned = dict(raw_displacements)
+            turned[m] = rotated_displacements(raw_displacements[m], f.best_out_deg)
+            turned_paths = None
+            if paths is not None:
+                turned_paths = dict(paths)
+                if m in turned_paths:
+                    p = turned_paths[m]
+                    turned_paths[m] = WalkedPath(p.t_s, rotate_xy(p.xy_m, f.best_out_deg), p.max_step_s)
+            again = run_locate(scenario, replace(settings, compass_turns=settings.compass_turns - 1), progress=progress,
+                               displacements=turned, paths=turned_paths, rssmap=rssmap)
+            total = dict(again.compass_turned_deg)
+            total[m] = float((total.get(m, 0.0) + f.best_out_deg + 180.0) % 360.0 - 180.0)
+            timings["compass_pass_s"] = again.timings_s.get("team_s", 0.0) + again.timings_s.get("compass_pass_s", 0.0)
+            return replace(again, timings_s=MappingProxyType({**again.timings_s, **timings}),
+                           compass_turned_deg=MappingProxyType(total))
+        if flagged:
+            from pdr.errors import warn
+
+            warn(f"{', '.join(f'{m} ({f.best_out_deg:+.0f} deg, {f.margin_nats:.0f} nats)' for m, f in flagged.items())}: the "
+                 "dead-reckoned track fits the floor plan and the team mates' beacons far better turned by that angle "
+                 "(clockwise) than by any compass offset the joint engine searches, so the phone's compass is rotated "
+                 "beyond the search (or the team mates it was scored against are placed wrongly) and the fix is not "
+                 "trusted: reported not converged; check how the phone was carried, or widen the search "
+                 "(--joint-option heading_offsets_deg=[-90,-60,-30,0,30,60,90])", spec.toml_path)
+            res = not_converged(res, flagged, scenario.truth)
     if settings.fit_radios and settings.use_rss:
         fitted = radio_offsets_at(scenario, rssmap, smoothed_positions(res.smoothed))
         if fitted is not None:
@@ -1040,7 +1092,8 @@ def compass_offsets_at_the_edge(engine) -> dict[str, float]:
     their hypotheses at the end) lies within :data:`EDGE_OFFSET_MARGIN_DEG` of the largest
     ``heading_offsets_deg`` or beyond it: a phone rotated further than the engine searches fits no
     hypothesis, and the engine settles on the nearest (audit: a 90° offset converged 18 m off).
-    Empty for the paper's engine."""
+    It catches a 45° phone; one rotated further often settles inside the grid, which
+    :func:`rotated_compasses` (``LocateSettings.compass_check``) looks for.  Empty for the paper's engine."""
     members = getattr(engine, "members", None)
     params = getattr(engine, "params", None)
     grid = getattr(params, "heading_offsets_deg", None)
@@ -1059,6 +1112,40 @@ def compass_offsets_at_the_edge(engine) -> dict[str, float]:
         if abs(d) >= edge:
             out[name] = d
     return out
+
+
+def rotated_compasses(joint_params, floorplan, rssmap, displacements, paths, rounds, smoothed) -> dict:
+    """The members of a joint engine run with ``joint_params`` (:class:`clips_fusion.joint.JointParams`)
+    whose dead-reckoned track fits far better turned by a large angle than by any offset of its
+    ``heading_offsets_deg`` (:func:`clips_fusion.compass.compass_rotations`, with the engine's σ, ε and
+    ε_w; team mates held at their smoothed positions where tight, :func:`smoothed_positions`): member ->
+    :class:`clips_fusion.compass.RotationFit`.  A large rotation starts 30° beyond the grid's edge, at
+    60° or more (none is searched for when that passes 180°)."""
+    from .compass import RotationParams, compass_rotations
+
+    grid = getattr(joint_params, "heading_offsets_deg", None) or (0.0,)
+    gmax = max(abs(float(g)) for g in grid)
+    if gmax + 30.0 > 180.0:
+        return {}
+    params = RotationParams(grid_max_deg=gmax, min_rotation_deg=max(60.0, gmax + 30.0),
+                            sigma_db=getattr(joint_params, "sigma_db", 6.0), outlier=getattr(joint_params, "outlier", 0.05),
+                            wall_likelihood=getattr(joint_params, "wall_likelihood", 0.3))
+    flagged, _ = compass_rotations(floorplan, rssmap.column, displacements, paths or {}, rounds,
+                                   smoothed_positions(smoothed), params)
+    return flagged
+
+
+def not_converged(res: LocateResult, members, truth: TruthLog | None) -> LocateResult:
+    """``res`` with ``members``' timelines and summaries marked not converged at any row (a fix the
+    job found wrong after the fact)."""
+    timelines = dict(res.timelines)
+    summaries = dict(res.summaries)
+    for m in members:
+        tl = replace(timelines[m], converged=np.zeros(len(timelines[m]), dtype=bool))
+        timelines[m] = tl
+        old = summaries[m]
+        summaries[m] = summarize_member(tl, truth, old.distance_walked_m, res.smoothed.get(m))
+    return replace(res, timelines=MappingProxyType(timelines), summaries=MappingProxyType(summaries))
 
 
 FIT_RADIOS_MAX_SPREAD_M = 3.0  # fit_radios: smoothed positions used only where the hypotheses agree this well
@@ -1262,6 +1349,8 @@ def summary_json(result: LocateResult, scenario_name: str = "") -> dict:
         "members": [result.summaries[m].to_json() for m in result.members],
         **({"radio_offsets_from_truth": radio_json(result.radio)} if result.radio is not None else {}),
         **({"radio_offsets_fitted": radio_json(result.radio_fitted)} if result.radio_fitted is not None else {}),
+        **({"compass_turned_deg": {m: round(float(d), 1) for m, d in result.compass_turned_deg.items()}}
+           if result.compass_turned_deg else {}),
     }
 
 

@@ -107,6 +107,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fit-radios", action="store_true",
                         help="phones of mixed models, not calibrated: fit each phone's transmit / receive offset at "
                              "the team's smoothed positions, then run the job again with them (joint engine)")
+    parser.add_argument("--compass-check", choices=("correct", "warn", "off"), default="correct",
+                        help="joint engine: after the job, refit every member's track at every rotation against the team "
+                             "mates' smoothed positions; a phone whose compass reads 60 deg or more off (carried sideways, "
+                             "magnetised) is warned of and, with correct (default), its track is turned back and the team "
+                             "located again; warn: it is reported not converged; off: no check")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures (faster)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -215,6 +220,10 @@ def format_summary(result, out_dir: Path, truth: bool) -> str:
     if fitted is not None:
         lines.append(f"radios (fitted at the smoothed positions, --fit-radios): {format_phones(fitted, result.members)}; the positions "
                      "are the second pass's, with them (summary.json: radio_offsets_fitted)")
+    turned = getattr(result, "compass_turned_deg", None) or {}
+    if turned:
+        lines.append("compass rotated beyond the search (--compass-check): " + ", ".join(
+            f"{m}'s track turned {d:+.0f} deg" for m, d in turned.items()) + "; the positions are the pass with them turned")
     if radio is not None:
         lines.append(format_radio(radio, result.members))
     from clips_fusion.plots_locate import candidates_files
@@ -366,6 +375,7 @@ def run(args) -> int:
             share_locations=not args.no_share,
             share_feasible=not args.no_share,
             fit_radios=args.fit_radios,
+            compass_check=getattr(args, "compass_check", "correct"),
         )
     except ValueError as e:  # name the option the user typed
         text = str(e).replace("round_s = ", "--round-s ", 1).replace("alpha_db = ", "--alpha-db ", 1)
