@@ -56,7 +56,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_locate_synth import REALISTIC_PLACEMENTS, floor_path, write_generated_floors  # noqa: E402
+from bench_locate_synth import REALISTIC_PLACEMENTS, floor_path, run_jobs, write_generated_floors  # noqa: E402
 
 GOAL_ERROR_M = 3.0
 FLOORS = ("building48", "corridors48", "lwing", "hall")
@@ -220,18 +220,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="clips-bench-compass-") as tmp:
         generated = write_generated_floors(Path(tmp))
         jobs = [(c, generated, tmp, variants) for c in cases]
-        out = {}
-        if args.jobs > 1:
-            import multiprocessing as mp
-
-            with mp.get_context("fork").Pool(args.jobs) as pool:
-                for k, res in enumerate(pool.imap(run_case, jobs)):
-                    out[k] = res
-                    print(f"  {cases[k].label}: {res[1]:.0f} s", file=sys.stderr, flush=True)
-        else:
-            for k, job in enumerate(jobs):
-                out[k] = run_case(job)
-                print(f"  {cases[k].label}: {out[k][1]:.0f} s", file=sys.stderr, flush=True)
+        out = run_jobs(run_case, jobs, args.jobs, lambda k: cases[k].label, lambda res: res[1])
     rows = [r for k in range(len(cases)) for r in out[k][0]]
     print("\ncell: converged / median error after <= 3 m / wrong fixes (converged, > 3 m), the median error after "
           "convergence (m), flagged by the compass check, named by the edge warning; of the member runs")

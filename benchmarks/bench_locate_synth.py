@@ -157,6 +157,24 @@ def hospital_grid() -> np.ndarray:
 GENERATORS = {"hall": hall_grid, "lwing": lwing_grid, "hospital": hospital_grid}
 
 
+def run_jobs(fn, jobs, n_jobs: int, label_of, seconds_of) -> dict:
+    """``{k: fn(jobs[k])}``, in ``n_jobs`` forked processes (or this one), printing each finished job's
+    ``label_of(k)`` and ``seconds_of(result)`` on stderr (the team benchmarks' progress)."""
+    out = {}
+    if n_jobs > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(n_jobs) as pool:
+            for k, res in enumerate(pool.imap(fn, jobs)):
+                out[k] = res
+                print(f"  {label_of(k)}: {seconds_of(res):.0f} s", file=sys.stderr, flush=True)
+    else:
+        for k, job in enumerate(jobs):
+            out[k] = fn(job)
+            print(f"  {label_of(k)}: {seconds_of(out[k]):.0f} s", file=sys.stderr, flush=True)
+    return out
+
+
 def write_generated_floors(folder: Path) -> dict[str, Path]:
     """Write the generated floors as text grids; returns name -> path."""
     from pdr.atomic import atomic_write_text

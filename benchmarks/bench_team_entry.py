@@ -52,7 +52,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_locate_synth import REALISTIC_PLACEMENTS, floor_path, write_generated_floors  # noqa: E402
+from bench_locate_synth import REALISTIC_PLACEMENTS, floor_path, run_jobs, write_generated_floors  # noqa: E402
 
 GOAL_ERROR_M = 3.0
 GOAL_DISTANCE_M = 50.0
@@ -194,18 +194,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="clips-bench-entry-") as tmp:
         generated = write_generated_floors(Path(tmp))
         jobs = [(c, generated, tmp, engines) for c in cases]
-        out = {}
-        if args.jobs > 1:
-            import multiprocessing as mp
-
-            with mp.get_context("fork").Pool(args.jobs) as pool:
-                for k, res in enumerate(pool.imap(run_case, jobs)):
-                    out[k] = res
-                    print(f"  {cases[k].label}: {res[1]['seconds']:.0f} s", file=sys.stderr, flush=True)
-        else:
-            for k, job in enumerate(jobs):
-                out[k] = run_case(job)
-                print(f"  {cases[k].label}: {out[k][1]['seconds']:.0f} s", file=sys.stderr, flush=True)
+        out = run_jobs(run_case, jobs, args.jobs, lambda k: cases[k].label, lambda res: res[1]['seconds'])
     rows = [r for k in range(len(cases)) for r in out[k][0]]
     facts = {cases[k]: out[k][1] for k in range(len(cases))}
     print("\ncell: converged / converged <= 50 m / median error <= 3 m after / both (the goal) / wrong fixes "
