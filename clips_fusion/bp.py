@@ -16,6 +16,15 @@ matrix-vector products with ``E``, read once for both (:func:`pair_messages`).  
 float32 (its terms all below ~1e-30: a hypothesis far below the others) that column is summed
 directly (:func:`log_marginal_over_rows`, the plain reference the tests compare it with).  On the
 demo team BP took 10.2 s of the run before, 2.1 s after (cProfile, 8 sweeps per update).
+
+Memory: ``E`` is a float32 copy of its pair matrix, so keeping every pair's ``E`` for the whole call
+doubles the pair memory (a building100 team of 12 on coarse units: 855 MB of matrices and 855 MB of
+``E``, the run's peak).  :func:`team_bp` therefore keeps ``E`` only up to ``max_exp_bytes``; a pair
+beyond is exponentiated again block by block in every sweep (:func:`exp_factor` with ``keep=False``,
+:meth:`ExpFactor.rows`), one block of about 1 MB at a time.  The blocks hold the very values the kept
+``E`` would (the same float32 operations on each element), and the products are taken on blocks of
+the same rows, so the messages are the same to the bit (tests/test_bp.py); it costs one ``exp`` of the
+matrix per sweep (about 4 ms for 1,800 x 1,800 here).
 """
 
 from __future__ import annotations
@@ -47,26 +56,56 @@ class ExpFactor:
     """``exp(M / ρ) = diag(exp r) · E · diag(exp c)`` for one (H_a, H_b) pair factor ``M`` (float32).
 
     ``M`` is kept for the columns that underflow, ``scale`` is 1/ρ, ``r`` (H_a,) and ``c`` (H_b,)
-    the offsets; rows or columns of ``M`` that are all −inf get ``E = 0`` and an offset 0."""
+    the offsets; rows or columns of ``M`` that are all −inf get ``E = 0`` and an offset 0.  ``E`` is
+    None when it is not kept (:func:`exp_factor` ``keep=False``): :meth:`rows` then computes a block of
+    it from ``M`` when asked."""
 
     M: np.ndarray
     scale: np.float32
-    E: np.ndarray
+    E: np.ndarray | None
     r: np.ndarray
     c: np.ndarray
 
     @property
     def T(self) -> "ExpFactor":
         """The same factor seen from the other member (``M`` transposed; no copy)."""
-        return ExpFactor(self.M.T, self.scale, self.E.T, self.c, self.r)
+        return ExpFactor(self.M.T, self.scale, None if self.E is None else self.E.T, self.c, self.r)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.M.shape
+
+    def rows(self, start: int, stop: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Rows ``start:stop`` of ``E``: a view of the kept ``E``, or, when it is not kept,
+        ``exp(M[start:stop]·scale − r − c)`` computed into ``out`` (a C-contiguous float32 buffer of
+        at least that many rows; None: a new array) with the operations of :func:`exp_factor`, so
+        every value is the one the kept ``E`` would hold."""
+        if self.E is not None:
+            return self.E[start:stop]
+        block = self.M[start:stop]
+        n = block.shape[0]
+        G = np.empty(block.shape, np.float32) if out is None else out[:n]
+        if self.scale != 1.0:
+            np.multiply(block, self.scale, out=G)
+        else:
+            G[...] = block
+        with np.errstate(invalid="ignore"):
+            G -= self.r[start:stop, None]
+            G -= self.c[None, :]
+        return np.exp(G, out=G)
 
 
-def exp_factor(M: np.ndarray, rho: float = 1.0) -> ExpFactor:
-    """Exponentiate the pair factor ``M`` (scaled by 1/ρ) once, as :class:`ExpFactor`."""
+def exp_factor(M: np.ndarray, rho: float = 1.0, *, keep: bool = True) -> ExpFactor:
+    """Exponentiate the pair factor ``M`` (scaled by 1/ρ) once, as :class:`ExpFactor`.
+
+    ``keep=False``: only the offsets ``r`` and ``c`` are computed (block by block, no copy of ``M``)
+    and ``E`` is not stored; :meth:`ExpFactor.rows` makes its blocks when they are needed."""
     M = np.asarray(M, dtype=np.float32)
     if M.ndim != 2:
         raise ValueError(f"a pair factor must be a matrix, got shape {M.shape}")
     scale = np.float32(1.0 / rho)
+    if not keep and M.size:
+        return _offsets_only(M, scale)
     G = M * scale if rho != 1.0 else M.copy()
     with np.errstate(invalid="ignore"):
         r = G.max(axis=1) if G.shape[1] else np.zeros(G.shape[0], np.float32)
@@ -77,6 +116,30 @@ def exp_factor(M: np.ndarray, rho: float = 1.0) -> ExpFactor:
         G -= c[None, :]
     np.exp(G, out=G)
     return ExpFactor(M, scale, G, r, c)
+
+
+def _offsets_only(M: np.ndarray, scale: np.float32) -> ExpFactor:
+    """:func:`exp_factor` without ``E``: ``r`` and ``c`` from blocks of rows of ``M`` (the row maxima
+    and the column maxima are exact, so they equal the whole-matrix ones)."""
+    n_rows, n_cols = M.shape
+    step = max(16, _BLOCK_FLOATS // n_cols)
+    buf = np.empty((min(step, n_rows), n_cols), np.float32)
+    r = np.empty(n_rows, np.float32)
+    c = np.full(n_cols, -np.inf, np.float32)
+    with np.errstate(invalid="ignore"):
+        for k in range(0, n_rows, step):
+            G = buf[:min(step, n_rows - k)]
+            if scale != 1.0:
+                np.multiply(M[k:k + step], scale, out=G)
+            else:
+                G[...] = M[k:k + step]
+            rk = G.max(axis=1)
+            rk = np.where(np.isfinite(rk), rk, np.float32(0))
+            r[k:k + step] = rk
+            G -= rk[:, None]
+            np.maximum(c, G.max(axis=0), out=c)
+        c = np.where(np.isfinite(c), c, np.float32(0)).astype(np.float32)
+    return ExpFactor(M, scale, None, r, c)
 
 
 def _weights(offset: np.ndarray, inc: np.ndarray) -> tuple[np.ndarray, float]:
@@ -105,7 +168,15 @@ def factored_message(f: ExpFactor, inc: np.ndarray) -> np.ndarray:
     ``c_j + v* + log Σ_i E_ij exp(r_i + inc_i − v*)`` (``v*`` the largest ``r_i + inc_i``); the
     columns whose sum underflows are summed directly (:func:`log_marginal_over_rows`)."""
     w, top = _weights(f.r, inc)
-    return _finish(w @ f.E, f.c, top, f.M, f.scale, inc)
+    if f.E is not None:
+        return _finish(w @ f.E, f.c, top, f.M, f.scale, inc)
+    n_rows, n_cols = f.shape
+    s = np.zeros(n_cols, dtype=np.float32)
+    step = max(16, _BLOCK_FLOATS // max(n_cols, 1))
+    buf = np.empty((min(step, n_rows), n_cols), np.float32)
+    for k in range(0, n_rows, step):
+        s += w[k:k + step] @ f.rows(k, k + step, buf)
+    return _finish(s, f.c, top, f.M, f.scale, inc)
 
 
 def pair_messages(f: ExpFactor, inc_rows: np.ndarray, inc_cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -116,16 +187,18 @@ def pair_messages(f: ExpFactor, inc_rows: np.ndarray, inc_cols: np.ndarray) -> t
     the cache, with one BLAS thread: a pair matrix is read from memory once per sweep instead of
     twice, and OpenBLAS's threads, which spin while another process holds a core, are not woken
     (a 2,000 x 2,000 product took 5-8 ms instead of 0.6 ms on this 2-core machine while a test
-    suite ran beside it)."""
+    suite ran beside it).  A factor whose ``E`` is not kept is exponentiated block by block into one
+    buffer (:meth:`ExpFactor.rows`), the same blocks with the same values."""
     w_r, top_r = _weights(f.r, inc_rows)
     w_c, top_c = _weights(f.c, inc_cols)
-    n_rows, n_cols = f.E.shape
+    n_rows, n_cols = f.shape
     s_cols = np.zeros(n_cols, dtype=np.float32)
     s_rows = np.empty(n_rows, dtype=np.float32)
     step = max(16, _BLOCK_FLOATS // max(n_cols, 1))
+    buf = None if f.E is not None else np.empty((min(step, n_rows), n_cols), np.float32)
     with _one_blas_thread():
         for k in range(0, n_rows, step):
-            block = f.E[k:k + step]
+            block = f.rows(k, k + step, buf)
             s_cols += w_r[k:k + step] @ block
             s_rows[k:k + step] = block @ w_c
     return (_finish(s_cols, f.c, top_r, f.M, f.scale, inc_rows),
@@ -142,7 +215,7 @@ def _one_blas_thread():
 
 def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], np.ndarray],
             msgs: Mapping[tuple[str, str], np.ndarray], *, rho: float | Mapping[tuple[str, str], float] = 1.0, damping: float = 0.5,
-            iterations: int = 8, tolerance_nats: float = 1e-3) -> tuple[dict, dict]:
+            iterations: int = 8, tolerance_nats: float = 1e-3, max_exp_bytes: int | None = None) -> tuple[dict, dict]:
     """Tree-reweighted (fractional) loopy BP in the log domain over a team graph.
 
     Parameters
@@ -154,6 +227,11 @@ def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], n
     rho : ρ, the edge weight (1: plain loopy BP): one for every edge, or a mapping (a, b) -> ρ_ab with
         the pairs of ``factors`` as keys (per-edge weights; ρ_ab of the pair for both directions)
     damping, iterations, tolerance_nats : λ, the sweeps at most, the early stop
+    max_exp_bytes : the most bytes of exponentiated factors ``E`` kept for the call (None: every
+        pair's); the pairs, in the order of ``factors``, keep theirs while the total fits, the others are
+        exponentiated again block by block in every sweep (:func:`exp_factor` ``keep=False``): the same
+        messages to the bit, less memory, more time (module notes).  Only a C-contiguous float32
+        factor is left unkept (another is converted, and its ``E`` kept).
 
     The update (Wainwright, Jaakkola & Willsky 2003, uniform edge weight ρ)::
 
@@ -182,14 +260,18 @@ def team_bp(unary: Mapping[str, np.ndarray], factors: Mapping[tuple[str, str], n
             w[(a, b)] = w[(b, a)] = r
     else:
         w = None
+    budget = np.inf if max_exp_bytes is None else float(max_exp_bytes)
     for (a, b), M in factors.items():
         if (b, a) in factors:
             raise ValueError(f"pair ({a!r}, {b!r}) given twice: give each pair's factor once")
-        pairs[(a, b)] = exp_factor(M, rho if w is None else w[(a, b)])
+        lazy = (isinstance(M, np.ndarray) and M.dtype == np.float32 and M.ndim == 2 and M.flags.c_contiguous
+                and M.nbytes > budget)
+        budget -= 0 if lazy else getattr(M, "nbytes", 0)
+        pairs[(a, b)] = exp_factor(M, rho if w is None else w[(a, b)], keep=not lazy)
     edges = [e for a, b in pairs for e in ((a, b), (b, a))]
     if w is None:
         w = {e: float(rho) for e in edges}
-    size = {a: n for (a, b), f in pairs.items() for a, n in ((a, f.E.shape[0]), (b, f.E.shape[1]))}
+    size = {a: n for (a, b), f in pairs.items() for a, n in ((a, f.shape[0]), (b, f.shape[1]))}
     msgs = {e: np.asarray(msgs[e]) if e in msgs else np.zeros(size[e[1]]) for e in edges}
     into = {a: [e for e in edges if e[1] == a] for a in unary}
 

@@ -118,8 +118,9 @@ LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
 LQ_MAX_BYTES = 1 << 30  # JointTeamLocalizer._quantise_pathloss: at most 1 GiB of uint16 (23,170 cells)
 COARSE_REFINE_MIN_MEMBERS = 7  # JointParams.coarse_refine None: coarse-to-fine units from this team size
+BP_PAIR_MIN_BYTES = 1 << 29  # JointTeamLocalizer._bp: pair matrices + the exponentiated copies BP keeps, 512 MiB at least
 
-__all__ = ["COARSE_REFINE_MIN_MEMBERS", "JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
+__all__ = ["BP_PAIR_MIN_BYTES", "COARSE_REFINE_MIN_MEMBERS", "JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
            "team_bp", "segment_hits_wall", "segment_hits_wall_reference", "start_blocks", "start_cells",
            "duplicate_groups", "merge_duplicates", "merge_duplicates_reference"]
 
@@ -761,6 +762,7 @@ class JointTeamLocalizer:
         self._heard_pairs: set[frozenset] = set()  # the pairs with a beacon (heard or missed) in some round
         self._near_rounds: dict[frozenset, int] = {}  # together_radius_m: rounds in which the pair heard each other near
         self.bp_rho: float | None = None  # ρ of the last BP update (edge_weight)
+        self.pair_bytes_high = 0  # the most bytes the pair matrices have held at a BP update (_bp's memory)
         self._rounds_since_bp = 0
         self._dirty = False
         self._views: dict[str, MemberState] = {}
@@ -1244,7 +1246,18 @@ class JointTeamLocalizer:
 
     def _bp(self) -> None:
         """Loopy BP over the paired members (:func:`team_bp`: log domain, damped, warm-started; ρ of
-        ``bp_edge_weight``)."""
+        ``bp_edge_weight``).
+
+        Memory: BP keeps an exponentiated float32 copy of a pair matrix only while the matrices and
+        the copies together stay within :data:`BP_PAIR_MIN_BYTES` or the most the matrices alone have
+        held at a BP update (``pair_bytes_high``), whichever is larger; the other pairs are
+        exponentiated block by block in every sweep (:func:`team_bp` ``max_exp_bytes``; the same
+        messages to the bit).  So BP does not set the run's peak: on a building100 team of 12 the
+        first updates hold 855 MB of pair matrices on coarse units, and keeping every copy doubled
+        that; later, on the members' own hypotheses, 180-460 MB, and the copies fit.  The factors are
+        let go before the pruning that follows, which replaces the pair matrices (:meth:`_reindex`,
+        :meth:`_refine_units`): held until ``_bp`` returned, the old matrices stayed beside their
+        replacements, 1.4 GB of pair matrices at once where 855 MB were in use (tracemalloc)."""
         self._rounds_since_bp = 0
         if not self._dirty:
             return
@@ -1258,8 +1271,12 @@ class JointTeamLocalizer:
         unary = {n: self._pair_unary(self.members[n]) for n in names}
         factors = {(a, b): self._factor(a, b) for a, b in pairs}
         rho = self._edge_weights(rho, pairs)
+        pair_bytes = sum(M.nbytes for M in factors.values())
+        self.pair_bytes_high = max(self.pair_bytes_high, pair_bytes)
         msgs, into = team_bp(unary, factors, self.msgs, rho=rho, damping=self.params.bp_damping,
-                             iterations=self.params.bp_iterations, tolerance_nats=self.params.bp_tolerance_nats)
+                             iterations=self.params.bp_iterations, tolerance_nats=self.params.bp_tolerance_nats,
+                             max_exp_bytes=max(BP_PAIR_MIN_BYTES, self.pair_bytes_high) - pair_bytes)
+        del factors  # the pruning below replaces the pair matrices (_reindex, _refine_units): the old ones go
         self.msgs.update(msgs)
         for n in names:
             m = self.members[n]

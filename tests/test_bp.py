@@ -152,3 +152,75 @@ def test_fractional_bp_on_a_group_held_together_counts_its_evidence_right_only_a
         assert span(n, 2.0 / n) == pytest.approx(2.0, abs=1e-3)
     assert span(4, 0.6) == pytest.approx(5.0, abs=1e-2)
     assert span(5, 0.6) > 100.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 200), st.integers(1, 200), st.sampled_from([1.0, 0.6, 0.25]),
+       st.sampled_from([1.0, 30.0, 300.0]), st.booleans(), st.integers(0, 2**31 - 1))
+def test_a_factor_not_kept_gives_the_kept_values_to_the_bit(n_rows, n_cols, rho, spread, ruled_out, seed):
+    """``exp_factor(keep=False)`` computes the same offsets as the kept factor, its blocks of ``E``
+    (:meth:`ExpFactor.rows`) hold the kept ``E``'s values, and :func:`pair_messages` gives the same
+    messages to the bit (the same blocks, here many small ones and a ragged last one); rows and entries
+    ruled out (−inf) included."""
+    import clips_fusion.bp as bp
+
+    rng = np.random.default_rng(seed)
+    M = (rng.normal(0, spread, (n_rows, n_cols)) - rng.uniform(0, 400)).astype(np.float32)
+    if ruled_out:
+        M[rng.random(M.shape) < 0.15] = -np.inf
+        M[rng.integers(n_rows)] = -np.inf
+    inc_r = rng.normal(0, spread, n_rows).astype(np.float32)
+    inc_c = rng.normal(0, spread, n_cols).astype(np.float32)
+    block = bp._BLOCK_FLOATS
+    try:
+        bp._BLOCK_FLOATS = 16 * 7
+        kept, lazy = exp_factor(M, rho), exp_factor(M, rho, keep=False)
+        assert lazy.E is None and lazy.M is M
+        assert np.array_equal(kept.r, lazy.r) and np.array_equal(kept.c, lazy.c)
+        assert np.array_equal(kept.E, np.vstack([lazy.rows(k, k + 5) for k in range(0, n_rows, 5)]))
+        for a, b in zip(pair_messages(kept, inc_r, inc_c), pair_messages(lazy, inc_r, inc_c)):
+            assert np.array_equal(a, b)
+        # factored_message sums a lazy factor block by block (the rounding of the sum may differ)
+        for f, g, inc in ((kept, lazy, inc_r), (kept.T, lazy.T, inc_c)):
+            want, got = factored_message(f, inc), factored_message(g, inc)
+            assert np.array_equal(np.isfinite(want), np.isfinite(got))
+            np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-5, atol=1e-3)
+    finally:
+        bp._BLOCK_FLOATS = block
+
+
+def test_team_bp_within_a_memory_budget_gives_the_same_messages_to_the_bit():
+    """``max_exp_bytes``: the pairs whose exponentiated factor does not fit are exponentiated block by
+    block in every sweep; messages and incoming sums equal those of the call that keeps every factor."""
+    import clips_fusion.bp as bp
+
+    rng = np.random.default_rng(11)
+    sizes = {"a": 40, "b": 33, "c": 57, "d": 21}
+    unary = {k: rng.normal(0, 3, n) for k, n in sizes.items()}
+    names = list(sizes)
+    factors = {(a, b): (rng.normal(0, 60, (sizes[a], sizes[b])) - 50).astype(np.float32)
+               for i, a in enumerate(names) for b in names[i + 1:]}
+    msgs0 = {(a, b): rng.normal(0, 2, sizes[b]) for a in sizes for b in sizes if a != b}
+    seen = []
+    exp = bp.exp_factor
+
+    def spy(M, rho=1.0, *, keep=True):
+        seen.append(keep)
+        return exp(M, rho, keep=keep)
+
+    block = bp._BLOCK_FLOATS
+    try:
+        bp._BLOCK_FLOATS = 16 * 9
+        want = team_bp(unary, factors, msgs0, rho=0.6, iterations=6)
+        bp.exp_factor = spy
+        for budget in (0, 2 * 40 * 33 * 4):  # none kept; some kept
+            seen.clear()
+            got = team_bp(unary, factors, msgs0, rho=0.6, iterations=6, max_exp_bytes=budget)
+            assert (not any(seen)) if budget == 0 else (any(seen) and not all(seen))
+            for w, g in zip(want, got):
+                assert w.keys() == g.keys()
+                for k in w:
+                    assert np.array_equal(w[k], g[k]), k
+    finally:
+        bp.exp_factor = exp
+        bp._BLOCK_FLOATS = block
