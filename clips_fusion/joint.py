@@ -118,6 +118,7 @@ LOSS_STEP_DB = 0.05  # quantisation of the stored path loss (σ is several dB)
 MAX_LEAD_CELLS = 4  # walked_since: more than this since the last event is an error (frames that do not match)
 LQ_MAX_BYTES = 1 << 30  # JointTeamLocalizer._quantise_pathloss: at most 1 GiB of uint16 (23,170 cells)
 COARSE_REFINE_MIN_MEMBERS = 7  # JointParams.coarse_refine None: coarse-to-fine units from this team size
+LOGLIK_BLOCK_BYTES = 1 << 20  # JointTeamLocalizer._loglik: rows of the quantised path loss gathered per block, ~1 MB
 BP_PAIR_MIN_BYTES = 1 << 29  # JointTeamLocalizer._bp: pair matrices + the exponentiated copies BP keeps, 512 MiB at least
 
 __all__ = ["BP_PAIR_MIN_BYTES", "COARSE_REFINE_MIN_MEMBERS", "JointParams", "JointTeamLocalizer", "SmoothedTrack", "ancestral_mean", "ancestral_mean_reference", "diverse_top",
@@ -996,8 +997,8 @@ class JointTeamLocalizer:
                 self._near_rounds[key] = self._near_rounds.get(key, 0) + 1
         r = len(self.rounds) - 1
         for (a, b), losses in _by_pair(obs, self.pair).items():
-            self.pair[(a, b)] += self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], *losses,
-                                              radii=self._pair_radii(a, b))
+            self._loglik(self._pair_hist(a)[:, r], self._pair_hist(b)[:, r], *losses, radii=self._pair_radii(a, b),
+                         out=self.pair[(a, b)])
         self._rounds_since_bp += 1
         self._dirty = self._dirty or bool(obs)
         touched = {n for ob in obs for n in ob[:2]}
@@ -1016,14 +1017,19 @@ class JointTeamLocalizer:
         r = lambda m: max(1, m.unit_k - 1) if m.unit is not None else 0  # noqa: E731
         return (r(self.members[a]), r(self.members[b]))
 
-    def _loglik(self, ca: np.ndarray, cb: np.ndarray, *losses_db: float | None, radii: tuple[int, int] = (0, 0)) -> np.ndarray:
+    def _loglik(self, ca: np.ndarray, cb: np.ndarray, *losses_db: float | None, radii: tuple[int, int] = (0, 0),
+                out: np.ndarray | None = None) -> np.ndarray:
         """(H_a, H_b) log-likelihood of one or more beacons between a's and b's hypotheses (cells),
         float32: the sum over ``losses_db`` (a round's beacons each way of the pair; None: not heard).
+        ``out``: an (H_a, H_b) float32 matrix (a pair matrix) the log-likelihood is added to, in place;
+        it is returned (``out += _loglik(...)``, the same values).
 
         Fast path (:meth:`_quantise_pathloss`): the path loss is stored once quantised to
         ``LOSS_STEP_DB`` (a uint16 matrix over the cells) and the round's likelihood of the pair is
         tabulated over those levels, so a round costs two gathers per pair; :meth:`_loglik_reference`
-        is the formula.
+        is the formula.  The gathers are taken a block of ``ca`` at a time (about 1 MB of the uint16
+        matrix's rows): no (H_a, N) or (H_a, H_b) temporaries (20 MB and 13 MB for 1,800 units on
+        building100) and 2x faster, the cache holding a block's rows.
 
         ``radii`` (r_a, r_b) > 0 (``coarse_bound``: a side on units): the path loss of a beacon is
         only known to lie in ``[lo, hi]``, the least and largest path loss between the cells within
@@ -1033,7 +1039,8 @@ class JointTeamLocalizer:
         as ``T_up[lo] + T_dn[hi]`` over the levels (at most one term of a heard beacon is not 0), it
         costs two gathers more."""
         if not self._quantise_pathloss():
-            return sum(self._loglik_reference(ca, cb, m_db) for m_db in losses_db).astype(np.float32)
+            ll = sum(self._loglik_reference(ca, cb, m_db) for m_db in losses_db).astype(np.float32)
+            return ll if out is None else np.add(out, ll, out=out)
         levels = self._levels_db
         bounds = self._pathloss_bounds(*radii) if max(radii) > 0 else None
         if bounds is not None:
@@ -1051,18 +1058,29 @@ class JointTeamLocalizer:
             ia, ib = np.maximum(a_side, 0), np.maximum(b_side, 0)
             lo = np.take(np.take(lo_m, ia, axis=0), ib, axis=1)
             hi = np.take(np.take(hi_m, ia, axis=0), ib, axis=1)
-            out = (np.take(t_up.astype(np.float32), lo) + np.take(t_dn.astype(np.float32), hi))
+            ll = (np.take(t_up.astype(np.float32), lo) + np.take(t_dn.astype(np.float32), hi))
             if radii[0] < radii[1]:
-                out = out.T
+                ll = ll.T
             if (ca < 0).any() or (cb < 0).any():
-                out[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
-            return np.ascontiguousarray(out)
+                ll[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
+            ll = np.ascontiguousarray(ll)
+            return ll if out is None else np.add(out, ll, out=out)
         table = sum(self._loglik_of_loss(levels, m_db) for m_db in losses_db).astype(np.float32)
-        rows = np.take(self._Lq, np.maximum(ca, 0), axis=0)  # two 1-D gathers: about 2x faster than one 2-D
-        out = np.take(table, np.take(rows, np.maximum(cb, 0), axis=1))
-        if (ca < 0).any() or (cb < 0).any():  # rounds before a hypothesis existed (a later entry point)
-            out[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
-        return out
+        res = np.empty((len(ca), len(cb)), np.float32) if out is None else out
+        ia, ib = np.maximum(ca, 0), np.maximum(cb, 0)
+        dead_a, dead_b = ca < 0, cb < 0  # rounds before a hypothesis existed (a later entry point)
+        any_dead = dead_a.any() or dead_b.any()
+        step = max(8, LOGLIK_BLOCK_BYTES // max(self._Lq.nbytes // max(len(self._Lq), 1), 1))
+        for k in range(0, len(ca), step):
+            rows = np.take(self._Lq, ia[k:k + step], axis=0)  # two 1-D gathers: about 2x faster than one 2-D
+            ll = np.take(table, np.take(rows, ib, axis=1))
+            if any_dead:
+                ll[dead_a[k:k + step, None] | dead_b[None, :]] = 0.0
+            if out is None:
+                res[k:k + step] = ll
+            else:
+                res[k:k + step] += ll
+        return res
 
     def _loglik_of_loss(self, L: np.ndarray, m_db: float | Unheard | None) -> np.ndarray:
         """log(ε + (1 − ε) λ(L)), λ the Gaussian of the heard beacon or Φ of the one not heard (None:
@@ -1127,7 +1145,7 @@ class JointTeamLocalizer:
         for r, (_, obs) in enumerate(self.rounds):
             losses = [m_db for (j, i, m_db) in obs if {i, j} == {a, b}]
             if losses:
-                M += self._loglik(ha[:, r], hb[:, r], *losses, radii=radii)
+                self._loglik(ha[:, r], hb[:, r], *losses, radii=radii, out=M)
         self.pair[(a, b)] = M
 
     def _prune(self, m: _JMember) -> None:

@@ -920,3 +920,71 @@ def test_coarse_bound_scores_each_beacon_at_the_best_path_loss_around_the_cells(
                 want[i, j] = heard + float(eng._loglik_of_loss(np.array([hi]), Unheard(100.0))[0])
         np.testing.assert_allclose(got, want, atol=1e-5)
         assert (got >= eng._loglik(ca, cb, 62.0, Unheard(100.0)) - 1e-5).all()  # an upper bound of the cells' own
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=40),
+       st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=40),
+       st.lists(st.one_of(st.none(), st.floats(40.0, 130.0)), min_size=1, max_size=2))
+def test_the_blocked_gathers_of_the_beacon_likelihood_equal_one_gather(ca, cb, losses_db):
+    """``_loglik`` gathers the quantised path loss a block of rows at a time (``LOGLIK_BLOCK_BYTES``):
+    the same values to the bit as one block, and ``out=`` adds them in place (``M + _loglik``), with
+    hypotheses that did not exist yet (cell −1) among them."""
+    import clips_fusion.joint as J
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
+    ca, cb = np.array(ca), np.array(cb)
+    one = eng._loglik(ca, cb, *losses_db)  # the small plan's rows fit one block
+    assert len(ca) <= max(8, J.LOGLIK_BLOCK_BYTES // (2 * PLAN.n_accessible))
+    table = sum(eng._loglik_of_loss(eng._levels_db, m_db) for m_db in losses_db).astype(np.float32)
+    plain = table[eng._Lq[np.ix_(np.maximum(ca, 0), np.maximum(cb, 0))]]  # the plain 2-D gather
+    plain[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
+    assert np.array_equal(one, plain)
+    block = J.LOGLIK_BLOCK_BYTES
+    try:
+        J.LOGLIK_BLOCK_BYTES = 1  # blocks of 8 rows: many of them, and a ragged last one
+        assert np.array_equal(eng._loglik(ca, cb, *losses_db), one)
+        M = np.random.default_rng(len(ca)).normal(0, 5, (len(ca), len(cb))).astype(np.float32)
+        want = M + one
+        assert eng._loglik(ca, cb, *losses_db, out=M) is M
+        assert np.array_equal(M, want)
+    finally:
+        J.LOGLIK_BLOCK_BYTES = block
+
+
+def test_bp_within_its_memory_budget_changes_nothing(monkeypatch):
+    """``BP_PAIR_MIN_BYTES`` 0: BP keeps no exponentiated pair factor beyond the pair matrices' most so
+    far (the first update keeps none, every pair is exponentiated block by block in every sweep), and
+    ``_loglik`` gathers in small blocks; the engine's pair matrices, messages, beliefs and states equal
+    those of the run that keeps every factor and gathers in one block, to the bit."""
+    import clips_fusion.bp as bp
+    import clips_fusion.joint as J
+
+    kept = []
+    exp = bp.exp_factor
+
+    def spy(M, rho=1.0, *, keep=True):
+        kept.append(keep)
+        return exp(M, rho, keep=keep)
+
+    monkeypatch.setattr(bp, "exp_factor", spy)
+    runs = []
+    for min_bytes, block in ((1 << 40, 1 << 40), (0, 1)):
+        monkeypatch.setattr(J, "BP_PAIR_MIN_BYTES", min_bytes)
+        monkeypatch.setattr(J, "LOGLIK_BLOCK_BYTES", block)
+        kept.clear()
+        _, eng, _, names = _team_engine((0.0, 15.0, -15.0), 60.0, JointParams(max_pathloss_db=115.0), stop_t_s=25.0)
+        runs.append((eng, names, list(kept)))
+    (big, names, kept_big), (lean, _, kept_lean) = runs
+    assert all(kept_big) and not all(kept_lean) and not any(kept_lean[:3])  # the first update keeps none
+    assert big.pair.keys() == lean.pair.keys() and big.msgs.keys() == lean.msgs.keys()
+    assert all(np.array_equal(big.pair[k], lean.pair[k]) for k in big.pair)
+    assert all(np.array_equal(big.msgs[k], lean.msgs[k]) for k in big.msgs)
+    for n in names:
+        a, b = big.members[n], lean.members[n]
+        assert (a.belief is None) == (b.belief is None) and (a.belief is None or np.array_equal(a.belief, b.belief))
+        assert np.array_equal(a.hyps.unary, b.hyps.unary) and np.array_equal(a.hyps.xy, b.hyps.xy)
+        sa, sb = big.state(n), lean.state(n)
+        assert np.array_equal(sa.candidates, sb.candidates) and np.array_equal(sa.weights, sb.weights)
+        assert (sa.centre_xy_m, sa.radius_m, sa.converged) == (sb.centre_xy_m, sb.radius_m, sb.converged)
