@@ -743,7 +743,7 @@ class JointTeamLocalizer:
     Attributes
     ----------
     floorplan : FloorPlan
-    rssmap : the RSS map (``pathloss_db(u, v)`` over accessible cells).
+    rssmap : the RSS map (``pathloss_db(u, v)`` over accessible cells); None after :meth:`release_rssmap`.
     params : JointParams
     pair : dict ``(a, b) -> M_ab`` (H_a, H_b), the summed pairwise log-likelihoods.
     rounds : list of ``(t_s, [(receiver, sender, m_db or None), ...])``, every round so far.
@@ -1095,6 +1095,8 @@ class JointTeamLocalizer:
 
     def _loglik_reference(self, ca: np.ndarray, cb: np.ndarray, m_db: float | None) -> np.ndarray:
         """Plain reference of :meth:`_loglik`: the path loss looked up exactly, the formula applied."""
+        if self.rssmap is None:
+            raise ValueError("_loglik_reference needs the RSS map, which release_rssmap let go")
         ok = (ca >= 0)[:, None] & (cb >= 0)[None, :]
         L = self.rssmap.pathloss_db(np.maximum(ca, 0)[:, None], np.maximum(cb, 0)[None, :])
         return np.where(ok, self._loglik_of_loss(L, m_db), 0.0)
@@ -1514,6 +1516,21 @@ class JointTeamLocalizer:
             return False
         self._Lq, self._L0 = Lq, L0
         self._levels_db = L0 + LOSS_STEP_DB * np.arange(int(Lq.max()) + 1)
+        return True
+
+    def release_rssmap(self) -> bool:
+        """Quantise the path loss now (:meth:`_quantise_pathloss`) and, if that matrix was built, let
+        the RSS map go (``rssmap`` becomes None); True when it did.
+
+        With the quantised matrix every beacon is scored from it (rounds, replays, the rigid-shift
+        check, ``coarse_bound``), so the map is no longer read, and the engine's results are the same
+        (it is built from the same map, only sooner); :meth:`_loglik_reference` (the formula, for the
+        tests) needs the map.  Why: ``clips locate`` lets its map go for the team run when nothing
+        after needs it, and the map (208 MB on building100, 5,655 cells: sorted values and ranks)
+        stood beside the pair matrices at the run's peak."""
+        if self.rssmap is None or not self._quantise_pathloss():
+            return False
+        self.rssmap = None
         return True
 
     def state(self, member: str) -> MemberState:

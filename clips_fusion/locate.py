@@ -965,6 +965,14 @@ def run_locate(
         engine.link_max_pathloss_db = link_max_db
     if settings.use_entry_points:
         place_entry_points(engine, scenario, t_first)
+    radio = _UNSET
+    if chosen == "joint" and settings.use_rss and not settings.fit_radios:
+        # the joint engine scores every beacon from its quantised copy of the map, so the map itself can
+        # go for the team run (208 MB of building100's 2.1 GB peak with a team of 12): what the summary
+        # reads from it is read now (the same offsets), and the map is let go where this call made it
+        radio = radio_offsets_from_truth(scenario, rssmap)
+        if engine.release_rssmap():
+            rssmap = None
     t0 = time.perf_counter()
     res = locate_team(
         engine,
@@ -1008,8 +1016,12 @@ def run_locate(
 
         warn("fit_radios: too few beacons between tight smoothed positions to fit the phones' radios; "
              "the first pass is the result")
-    radio = radio_offsets_from_truth(scenario, rssmap) if settings.use_rss else None
+    if radio is _UNSET:
+        radio = radio_offsets_from_truth(scenario, rssmap) if settings.use_rss else None
     return replace(res, timings_s=MappingProxyType(timings), engine=chosen, radio=radio)
+
+
+_UNSET = object()  # run_locate: the radio offsets from the truth not read yet
 
 
 OFF_PLAN_WARN_SHARE = 0.2  # smoothed_off_the_plan: a member's smoothed track off the accessible cells this often

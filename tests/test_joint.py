@@ -221,6 +221,61 @@ def test_clips_locate_engine_joint_end_to_end(tmp_path, capsys):
                for r in runs if isinstance(r, dict))
 
 
+def test_releasing_the_rss_map_keeps_the_quantised_path_loss_and_the_results(monkeypatch):
+    """``release_rssmap`` builds the quantised path loss and lets the map go (the scores are the same;
+    the formula's reference needs the map); where the matrix is too large it keeps the map."""
+    import clips_fusion.joint as J
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    ca, cb = np.array([0, 3, -1, 7]), np.array([5, 1, 2])
+    kept = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
+    want = kept._loglik(ca, cb, 70.0, None)
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
+    assert eng.release_rssmap() and eng.rssmap is None and eng._Lq is not None
+    assert not eng.release_rssmap()  # nothing left to let go
+    assert np.array_equal(eng._loglik(ca, cb, 70.0, None), want)
+    with pytest.raises(ValueError, match="release_rssmap"):
+        eng._loglik_reference(ca, cb, 70.0)
+    monkeypatch.setattr(J, "LQ_MAX_BYTES", 2 * PLAN.n_accessible ** 2 - 1)
+    big = JointTeamLocalizer(PLAN, rmap)
+    assert not big.release_rssmap() and big.rssmap is rmap
+
+
+def test_clips_locate_lets_the_rss_map_go_for_the_joint_team_run_and_reports_the_same(tmp_path, monkeypatch):
+    """``run_locate`` with the joint engine lets its RSS map go before the team run (the summary's
+    radio offsets from the truth read first): timelines, summaries and offsets equal those of a run
+    that keeps the map."""
+    import warnings
+
+    from clips_fusion.demo_scenario import DemoConfig, build_demo_scenario
+    from clips_fusion.locate import LocateSettings, run_locate
+    from clips_fusion.scenario import load_scenario
+
+    d = tmp_path / "small"
+    released = []
+    release = JointTeamLocalizer.release_rssmap
+
+    def spy(self):
+        released.append(release(self))
+        return released[-1]
+
+    results = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=40, fs_hz=25.0))
+        settings = LocateSettings(engine="joint", engine_options={"heading_offsets_deg": (-15.0, 0.0, 15.0)})
+        for keep in (False, True):
+            monkeypatch.setattr(JointTeamLocalizer, "release_rssmap", (lambda self: False) if keep else spy)
+            results.append(run_locate(load_scenario(d), settings))
+    assert released == [True]
+    let_go, kept = results
+    assert let_go.radio == kept.radio and let_go.radio is not None
+    assert let_go.summaries == kept.summaries
+    for m, tl in kept.timelines.items():
+        assert np.array_equal(let_go.timelines[m].xy_m, tl.xy_m, equal_nan=True)
+        assert np.array_equal(let_go.timelines[m].converged, tl.converged)
+
+
 def test_locate_settings_validate_the_engine():
     from clips_fusion.locate import LocateSettings
 
