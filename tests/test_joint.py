@@ -221,6 +221,61 @@ def test_clips_locate_engine_joint_end_to_end(tmp_path, capsys):
                for r in runs if isinstance(r, dict))
 
 
+def test_releasing_the_rss_map_keeps_the_quantised_path_loss_and_the_results(monkeypatch):
+    """``release_rssmap`` builds the quantised path loss and lets the map go (the scores are the same;
+    the formula's reference needs the map); where the matrix is too large it keeps the map."""
+    import clips_fusion.joint as J
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    ca, cb = np.array([0, 3, -1, 7]), np.array([5, 1, 2])
+    kept = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
+    want = kept._loglik(ca, cb, 70.0, None)
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
+    assert eng.release_rssmap() and eng.rssmap is None and eng._Lq is not None
+    assert not eng.release_rssmap()  # nothing left to let go
+    assert np.array_equal(eng._loglik(ca, cb, 70.0, None), want)
+    with pytest.raises(ValueError, match="release_rssmap"):
+        eng._loglik_reference(ca, cb, 70.0)
+    monkeypatch.setattr(J, "LQ_MAX_BYTES", 2 * PLAN.n_accessible ** 2 - 1)
+    big = JointTeamLocalizer(PLAN, rmap)
+    assert not big.release_rssmap() and big.rssmap is rmap
+
+
+def test_clips_locate_lets_the_rss_map_go_for_the_joint_team_run_and_reports_the_same(tmp_path, monkeypatch):
+    """``run_locate`` with the joint engine lets its RSS map go before the team run (the summary's
+    radio offsets from the truth read first): timelines, summaries and offsets equal those of a run
+    that keeps the map."""
+    import warnings
+
+    from clips_fusion.demo_scenario import DemoConfig, build_demo_scenario
+    from clips_fusion.locate import LocateSettings, run_locate
+    from clips_fusion.scenario import load_scenario
+
+    d = tmp_path / "small"
+    released = []
+    release = JointTeamLocalizer.release_rssmap
+
+    def spy(self):
+        released.append(release(self))
+        return released[-1]
+
+    results = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=40, fs_hz=25.0))
+        settings = LocateSettings(engine="joint", engine_options={"heading_offsets_deg": (-15.0, 0.0, 15.0)})
+        for keep in (False, True):
+            monkeypatch.setattr(JointTeamLocalizer, "release_rssmap", (lambda self: False) if keep else spy)
+            results.append(run_locate(load_scenario(d), settings))
+    assert released == [True]
+    let_go, kept = results
+    assert let_go.radio == kept.radio and let_go.radio is not None
+    assert let_go.summaries == kept.summaries
+    for m, tl in kept.timelines.items():
+        assert np.array_equal(let_go.timelines[m].xy_m, tl.xy_m, equal_nan=True)
+        assert np.array_equal(let_go.timelines[m].converged, tl.converged)
+
+
 def test_locate_settings_validate_the_engine():
     from clips_fusion.locate import LocateSettings
 
@@ -920,3 +975,71 @@ def test_coarse_bound_scores_each_beacon_at_the_best_path_loss_around_the_cells(
                 want[i, j] = heard + float(eng._loglik_of_loss(np.array([hi]), Unheard(100.0))[0])
         np.testing.assert_allclose(got, want, atol=1e-5)
         assert (got >= eng._loglik(ca, cb, 62.0, Unheard(100.0)) - 1e-5).all()  # an upper bound of the cells' own
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=40),
+       st.lists(st.integers(-1, PLAN.n_accessible - 1), min_size=1, max_size=40),
+       st.lists(st.one_of(st.none(), st.floats(40.0, 130.0)), min_size=1, max_size=2))
+def test_the_blocked_gathers_of_the_beacon_likelihood_equal_one_gather(ca, cb, losses_db):
+    """``_loglik`` gathers the quantised path loss a block of rows at a time (``LOGLIK_BLOCK_BYTES``):
+    the same values to the bit as one block, and ``out=`` adds them in place (``M + _loglik``), with
+    hypotheses that did not exist yet (cell −1) among them."""
+    import clips_fusion.joint as J
+
+    rmap = RssMap.from_matrix(model_pathloss_db(PLAN, PathLossModel()))
+    eng = JointTeamLocalizer(PLAN, rmap, JointParams(max_pathloss_db=110.0))
+    ca, cb = np.array(ca), np.array(cb)
+    one = eng._loglik(ca, cb, *losses_db)  # the small plan's rows fit one block
+    assert len(ca) <= max(8, J.LOGLIK_BLOCK_BYTES // (2 * PLAN.n_accessible))
+    table = sum(eng._loglik_of_loss(eng._levels_db, m_db) for m_db in losses_db).astype(np.float32)
+    plain = table[eng._Lq[np.ix_(np.maximum(ca, 0), np.maximum(cb, 0))]]  # the plain 2-D gather
+    plain[(ca < 0)[:, None] | (cb < 0)[None, :]] = 0.0
+    assert np.array_equal(one, plain)
+    block = J.LOGLIK_BLOCK_BYTES
+    try:
+        J.LOGLIK_BLOCK_BYTES = 1  # blocks of 8 rows: many of them, and a ragged last one
+        assert np.array_equal(eng._loglik(ca, cb, *losses_db), one)
+        M = np.random.default_rng(len(ca)).normal(0, 5, (len(ca), len(cb))).astype(np.float32)
+        want = M + one
+        assert eng._loglik(ca, cb, *losses_db, out=M) is M
+        assert np.array_equal(M, want)
+    finally:
+        J.LOGLIK_BLOCK_BYTES = block
+
+
+def test_bp_within_its_memory_budget_changes_nothing(monkeypatch):
+    """``BP_PAIR_MIN_BYTES`` 0: BP keeps no exponentiated pair factor beyond the pair matrices' most so
+    far (the first update keeps none, every pair is exponentiated block by block in every sweep), and
+    ``_loglik`` gathers in small blocks; the engine's pair matrices, messages, beliefs and states equal
+    those of the run that keeps every factor and gathers in one block, to the bit."""
+    import clips_fusion.bp as bp
+    import clips_fusion.joint as J
+
+    kept = []
+    exp = bp.exp_factor
+
+    def spy(M, rho=1.0, *, keep=True):
+        kept.append(keep)
+        return exp(M, rho, keep=keep)
+
+    monkeypatch.setattr(bp, "exp_factor", spy)
+    runs = []
+    for min_bytes, block in ((1 << 40, 1 << 40), (0, 1)):
+        monkeypatch.setattr(J, "BP_PAIR_MIN_BYTES", min_bytes)
+        monkeypatch.setattr(J, "LOGLIK_BLOCK_BYTES", block)
+        kept.clear()
+        _, eng, _, names = _team_engine((0.0, 15.0, -15.0), 60.0, JointParams(max_pathloss_db=115.0), stop_t_s=25.0)
+        runs.append((eng, names, list(kept)))
+    (big, names, kept_big), (lean, _, kept_lean) = runs
+    assert all(kept_big) and not all(kept_lean) and not any(kept_lean[:3])  # the first update keeps none
+    assert big.pair.keys() == lean.pair.keys() and big.msgs.keys() == lean.msgs.keys()
+    assert all(np.array_equal(big.pair[k], lean.pair[k]) for k in big.pair)
+    assert all(np.array_equal(big.msgs[k], lean.msgs[k]) for k in big.msgs)
+    for n in names:
+        a, b = big.members[n], lean.members[n]
+        assert (a.belief is None) == (b.belief is None) and (a.belief is None or np.array_equal(a.belief, b.belief))
+        assert np.array_equal(a.hyps.unary, b.hyps.unary) and np.array_equal(a.hyps.xy, b.hyps.xy)
+        sa, sb = big.state(n), lean.state(n)
+        assert np.array_equal(sa.candidates, sb.candidates) and np.array_equal(sa.weights, sb.weights)
+        assert (sa.centre_xy_m, sa.radius_m, sa.converged) == (sb.centre_xy_m, sb.radius_m, sb.converged)
