@@ -976,10 +976,11 @@ def run_locate(
     if settings.use_entry_points:
         place_entry_points(engine, scenario, t_first)
     radio = _UNSET
-    if chosen == "joint" and settings.use_rss and not settings.fit_radios:
+    if chosen == "joint" and settings.use_rss and not settings.fit_radios and settings.compass_check == "off":
         # the joint engine scores every beacon from its quantised copy of the map, so the map itself can
         # go for the team run (208 MB of building100's 2.1 GB peak with a team of 12): what the summary
-        # reads from it is read now (the same offsets), and the map is let go where this call made it
+        # reads from it is read now (the same offsets), and the map is let go where this call made it.
+        # Not when the compass check follows: it reads the map's path-loss columns after the run
         radio = radio_offsets_from_truth(scenario, rssmap)
         if engine.release_rssmap():
             rssmap = None

@@ -263,7 +263,9 @@ def test_clips_locate_lets_the_rss_map_go_for_the_joint_team_run_and_reports_the
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         build_demo_scenario(d, DemoConfig(n_members=3, floorplan="small20.txt", walk_m=40, fs_hz=25.0))
-        settings = LocateSettings(engine="joint", engine_options={"heading_offsets_deg": (-15.0, 0.0, 15.0)})
+        # (the compass check after the run reads the map, so the map goes only when the check is off)
+        settings = LocateSettings(engine="joint", engine_options={"heading_offsets_deg": (-15.0, 0.0, 15.0)},
+                                  compass_check="off")
         for keep in (False, True):
             monkeypatch.setattr(JointTeamLocalizer, "release_rssmap", (lambda self: False) if keep else spy)
             results.append(run_locate(load_scenario(d), settings))
